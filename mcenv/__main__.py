@@ -1,0 +1,5 @@
+"""``python -m mcenv`` is the ``mcenv`` command."""
+
+from mcenv.cli import main
+
+raise SystemExit(main())
