@@ -1,0 +1,233 @@
+"""Optical flow for the flow stream: computed with OpenCV, clipped, scaled, cached on disk.
+
+Flow is float32 ``(T - 1, H, W, 2)`` (u = x, v = y displacement), clipped to +-``FLOW_BOUND``
+pixels and divided by it, so it lies in [-1, 1] as I3D's flow checkpoints expect. On disk it
+is quantised to uint8 the way EPIC-KITCHENS distributes flow: 128 is zero, one step is
+``FLOW_BOUND / 128`` px (0.16 px), 0 is -20 px and 255 is +19.84 px.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import re
+import tempfile
+import zipfile
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from predictor.video import VideoError
+
+FLOW_BOUND = 20.0
+"""Clip at +-20 px: the bound of I3D's flow preprocessing and of EPIC-KITCHENS' flow JPEGs."""
+
+QUANT_ZERO = 128
+"""The uint8 value that means zero flow (EPIC's convention)."""
+
+QUANT_SCALE = 128.0
+"""uint8 steps per unit of scaled flow: 128 steps span FLOW_BOUND pixels."""
+
+DIS_PRESETS = {
+    "ultrafast": cv2.DISOPTICAL_FLOW_PRESET_ULTRAFAST,
+    "fast": cv2.DISOPTICAL_FLOW_PRESET_FAST,
+    "medium": cv2.DISOPTICAL_FLOW_PRESET_MEDIUM,
+}
+
+DEFAULT_DIS_PRESET = "medium"
+"""DIS 'medium': the densest, most accurate preset, ~1 ms per 112² pair here (measured.md)."""
+
+TVL1_FAST = {"nscales": 3, "warps": 3, "epsilon": 0.05}
+"""TV-L1 with fewer scales and warps: ~4.7 ms per 112² pair instead of 56 (measured.md)."""
+
+_KEY_PATTERN = re.compile(r"^[A-Za-z0-9._-]+$")
+
+
+def has_tvl1() -> bool:
+    """True when OpenCV has the contrib module ``cv2.optflow`` (and so TV-L1)."""
+    return hasattr(cv2, "optflow") and hasattr(cv2.optflow, "DualTVL1OpticalFlow_create")
+
+
+@dataclass(frozen=True)
+class FlowMethod:
+    """An OpenCV flow algorithm and its parameters; its ``tag`` is part of every cache key."""
+
+    name: str
+    params: dict[str, float | int | str] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if self.name not in ("dis", "tvl1"):
+            raise ValueError(f"flow method must be 'dis' or 'tvl1', got {self.name!r}")
+        if self.name == "dis" and self.params.get("preset") not in DIS_PRESETS:
+            raise ValueError(f"DIS preset must be one of {sorted(DIS_PRESETS)}, got {self.params}")
+        if self.name == "tvl1" and not has_tvl1():
+            raise ValueError("TV-L1 needs cv2.optflow (opencv-contrib-python-headless)")
+
+    @property
+    def tag(self) -> str:
+        """A short, file-name-safe name for the method and its exact parameters."""
+        text = json.dumps({"name": self.name, "params": self.params}, sort_keys=True)
+        return f"{self.name}-{hashlib.sha1(text.encode()).hexdigest()[:10]}"
+
+    def describe(self) -> str:
+        """The method and parameters in JSON, stored beside the flow it produced."""
+        return json.dumps({"name": self.name, "params": self.params}, sort_keys=True)
+
+    def create(self) -> cv2.DenseOpticalFlow:
+        """A fresh OpenCV flow object for these settings."""
+        if self.name == "dis":
+            return cv2.DISOpticalFlow_create(DIS_PRESETS[self.params["preset"]])
+        # opencv-contrib spells this keyword with three n's.
+        kwargs = {
+            "innnerIterations" if k == "inner_iterations" else k: v for k, v in self.params.items()
+        }
+        return cv2.optflow.DualTVL1OpticalFlow_create(**kwargs)
+
+
+def dis_method(preset: str = DEFAULT_DIS_PRESET) -> FlowMethod:
+    """DIS flow (always available in OpenCV) with one of its presets."""
+    return FlowMethod("dis", {"preset": preset})
+
+
+def tvl1_method(**params: float | int) -> FlowMethod:
+    """TV-L1 flow (needs opencv-contrib); defaults to ``TVL1_FAST``, overridable per keyword."""
+    return FlowMethod("tvl1", {**TVL1_FAST, **params})
+
+
+def default_method() -> FlowMethod:
+    """TV-L1 (the paper's flow) when ``cv2.optflow`` exists, else DIS 'medium'."""
+    return tvl1_method() if has_tvl1() else dis_method()
+
+
+def _gray(frames: np.ndarray) -> np.ndarray:
+    """uint8 grayscale (T, H, W) from RGB (T, H, W, 3) or grayscale frames."""
+    frames = np.asarray(frames)
+    if frames.dtype != np.uint8:
+        raise ValueError(f"flow needs uint8 frames, got {frames.dtype}")
+    if frames.ndim == 4 and frames.shape[-1] == 3:
+        return np.stack([cv2.cvtColor(f, cv2.COLOR_RGB2GRAY) for f in frames])
+    if frames.ndim == 3:
+        return frames
+    raise ValueError(f"flow needs frames shaped (T, H, W, 3) or (T, H, W), got {frames.shape}")
+
+
+def compute_flow(frames: np.ndarray, method: FlowMethod | None = None) -> np.ndarray:
+    """Flow between consecutive frames: float32 (T - 1, H, W, 2), clipped and scaled to [-1, 1]."""
+    gray = _gray(frames)
+    if len(gray) < 2:
+        raise ValueError(f"flow needs at least 2 frames, got {len(gray)}")
+    algorithm = (method or default_method()).create()
+    out = np.empty((len(gray) - 1, *gray.shape[1:], 2), np.float32)
+    for t in range(len(gray) - 1):
+        out[t] = algorithm.calc(gray[t], gray[t + 1], None)
+    np.clip(out, -FLOW_BOUND, FLOW_BOUND, out=out)
+    out /= FLOW_BOUND
+    return out
+
+
+def quantise_flow(flow: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Scaled flow (..., 2) in [-1, 1] to uint8 u and v images where 128 is zero."""
+    q = np.clip(np.rint(np.asarray(flow) * QUANT_SCALE + QUANT_ZERO), 0, 255).astype(np.uint8)
+    return q[..., 0], q[..., 1]
+
+
+def dequantise_flow(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """uint8 u and v images (128 is zero) to scaled float32 flow (..., 2)."""
+    if u.shape != v.shape:
+        raise ValueError(f"u and v flow differ in shape: {u.shape} vs {v.shape}")
+    q = np.stack([u, v], axis=-1).astype(np.float32)
+    return (q - QUANT_ZERO) / QUANT_SCALE
+
+
+def save_flow(path: str | os.PathLike, flow: np.ndarray, method: FlowMethod) -> Path:
+    """Write flow as an npz of uint8 ``u``, ``v`` plus the method, atomically."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    u, v = quantise_flow(flow)
+    handle, tmp_name = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=".npz", dir=path.parent)
+    try:
+        with os.fdopen(handle, "wb") as f:
+            np.savez_compressed(f, u=u, v=v, method=np.array(method.describe()))
+        os.replace(tmp_name, path)
+    except BaseException:
+        Path(tmp_name).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def load_flow(path: str | os.PathLike) -> tuple[np.ndarray, str]:
+    """Read a ``save_flow`` file: scaled float32 flow (T - 1, H, W, 2) and the method's JSON."""
+    path = Path(path)
+    if not path.is_file():
+        raise VideoError(f"flow {path}: file not found")
+    try:
+        with np.load(path) as data:
+            return dequantise_flow(data["u"], data["v"]), str(data["method"])
+    except (OSError, ValueError, KeyError, zipfile.BadZipFile, EOFError) as err:
+        raise VideoError(f"flow {path}: unreadable ({type(err).__name__}: {err})") from err
+
+
+class FlowCache:
+    """Computes flow once per (key, method) and serves it from ``root`` afterwards.
+
+    Files are ``root/{method.tag}/{key}.npz``: another method or parameter set never reads
+    flow computed with different settings.
+    """
+
+    def __init__(self, root: str | os.PathLike, method: FlowMethod | None = None) -> None:
+        self.root = Path(root)
+        self.method = method or default_method()
+        self.hits = 0
+        self.misses = 0
+
+    def path_for(self, key: str) -> Path:
+        """Where the flow for ``key`` lives; keys are letters, digits, '.', '_' and '-'."""
+        if not _KEY_PATTERN.match(key):
+            raise ValueError(f"flow cache key {key!r}: use only letters, digits, '.', '_', '-'")
+        return self.root / self.method.tag / f"{key}.npz"
+
+    def get(self, key: str, frames: np.ndarray | Callable[[], np.ndarray]) -> np.ndarray:
+        """Cached flow for ``key``, else computed from ``frames`` (an array or a loader), stored."""
+        path = self.path_for(key)
+        if path.is_file():
+            try:
+                flow, described = load_flow(path)
+            except VideoError:
+                flow, described = None, ""
+            if flow is not None and described == self.method.describe():
+                self.hits += 1
+                return flow
+        self.misses += 1
+        frames = frames() if callable(frames) else frames
+        flow = compute_flow(frames, self.method)
+        save_flow(path, flow, self.method)
+        # Return what a later hit returns: the quantised values, not the exact ones.
+        return dequantise_flow(*quantise_flow(flow))
+
+
+def read_flow_frames(
+    u_paths: Sequence[str | os.PathLike], v_paths: Sequence[str | os.PathLike]
+) -> np.ndarray:
+    """Read EPIC-style u/ and v/ grayscale JPEG pairs into scaled float32 flow (N, H, W, 2)."""
+    if len(u_paths) != len(v_paths):
+        raise ValueError(f"{len(u_paths)} u flow frames but {len(v_paths)} v flow frames")
+    if not u_paths:
+        raise ValueError("no flow frames to read")
+    us = np.stack([_read_gray(p) for p in u_paths])
+    vs = np.stack([_read_gray(p) for p in v_paths])
+    return dequantise_flow(us, vs)
+
+
+def _read_gray(path: str | os.PathLike) -> np.ndarray:
+    """One grayscale image, or VideoError naming the file."""
+    path = Path(path)
+    if not path.is_file():
+        raise VideoError(f"flow frame {path}: file not found")
+    image = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
+    if image is None:
+        raise VideoError(f"flow frame {path}: unreadable image")
+    return image
