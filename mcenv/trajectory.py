@@ -7,10 +7,15 @@ Nothing here knows the code a scripted motion declares, so a measured code can d
 
 from __future__ import annotations
 
+import os
+import zipfile
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 
 import numpy as np
+
+_ZIP_TIME = (1980, 1, 1, 0, 0, 0)
+"""A fixed timestamp for the npz members, so equal data gives equal bytes."""
 
 _ARRAY_SHAPES: dict[str, tuple[int, ...]] = {
     "active_pos": (3,),
@@ -76,17 +81,23 @@ class Trajectory:
         return self.dt * max(len(self) - 1, 0)
 
     def save(self, path: str | Path) -> None:
-        """Write the samples to an ``.npz`` (uncompressed, so bytes depend only on the data)."""
+        """Write the samples to an ``.npz``, atomically and byte-reproducibly (fixed zip times)."""
         arrays = {name: getattr(self, name) for name in _ARRAY_SHAPES}
-        np.savez(
-            path,
+        arrays.update(
             dt=np.float64(self.dt),
             active_name=np.str_(self.active_name),
             passive_name=np.str_(self.passive_name),
             meta_keys=np.array(list(self.meta), dtype=np.str_),
             meta_values=np.array(list(self.meta.values()), dtype=np.str_),
-            **arrays,
         )
+        path = Path(path)
+        tmp = path.with_name(path.name + ".tmp")
+        with zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_STORED) as zf:
+            for name, arr in arrays.items():
+                info = zipfile.ZipInfo(f"{name}.npy", date_time=_ZIP_TIME)
+                with zf.open(info, "w") as f:
+                    np.lib.format.write_array(f, np.asarray(arr), allow_pickle=False)
+        os.replace(tmp, path)
 
     @classmethod
     def load(cls, path: str | Path) -> Trajectory:
