@@ -10,6 +10,7 @@ scale every width (:data:`I3D_VARIANTS`, :func:`build_i3d`).
 
 from __future__ import annotations
 
+import math
 import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -161,8 +162,9 @@ class InceptionModule(nn.Module):
 
 
 def scale_width(channels: int, width: float) -> int:
-    """Channels times the width multiplier, rounded to a multiple of 8 (at least 8)."""
-    return max(CHANNEL_MULTIPLE, round(channels * width / CHANNEL_MULTIPLE) * CHANNEL_MULTIPLE)
+    """Channels times the width multiplier, to the nearest multiple of 8 (halves up, at least 8)."""
+    multiples = math.floor(channels * width / CHANNEL_MULTIPLE + 0.5)
+    return max(CHANNEL_MULTIPLE, multiples * CHANNEL_MULTIPLE)
 
 
 class InceptionI3d(nn.Module):
