@@ -1,0 +1,574 @@
+"""Measure the motion code of an executed trajectory from physics, never from a declared label.
+
+Each component has a small pure function ``measure_<component>(traj) -> (class index, evidence)``;
+:func:`measure_code` runs all five and returns the code with the evidence behind every decision,
+so a disagreement with a scripted motion's declared code can be traced to a number.
+
+Thresholds are module constants; each carries the reason for its value. The env's scripted motions
+are designed against these definitions (``mcenv check-labels`` verifies they agree).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from scipy.ndimage import uniform_filter1d
+
+from mcenv.taxonomy import COMPONENT_VALUES, COMPONENTS, MotionCode
+from mcenv.trajectory import Trajectory
+
+# --- input checks -------------------------------------------------------------------------------
+QUAT_NORM_TOLERANCE = 1e-3
+"""|1 - |q|| above this is a non-unit quaternion: MuJoCo keeps quaternions normalised to ~1e-9 and
+float32 storage rounds to ~1e-7, so 1e-3 only catches quaternions that were never normalised."""
+
+# --- interaction ----------------------------------------------------------------------------------
+MIN_CONTACT_STEPS = 2
+"""Contact on fewer samples is a single glancing touch (one control step of a brush)."""
+
+SOFT_PENETRATION = 0.005
+"""Metres. Rigid MuJoCo contacts penetrate ~1-2 mm (soft constraint), so deeper than 5 mm means the
+active unit is admitted into the passive object (a blade in the loaf, a spoon in the contents)."""
+
+SOFT_DEFORMATION = 0.05
+"""Fraction of the object's size. A flex at rest settles within ~0.2% of its rest shape and a hand
+press compresses it ~40% (mujoco-notes.md), so 5% is a real shape change; rigid bodies report 0."""
+
+CONTINUOUS_MIN_FRACTION = 0.6
+"""Contact, once made, must hold on at least 60% of the remaining samples ("most of the
+manipulation"): a held grasp or a wipe stays in contact; a press or a tap leaves soon."""
+
+CONTINUOUS_MIN_RUN_FRACTION = 0.5
+"""The longest unbroken contact run must cover half of the span from first contact to the end, so
+many short taps that add up to a large fraction are still discontinuous."""
+
+CONTACT_GAP_STEPS = 1
+"""A contact run survives gaps of this many samples: a sliding contact can drop out of the contact
+list for one step while it re-forms; a lift-off in a tap lasts several control steps."""
+
+# --- recurrence -----------------------------------------------------------------------------------
+SMOOTH_SECONDS = 0.05
+"""Moving-average window before reversals are sought: removes step-to-step physics jitter while
+staying under a sixth of the period of a 3 Hz shake, the fastest repetition a script makes."""
+
+CYCLE_MIN_SWING = 0.01
+"""Metres peak to peak. A swing smaller than 1 cm is jitter or lag of the hand, not a repetition.
+It is below PRISMATIC_MIN_EXTENT on purpose: a small vibration in place repeats (cyclical) without
+spanning a significant translation axis, which makes codes like 1-00-00 reachable."""
+
+CYCLE_MIN_SWING_ANGLE = 0.1
+"""Radians peak to peak (~6 degrees), for the same reason as CYCLE_MIN_SWING: above the wobble of
+a held tool, below REVOLUTE_MIN_EXTENT."""
+
+REVERSAL_HYSTERESIS = 0.5
+"""A reversal is counted when the projection retraces this fraction of the minimum swing
+(5 mm, 0.05 rad): proportional to the smallest amplitude that counts, so noise never reverses."""
+
+SAME_PLACE_FRACTION = 0.5
+"""Two swings belong to one repeated path when the second returns to within half a swing of where
+the first started (in full 3-D, not only along the axis). Pick then place goes down twice at two
+places a carry apart, so it does not chain into a cycle."""
+
+CYCLICAL_MIN_CYCLES = 1.75
+"""Two full back-and-forth cycles, less a quarter for the end swings that smoothing or lag cut
+short; 1.5 (there, back, there) and one there-and-back (press and retract) stay acyclical."""
+
+# --- prismatic / revolute DOF ---------------------------------------------------------------------
+PRISMATIC_MIN_EXTENT = 0.02
+"""Metres, max - min of the positions along a principal axis. Hand jitter and contact lag are
+millimetres; every scripted translation is several centimetres."""
+
+PRISMATIC_MIN_FRACTION = 0.25
+"""A secondary axis counts when it spans at least a quarter of the largest extent: a 30 cm push
+that drifts 3 cm sideways is one axis; a pick that lifts 10 cm and carries 30 cm is two."""
+
+REVOLUTE_MIN_EXTENT = 0.2
+"""Radians (~11 degrees) along a principal axis of the rotation-vector path: above the wobble of a
+held object, below the smallest scripted rotation (a knob or a flip turns tens of degrees)."""
+
+REVOLUTE_MIN_FRACTION = 0.25
+"""As PRISMATIC_MIN_FRACTION, for rotation: a 180 degree flip with some tilt is one axis."""
+
+# --- passive motion -------------------------------------------------------------------------------
+PASSIVE_ANGLE_LENGTH = 0.05
+"""Metres per radian: turns rotation into a displacement, the radius of a typical kitchen object
+(a 10 cm cup or knob rotated by 1 rad moves its rim 5 cm)."""
+
+PASSIVE_STILL_SPEED = 0.005
+"""Metres per second (of the combined motion). Slower per-step motion counts as still: a resting
+body creeps micrometres per second, and the slowest passive motion a script makes (a door, a
+drawer, a knob, a button) moves centimetres per second."""
+
+PASSIVE_MIN_OWN = 0.003
+"""Metres summed over the episode: the passive object's own motion must add up to more than 3 mm,
+below a button's stroke (the smallest passive motion a script makes) and above contact jitter."""
+
+PASSIVE_MIN_FRACTION = 0.2
+"""Own motion must be at least a fifth of the world motion: a carried or shaken cup lags its weld
+by millimetres while travelling decimetres (a few percent); a button springing back is ~half."""
+
+
+class InvalidTrajectory(ValueError):
+    """Raised for a trajectory the labeller cannot measure (empty, NaN, non-unit quaternions)."""
+
+
+# --- quaternion helpers (w, x, y, z) ------------------------------------------------------------
+
+
+_TINY_ANGLE = 1e-9
+"""Radians below which a rotation has no defined axis (float64 round-off of a unit quaternion)."""
+
+
+def _qmul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Hamilton product of quaternion arrays (..., 4)."""
+    aw, ax, ay, az = np.moveaxis(a, -1, 0)
+    bw, bx, by, bz = np.moveaxis(b, -1, 0)
+    return np.stack(
+        [
+            aw * bw - ax * bx - ay * by - az * bz,
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+        ],
+        axis=-1,
+    )
+
+
+def _qconj(q: np.ndarray) -> np.ndarray:
+    """Conjugate (the inverse of a unit quaternion)."""
+    return q * np.array([1.0, -1.0, -1.0, -1.0])
+
+
+def _qlog(q: np.ndarray) -> np.ndarray:
+    """Rotation vectors (..., 3) of unit quaternions, taking the shorter way round (angle <= pi)."""
+    q = np.where(q[..., :1] < 0, -q, q)
+    v = q[..., 1:]
+    s = np.linalg.norm(v, axis=-1, keepdims=True)
+    angle = 2.0 * np.arctan2(s, q[..., :1])
+    scale = np.where(s > 1e-12, angle / np.maximum(s, 1e-12), 2.0)
+    return v * scale
+
+
+def _qangle(q: np.ndarray) -> np.ndarray:
+    """Rotation angle in [0, pi] of unit quaternions (..., 4)."""
+    return 2.0 * np.arctan2(np.linalg.norm(q[..., 1:], axis=-1), np.abs(q[..., 0]))
+
+
+def _qrotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Rotate vectors v (..., 3) by unit quaternions q (..., 4)."""
+    w = q[..., :1]
+    u = q[..., 1:]
+    t = 2.0 * np.cross(u, v)
+    return v + w * t + np.cross(u, t)
+
+
+def rotation_path(quats: np.ndarray) -> np.ndarray:
+    """Rotation vectors (T, 3) of q_t q_0^-1 (world frame, from the first orientation), unwrapped.
+
+    The log map alone jumps at 180 degrees (the axis flips and the angle restarts); each sample
+    here takes, of the equivalent vectors axis * (angle + 2 pi k), the one nearest the previous
+    sample, so a rotation about one fixed axis stays on one straight line whatever the angle. It is
+    a function of the orientation (unlike summed increments, which drift under a coning wrist), so
+    a repeated orientation returns to the same point and recurrence can see it.
+    """
+    quats = np.asarray(quats, dtype=np.float64)
+    logs = _qlog(_qmul(quats, _qconj(quats[:1]))) if len(quats) else np.zeros((0, 3))
+    path = np.zeros_like(logs)
+    prev = np.zeros(3)
+    for t, r in enumerate(logs):
+        angle = float(np.linalg.norm(r))
+        if angle > _TINY_ANGLE:
+            axis = r / angle
+        elif np.linalg.norm(prev) > _TINY_ANGLE:
+            axis, angle = prev / np.linalg.norm(prev), 0.0
+        else:
+            path[t] = r
+            prev = r
+            continue
+        k = round((float(prev @ axis) - angle) / (2.0 * np.pi))
+        path[t] = axis * (angle + 2.0 * np.pi * k)
+        prev = path[t]
+    return path
+
+
+# --- input validation -----------------------------------------------------------------------------
+
+
+def check_trajectory(traj: Trajectory) -> None:
+    """Raise InvalidTrajectory naming the field and sample when the labeller cannot measure it."""
+    if len(traj) == 0:
+        raise InvalidTrajectory("trajectory is empty: the labeller needs at least one sample")
+    for name in ("active_pos", "active_quat", "passive_pos", "passive_quat"):
+        arr = np.asarray(getattr(traj, name), dtype=np.float64)
+        bad = np.flatnonzero(~np.isfinite(arr).all(axis=-1))
+        if bad.size:
+            raise InvalidTrajectory(f"trajectory field {name}: NaN or inf at sample {int(bad[0])}")
+    for name in ("penetration", "deformation"):
+        arr = np.asarray(getattr(traj, name), dtype=np.float64)
+        bad = np.flatnonzero(~np.isfinite(arr))
+        if bad.size:
+            raise InvalidTrajectory(f"trajectory field {name}: NaN or inf at sample {int(bad[0])}")
+        neg = np.flatnonzero(arr < 0)
+        if neg.size:
+            raise InvalidTrajectory(
+                f"trajectory field {name}: {arr[neg[0]]:.4g} at sample {int(neg[0])} is negative; "
+                "it must be a depth or a shape change >= 0 (MuJoCo's contact dist is negative "
+                "inside: record -dist, clipped at 0)"
+            )
+    for name in ("active_quat", "passive_quat"):
+        norms = np.linalg.norm(np.asarray(getattr(traj, name), dtype=np.float64), axis=-1)
+        bad = np.flatnonzero(np.abs(norms - 1.0) > QUAT_NORM_TOLERANCE)
+        if bad.size:
+            raise InvalidTrajectory(
+                f"trajectory field {name}: quaternion at sample {int(bad[0])} has norm "
+                f"{norms[bad[0]]:.6g}, not a unit quaternion (w, x, y, z)"
+            )
+    pieces = np.asarray(traj.pieces)
+    bad = np.flatnonzero(pieces < 1)
+    if bad.size:
+        raise InvalidTrajectory(
+            f"trajectory field pieces: {int(pieces[bad[0]])} at sample {int(bad[0])}; "
+            "an object is in at least 1 piece"
+        )
+
+
+# --- interaction ----------------------------------------------------------------------------------
+
+
+def _longest_run(mask: np.ndarray, gap: int) -> int:
+    """Length of the longest run of True, bridging gaps of at most ``gap`` False samples."""
+    best = run = 0
+    misses = 0
+    for value in mask:
+        if value:
+            run += misses + 1
+            misses = 0
+            best = max(best, run)
+        elif run and misses < gap:
+            misses += 1
+        else:
+            run = misses = 0
+    return best
+
+
+def measure_interaction(traj: Trajectory) -> tuple[int, dict[str, Any]]:
+    """Contact, engagement (rigid/soft) and duration (discontinuous/continuous) -> index 0..4."""
+    contact = np.asarray(traj.contact, dtype=bool)
+    n = len(contact)
+    steps = int(contact.sum())
+    touched = steps >= MIN_CONTACT_STEPS
+    first = int(np.argmax(contact)) if contact.any() else n
+    after = contact[first:]
+    span = max(len(after), 1)
+    after_fraction = float(after.sum() / span) if after.size else 0.0
+    run = _longest_run(after, CONTACT_GAP_STEPS)
+    run_fraction = float(run / span) if after.size else 0.0
+    max_pen = float(np.max(traj.penetration))
+    max_def = float(np.max(traj.deformation))
+    pieces = np.asarray(traj.pieces)
+    pieces_start, pieces_max = int(pieces[0]), int(pieces.max())
+    soft_by = [
+        name
+        for name, hit in (
+            ("penetration", max_pen > SOFT_PENETRATION),
+            ("deformation", max_def > SOFT_DEFORMATION),
+            ("pieces", pieces_max > pieces_start),
+        )
+        if hit
+    ]
+    soft = bool(soft_by)
+    continuous = (
+        after_fraction >= CONTINUOUS_MIN_FRACTION and run_fraction >= CONTINUOUS_MIN_RUN_FRACTION
+    )
+    index = 0 if not touched else 1 + 2 * int(soft) + int(continuous)
+    evidence = {
+        "contact_steps": steps,
+        "samples": n,
+        "contact": touched,
+        "first_contact_step": first if contact.any() else -1,
+        "contact_fraction_after_first": after_fraction,
+        "longest_run_steps": run,
+        "longest_run_fraction": run_fraction,
+        "continuous": bool(touched and continuous),
+        "max_penetration_m": max_pen,
+        "max_deformation": max_def,
+        "pieces_start": pieces_start,
+        "pieces_max": pieces_max,
+        "soft": bool(touched and soft),
+        "soft_by": soft_by if touched else [],
+    }
+    return index, evidence
+
+
+# --- recurrence -----------------------------------------------------------------------------------
+
+
+def _smooth(path: np.ndarray, dt: float) -> np.ndarray:
+    """Moving average over SMOOTH_SECONDS (at least one sample), edges held."""
+    window = max(1, int(round(SMOOTH_SECONDS / dt)))
+    if window <= 1 or len(path) < 2:
+        return path
+    return uniform_filter1d(path, size=window, axis=0, mode="nearest")
+
+
+def _turning_points(s: np.ndarray, hysteresis: float) -> list[int]:
+    """Indices where the 1-D signal reverses after moving at least ``hysteresis`` each way."""
+    points: list[int] = []
+    direction = 0
+    extreme = 0
+    for i in range(1, len(s)):
+        x = s[i]
+        if direction == 0:
+            if abs(x - s[0]) >= hysteresis:
+                direction = 1 if x > s[0] else -1
+                extreme = i
+        elif direction > 0:
+            if x > s[extreme]:
+                extreme = i
+            elif s[extreme] - x >= hysteresis:
+                points.append(extreme)
+                direction, extreme = -1, i
+        else:
+            if x < s[extreme]:
+                extreme = i
+            elif x - s[extreme] >= hysteresis:
+                points.append(extreme)
+                direction, extreme = 1, i
+    return points
+
+
+def _axis_cycles(path: np.ndarray, s: np.ndarray, min_swing: float) -> tuple[float, int]:
+    """Cycles of the longest repeated back-and-forth along projection ``s`` of ``path``.
+
+    Swings run between turning points (the first and last from the ends of the path). A run is a
+    chain of interior swings, each at least ``min_swing``, each returning to where the swing
+    before it started (SAME_PLACE_FRACTION). Cycles = the run's travel, plus the end swings capped
+    at its median swing, over two median swings. Returns (cycles, reversals).
+    """
+    turns = _turning_points(s, REVERSAL_HYSTERESIS * min_swing)
+    points = [0, *turns, len(s) - 1]
+    amps = np.abs(np.diff(s[points]))
+    n = len(amps) - 1
+    ok = [amps[j] >= min_swing for j in range(len(amps))]
+    best = 0.0
+    j = 1
+    while j < n:
+        if not ok[j]:
+            j += 1
+            continue
+        start = j
+        while (
+            j + 1 < n
+            and ok[j + 1]
+            and np.linalg.norm(path[points[j + 2]] - path[points[j]])
+            <= SAME_PLACE_FRACTION * max(amps[j], amps[j + 1])
+        ):
+            j += 1
+        run = amps[start : j + 1]
+        median = float(np.median(run))
+        travel = float(run.sum())
+        if start == 1:
+            travel += min(float(amps[0]), median)
+        if j == n - 1:
+            travel += min(float(amps[n]), median)
+        best = max(best, travel / (2.0 * median))
+        j += 1
+    if best == 0.0:
+        best = min(0.5 * sum(ok), 1.0)
+    return best, len(turns)
+
+
+def _path_cycles(path: np.ndarray, dt: float, min_swing: float) -> dict[str, Any]:
+    """Most cycles along any principal axis of a (T, 3) path, after light smoothing."""
+    smooth = _smooth(path, dt)
+    centred = smooth - smooth.mean(axis=0)
+    if len(path) < 3 or not np.any(centred):
+        return {"cycles": 0.0, "reversals": 0, "axis": -1}
+    _, _, vt = np.linalg.svd(centred, full_matrices=False)
+    best = {"cycles": 0.0, "reversals": 0, "axis": -1}
+    for k, axis in enumerate(vt):
+        cycles, reversals = _axis_cycles(smooth, centred @ axis, min_swing)
+        if cycles > best["cycles"]:
+            best = {"cycles": float(cycles), "reversals": int(reversals), "axis": k}
+    return best
+
+
+def measure_recurrence(traj: Trajectory) -> tuple[int, dict[str, Any]]:
+    """Cyclical (1) when the translation or the rotation path repeats >= CYCLICAL_MIN_CYCLES."""
+    pos = np.asarray(traj.active_pos, dtype=np.float64)
+    rot = rotation_path(traj.active_quat)
+    trans = _path_cycles(pos, traj.dt, CYCLE_MIN_SWING)
+    turn = _path_cycles(rot, traj.dt, CYCLE_MIN_SWING_ANGLE)
+    cyclical = max(trans["cycles"], turn["cycles"]) >= CYCLICAL_MIN_CYCLES
+    evidence = {
+        "translation_cycles": trans["cycles"],
+        "translation_reversals": trans["reversals"],
+        "rotation_cycles": turn["cycles"],
+        "rotation_reversals": turn["reversals"],
+        "min_cycles": CYCLICAL_MIN_CYCLES,
+        "cyclical": bool(cyclical),
+    }
+    return int(cyclical), evidence
+
+
+# --- prismatic / revolute -------------------------------------------------------------------------
+
+
+def principal_extents(path: np.ndarray) -> np.ndarray:
+    """Max - min of the path's projections on its principal axes, largest first (3 values)."""
+    path = np.asarray(path, dtype=np.float64)
+    centred = path - path.mean(axis=0)
+    if len(path) < 2 or not np.any(centred):
+        return np.zeros(path.shape[1])
+    _, _, vt = np.linalg.svd(centred, full_matrices=False)
+    proj = centred @ vt.T
+    extents = np.zeros(path.shape[1])
+    extents[: proj.shape[1]] = np.ptp(proj, axis=0)
+    return np.sort(extents)[::-1]
+
+
+def _count_axes(extents: np.ndarray, minimum: float, fraction: float) -> int:
+    """Axes whose extent is at least ``minimum`` and ``fraction`` of the largest."""
+    largest = float(extents[0]) if extents.size else 0.0
+    return int(np.sum((extents >= minimum) & (extents >= fraction * largest)))
+
+
+def _dof_index(axes: int) -> int:
+    """0 axes -> 00 (index 0), 1 -> 01 (1), 2 or 3 -> 11 (2)."""
+    return min(axes, 2)
+
+
+def measure_prismatic(traj: Trajectory) -> tuple[int, dict[str, Any]]:
+    """Translation DOF from the principal extents of the active unit's positions."""
+    extents = principal_extents(traj.active_pos)
+    axes = _count_axes(extents, PRISMATIC_MIN_EXTENT, PRISMATIC_MIN_FRACTION)
+    evidence = {
+        "extents_m": [float(e) for e in extents],
+        "axes": axes,
+        "min_extent_m": PRISMATIC_MIN_EXTENT,
+        "min_fraction": PRISMATIC_MIN_FRACTION,
+    }
+    return _dof_index(axes), evidence
+
+
+def measure_revolute(traj: Trajectory) -> tuple[int, dict[str, Any]]:
+    """Rotation DOF from the principal extents of the accumulated rotation-vector path."""
+    path = rotation_path(traj.active_quat)
+    extents = principal_extents(path)
+    axes = _count_axes(extents, REVOLUTE_MIN_EXTENT, REVOLUTE_MIN_FRACTION)
+    travelled = float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum()) if len(path) > 1 else 0.0
+    evidence = {
+        "extents_rad": [float(e) for e in extents],
+        "axes": axes,
+        "angle_travelled_rad": travelled,
+        "min_extent_rad": REVOLUTE_MIN_EXTENT,
+        "min_fraction": REVOLUTE_MIN_FRACTION,
+    }
+    return _dof_index(axes), evidence
+
+
+# --- passive motion -------------------------------------------------------------------------------
+
+
+def _step_motion(centres: np.ndarray, quats: np.ndarray) -> np.ndarray:
+    """Per-step |d centre| + L |d angle| (T-1,) of a pose sequence."""
+    if len(centres) < 2:
+        return np.zeros(0)
+    moved = np.linalg.norm(np.diff(centres, axis=0), axis=1)
+    turned = _qangle(_qmul(quats[1:], _qconj(quats[:-1])))
+    return moved + PASSIVE_ANGLE_LENGTH * turned
+
+
+def measure_passive(traj: Trajectory) -> tuple[int, dict[str, Any]]:
+    """1 when the passive object moves in the world and not rigidly with the active unit."""
+    pa = np.asarray(traj.active_pos, dtype=np.float64)
+    qa = np.asarray(traj.active_quat, dtype=np.float64)
+    pp = np.asarray(traj.passive_pos, dtype=np.float64)
+    qp = np.asarray(traj.passive_quat, dtype=np.float64)
+    world = _step_motion(pp, qp)
+    inv = _qconj(qa)
+    relative = _step_motion(_qrotate(inv, pp - pa), _qmul(inv, qp))
+    still = PASSIVE_STILL_SPEED * traj.dt
+    world = np.where(world < still, 0.0, world)
+    own = np.minimum(world, relative)
+    own = np.where(own < still, 0.0, own)
+    world_sum, own_sum = float(world.sum()), float(own.sum())
+    fraction = own_sum / world_sum if world_sum > 0 else 0.0
+    moves = own_sum >= PASSIVE_MIN_OWN and fraction >= PASSIVE_MIN_FRACTION
+    evidence = {
+        "own_motion_m": own_sum,
+        "world_motion_m": world_sum,
+        "own_fraction": fraction,
+        "relative_motion_m": float(relative.sum()),
+        "net_displacement_m": float(np.linalg.norm(pp[-1] - pp[0])),
+        "min_own_m": PASSIVE_MIN_OWN,
+        "min_fraction": PASSIVE_MIN_FRACTION,
+    }
+    return int(moves), evidence
+
+
+# --- the whole code -------------------------------------------------------------------------------
+
+_MEASURES = (
+    measure_interaction,
+    measure_recurrence,
+    measure_prismatic,
+    measure_revolute,
+    measure_passive,
+)
+
+
+def measure_code(traj: Trajectory) -> tuple[MotionCode, dict[str, Any]]:
+    """The code the trajectory executed, with the JSON-serialisable evidence for each component."""
+    check_trajectory(traj)
+    indices: list[int] = []
+    evidence: dict[str, Any] = {}
+    for name, measure in zip(COMPONENTS, _MEASURES, strict=True):
+        index, ev = measure(traj)
+        indices.append(index)
+        evidence[name] = {"value": COMPONENT_VALUES[COMPONENTS.index(name)][index], **ev}
+    code = MotionCode.from_components(*indices)
+    evidence["code"] = str(code)
+    return code, evidence
+
+
+def code_reward(target: MotionCode | str, executed: MotionCode | str) -> float:
+    """Episode reward 1 - hamming/9: 1.0 for the target code, 0.0 when all nine bits differ.
+
+    Each wrong bit costs the same 1/9, so a policy gets credit for every component it gets right.
+    """
+    target, executed = MotionCode.parse(target), MotionCode.parse(executed)
+    return 1.0 - target.hamming(executed) / MotionCode.LENGTH
+
+
+def _fmt(values: list[float], unit: str) -> str:
+    """Comma-separated values with three decimals and a unit."""
+    return ", ".join(f"{v:.3f}" for v in values) + f" {unit}"
+
+
+def format_evidence(evidence: dict[str, Any]) -> str:
+    """The evidence as one readable line per component, for printing next to a code."""
+    i, r = evidence["interaction"], evidence["recurrence"]
+    p, v, s = evidence["prismatic"], evidence["revolute"], evidence["passive"]
+    lines = [
+        f"code         {evidence['code']}",
+        f"interaction  {i['value']:<4} contact on {i['contact_steps']}/{i['samples']} samples "
+        f"(need {MIN_CONTACT_STEPS}); after first contact {i['contact_fraction_after_first']:.2f} "
+        f"in contact, longest run {i['longest_run_fraction']:.2f}; max penetration "
+        f"{1000 * i['max_penetration_m']:.1f} mm, max deformation {i['max_deformation']:.3f}, "
+        f"pieces {i['pieces_start']} -> {i['pieces_max']}"
+        + (f"; soft by {', '.join(i['soft_by'])}" if i["soft_by"] else ""),
+        f"recurrence   {r['value']:<4} translation {r['translation_cycles']:.2f} cycles "
+        f"({r['translation_reversals']} reversals), rotation {r['rotation_cycles']:.2f} cycles "
+        f"({r['rotation_reversals']} reversals); cyclical from {r['min_cycles']}",
+        f"prismatic    {p['value']:<4} principal extents {_fmt(p['extents_m'], 'm')}: "
+        f"{p['axes']} axes (>= {p['min_extent_m']} m and {p['min_fraction']:.0%} of the largest)",
+        f"revolute     {v['value']:<4} principal extents {_fmt(v['extents_rad'], 'rad')}: "
+        f"{v['axes']} axes (>= {v['min_extent_rad']} rad and {v['min_fraction']:.0%} of the "
+        f"largest); turned {v['angle_travelled_rad']:.2f} rad in all",
+        f"passive      {s['value']:<4} own motion {s['own_motion_m']:.4f} m of "
+        f"{s['world_motion_m']:.4f} m in the world ({s['own_fraction']:.0%}; need >= "
+        f"{s['min_own_m']} m and {s['min_fraction']:.0%})",
+    ]
+    return "\n".join(lines)

@@ -1,0 +1,488 @@
+"""The labeller on synthetic trajectories: every value of every component, and all 180 codes."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from mcenv.labeller import (
+    InvalidTrajectory,
+    code_reward,
+    format_evidence,
+    measure_code,
+    measure_interaction,
+    measure_passive,
+    measure_prismatic,
+    measure_recurrence,
+    measure_revolute,
+    rotation_path,
+)
+from mcenv.taxonomy import NUM_CLASSES, MotionCode
+from mcenv.trajectory import Trajectory
+
+DT = 0.02
+N = 200
+IDENTITY = np.array([1.0, 0.0, 0.0, 0.0])
+X, Y, Z = np.eye(3)
+
+
+def phase(n: int = N) -> np.ndarray:
+    """Time from 0 to 1 over n samples."""
+    return np.linspace(0.0, 1.0, n)
+
+
+def make(
+    pos=None,
+    quat=None,
+    ppos=None,
+    pquat=None,
+    contact=None,
+    penetration=None,
+    deformation=None,
+    pieces=None,
+    n: int = N,
+) -> Trajectory:
+    """A trajectory with a still hand at the origin and a still object beside it unless given."""
+    return Trajectory(
+        dt=DT,
+        active_pos=np.zeros((n, 3)) if pos is None else pos,
+        active_quat=np.tile(IDENTITY, (n, 1)) if quat is None else quat,
+        passive_pos=np.tile([0.1, 0.0, 0.0], (n, 1)) if ppos is None else ppos,
+        passive_quat=np.tile(IDENTITY, (n, 1)) if pquat is None else pquat,
+        contact=np.zeros(n, bool) if contact is None else contact,
+        penetration=np.zeros(n) if penetration is None else penetration,
+        deformation=np.zeros(n) if deformation is None else deformation,
+        pieces=np.ones(n, np.int32) if pieces is None else pieces,
+    )
+
+
+def line(length: float, axis=X, n: int = N) -> np.ndarray:
+    """A straight slide of ``length`` metres."""
+    return np.outer(phase(n) * length, axis)
+
+
+def there_and_back(amp: float, cycles: float, axis=X, n: int = N) -> np.ndarray:
+    """Out and back ``cycles`` times from the start: 0 -> amp -> 0 per cycle."""
+    s = amp * 0.5 * (1.0 - np.cos(2 * np.pi * cycles * phase(n)))
+    return np.outer(s, axis)
+
+
+def circle(radius: float, turns: float, n: int = N) -> np.ndarray:
+    """A circle in the horizontal plane, starting on the +x side."""
+    a = 2 * np.pi * turns * phase(n)
+    return np.stack([radius * np.cos(a), radius * np.sin(a), np.zeros(n)], axis=1)
+
+
+def about(axis, angles: np.ndarray) -> np.ndarray:
+    """Quaternions (w, x, y, z) for rotations by ``angles`` about a fixed unit ``axis``."""
+    axis = np.asarray(axis, float) / np.linalg.norm(axis)
+    half = 0.5 * np.asarray(angles)[:, None]
+    return np.concatenate([np.cos(half), np.sin(half) * axis], axis=1)
+
+
+def qmul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise Hamilton product (the test's own, independent of the labeller's)."""
+    w1, x1, y1, z1 = a.T
+    w2, x2, y2, z2 = b.T
+    return np.stack(
+        [
+            w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
+            w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+            w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
+            w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
+        ],
+        axis=1,
+    )
+
+
+def two_axis_turn(angle: float, n: int = N) -> np.ndarray:
+    """Turn about x for the first half, then about y for the second."""
+    t = phase(n)
+    ax = about(X, angle * np.clip(2 * t, 0, 1))
+    ay = about(Y, angle * np.clip(2 * t - 1, 0, 1))
+    return qmul(ay, ax)
+
+
+def wrist_circles(angle: float, turns: float, n: int = N) -> np.ndarray:
+    """The tool tilts by ``angle`` and the tilt direction goes round (rotation about two axes)."""
+    a = 2 * np.pi * turns * phase(n)
+    tilt = np.stack([np.cos(a), np.sin(a), np.zeros(n)], axis=1)
+    half = 0.5 * angle
+    return np.concatenate([np.full((n, 1), np.cos(half)), np.sin(half) * tilt], axis=1)
+
+
+def contact_window(start: int, stop: int, n: int = N) -> np.ndarray:
+    """Contact on samples [start, stop)."""
+    mask = np.zeros(n, bool)
+    mask[start:stop] = True
+    return mask
+
+
+def code_of(traj: Trajectory) -> str:
+    return str(measure_code(traj)[0])
+
+
+# --- prismatic ------------------------------------------------------------------------------------
+
+
+def test_still_hand_has_no_translation():
+    assert measure_prismatic(make())[0] == 0
+
+
+def test_one_axis_slide_is_prismatic_01():
+    index, ev = measure_prismatic(make(pos=line(0.2, axis=[1, 1, 0] / np.sqrt(2))))
+    assert index == 1
+    assert ev["extents_m"][0] == pytest.approx(0.2, abs=1e-6)
+
+
+def test_slide_with_small_sideways_drift_is_still_one_axis():
+    pos = line(0.3) + np.outer(np.sin(np.pi * phase()), Y) * 0.03
+    assert measure_prismatic(make(pos=pos))[0] == 1
+
+
+def test_circle_in_a_plane_is_prismatic_11():
+    assert measure_prismatic(make(pos=circle(0.05, 1.0)))[0] == 2
+
+
+def test_millimetre_jitter_is_no_translation():
+    rng = np.random.default_rng(0)
+    assert measure_prismatic(make(pos=rng.normal(0, 0.001, (N, 3))))[0] == 0
+
+
+# --- revolute -------------------------------------------------------------------------------------
+
+
+def test_no_rotation_is_revolute_00():
+    assert measure_revolute(make(pos=line(0.2)))[0] == 0
+
+
+def test_rotation_about_one_axis_is_revolute_01():
+    assert measure_revolute(make(quat=about([0, 1, 1], np.pi / 2 * phase())))[0] == 1
+
+
+def test_full_turn_about_one_axis_is_still_one_axis():
+    index, ev = measure_revolute(make(quat=about(Z, 2 * np.pi * phase())))
+    assert index == 1
+    assert ev["extents_rad"][0] == pytest.approx(2 * np.pi, rel=1e-3)
+    assert ev["extents_rad"][1] < 1e-6
+
+
+def test_rotation_about_two_axes_is_revolute_11():
+    assert measure_revolute(make(quat=two_axis_turn(np.pi / 2)))[0] == 2
+
+
+def test_rotation_path_of_a_fixed_axis_is_a_straight_line():
+    path = rotation_path(about(Z, 3 * np.pi * phase()))
+    assert np.allclose(path[:, :2], 0) and path[-1, 2] == pytest.approx(3 * np.pi)
+
+
+def test_rotation_path_returns_to_the_same_point_for_the_same_orientation():
+    path = rotation_path(wrist_circles(0.5, 2, n=201))
+    assert np.allclose(path[:100], path[100:200], atol=1e-9)
+    assert np.linalg.norm(path[50]) > 0.5
+
+
+# --- recurrence -----------------------------------------------------------------------------------
+
+
+def test_two_back_and_forth_cycles_are_recurrent():
+    index, ev = measure_recurrence(make(pos=there_and_back(0.06, 2)))
+    assert index == 1
+    assert ev["translation_cycles"] == pytest.approx(2.0, abs=0.15)
+
+
+def test_one_there_and_back_is_not_recurrent():
+    assert measure_recurrence(make(pos=there_and_back(0.1, 1)))[0] == 0
+
+
+def test_there_back_there_is_not_recurrent():
+    assert measure_recurrence(make(pos=there_and_back(0.06, 1.5)))[0] == 0
+
+
+def test_press_then_retract_after_an_approach_is_not_recurrent():
+    s = np.concatenate([np.linspace(0.2, 0.0, 80), np.zeros(40), np.linspace(0.0, 0.2, 80)])
+    assert measure_recurrence(make(pos=np.outer(s, Z)))[0] == 0
+
+
+def test_pick_then_place_is_not_recurrent():
+    legs = [((0, 0, 0.1), (0, 0, 0)), ((0, 0, 0), (0, 0, 0.1)), ((0, 0, 0.1), (0.3, 0, 0.1))]
+    legs += [((0.3, 0, 0.1), (0.3, 0, 0)), ((0.3, 0, 0), (0.3, 0, 0.1))]
+    pos = np.concatenate([np.linspace(a, b, 40) for a, b in legs])
+    assert measure_recurrence(make(pos=pos))[0] == 0
+    assert measure_prismatic(make(pos=pos))[0] == 2
+
+
+def test_stirring_circles_after_an_approach_are_recurrent():
+    approach = np.linspace((0.05, 0, 0.3), (0.05, 0, 0), 60)
+    pos = np.concatenate([approach, circle(0.05, 3, n=140)])
+    assert measure_recurrence(make(pos=pos))[0] == 1
+
+
+def test_shaking_rotation_is_recurrent():
+    quat = about(X, 0.5 * np.sin(2 * np.pi * 3 * phase()))
+    index, ev = measure_recurrence(make(quat=quat))
+    assert index == 1 and ev["rotation_cycles"] >= 2.5
+
+
+def test_noisy_still_hand_is_not_recurrent():
+    rng = np.random.default_rng(1)
+    assert measure_recurrence(make(pos=rng.normal(0, 0.001, (N, 3))))[0] == 0
+
+
+# --- passive --------------------------------------------------------------------------------------
+
+
+def test_still_object_is_passive_0():
+    assert measure_passive(make(pos=circle(0.1, 1)))[0] == 0
+
+
+def test_carried_cup_is_passive_0():
+    hand = line(0.3) + there_and_back(0.1, 1, axis=Z)
+    quat = about(Y, 0.6 * phase())
+    offset = np.array([0.0, 0.0, -0.05])
+    cup = hand + np.array([_rotate(q, offset) for q in quat])
+    index, ev = measure_passive(make(pos=hand, quat=quat, ppos=cup, pquat=quat))
+    assert index == 0 and ev["world_motion_m"] > 0.3
+
+
+def test_pushed_box_moving_with_the_hand_is_passive_0():
+    hand = line(0.2)
+    box = hand + np.array([0.05, 0, 0])
+    assert measure_passive(make(pos=hand, ppos=box, contact=np.ones(N, bool)))[0] == 0
+
+
+def test_door_turning_under_a_hand_that_does_not_rotate_is_passive_1():
+    angle = np.pi / 2 * phase()
+    radius, half_width = 0.4, 0.2
+    hand = np.stack([radius * np.cos(angle), radius * np.sin(angle), np.zeros(N)], axis=1)
+    leaf = hand * half_width / radius
+    index, ev = measure_passive(make(pos=hand, ppos=leaf, pquat=about(Z, angle)))
+    assert index == 1 and ev["own_fraction"] > 0.5
+
+
+def test_knob_turned_by_a_pushing_finger_is_passive_1():
+    angle = np.pi / 2 * phase()
+    finger = np.stack([0.03 * np.cos(angle), 0.03 * np.sin(angle), np.zeros(N)], axis=1)
+    knob = np.zeros((N, 3))
+    assert measure_passive(make(pos=finger, ppos=knob, pquat=about(Z, angle)))[0] == 1
+
+
+def test_button_springing_back_after_the_press_is_passive_1():
+    stroke = 0.008
+    press = np.concatenate([np.linspace(0, stroke, 60), np.full(40, stroke), np.zeros(100)])
+    finger = np.outer(np.concatenate([press[:100], np.linspace(stroke, -0.05, 100)]), -Z)
+    button = np.outer(press, -Z) + [0, 0, -0.01]
+    index, ev = measure_passive(make(pos=finger, ppos=button))
+    assert index == 1
+
+
+def test_severed_piece_falling_away_is_passive_1():
+    knife = there_and_back(0.05, 1, axis=-Z)
+    piece = np.tile([0.02, 0, -0.03], (N, 1))
+    piece[120:] += np.outer(np.linspace(0, 0.1, 80), X)
+    assert measure_passive(make(pos=knife, ppos=piece))[0] == 1
+
+
+def _rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """v rotated by unit quaternion q, through its rotation matrix."""
+    w, x, y, z = q
+    m = np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+    return m @ v
+
+
+# --- interaction ----------------------------------------------------------------------------------
+
+
+def test_no_contact_is_000():
+    assert measure_interaction(make(penetration=np.full(N, 0.02)))[0] == 0
+
+
+def test_a_single_glancing_sample_is_no_contact():
+    assert measure_interaction(make(contact=contact_window(50, 51)))[0] == 0
+
+
+def test_brief_contact_is_discontinuous():
+    index, ev = measure_interaction(make(contact=contact_window(80, 86)))
+    assert index == 1 and not ev["continuous"]
+
+
+def test_many_short_taps_are_discontinuous():
+    taps = np.zeros(N, bool)
+    taps[40::6] = True
+    taps[41::6] = True
+    taps[42::6] = True
+    taps[43::6] = True
+    assert measure_interaction(make(contact=taps))[0] == 1
+
+
+def test_held_contact_is_continuous():
+    index, ev = measure_interaction(make(contact=contact_window(30, N)))
+    assert index == 2 and ev["longest_run_fraction"] == 1.0
+
+
+def test_held_contact_with_one_sample_dropouts_is_continuous():
+    contact = contact_window(30, N)
+    contact[60::25] = False
+    assert measure_interaction(make(contact=contact))[0] == 2
+
+
+def test_penetration_beyond_threshold_is_soft():
+    pen = np.where(contact_window(30, N), 0.015, 0.0)
+    index, ev = measure_interaction(make(contact=contact_window(30, N), penetration=pen))
+    assert index == 4 and ev["soft_by"] == ["penetration"]
+
+
+def test_one_millimetre_penetration_is_rigid():
+    pen = np.where(contact_window(30, N), 0.001, 0.0)
+    assert measure_interaction(make(contact=contact_window(30, N), penetration=pen))[0] == 2
+
+
+def test_pieces_going_from_one_to_two_is_soft():
+    pieces = np.where(np.arange(N) < 120, 1, 2).astype(np.int32)
+    index, ev = measure_interaction(make(contact=contact_window(60, 190), pieces=pieces))
+    assert ev["soft_by"] == ["pieces"] and index == 4
+
+
+def test_deformation_is_soft():
+    deformation = np.where(contact_window(100, 110), 0.3, 0.0)
+    index, ev = measure_interaction(make(contact=contact_window(100, 110), deformation=deformation))
+    assert index == 3 and ev["soft_by"] == ["deformation"]
+
+
+# --- the whole code, and all 180 ----------------------------------------------------------------
+
+
+def build(code: MotionCode) -> Trajectory:
+    """A synthetic trajectory that executes ``code``, composed from one builder per component."""
+    inter, rec, pris, rev, passive = code.components
+    cyc = rec == 1
+    if pris == 0:
+        pos = there_and_back(0.014, 3) if cyc and rev == 0 else np.zeros((N, 3))
+    elif pris == 1:
+        pos = there_and_back(0.08, 3, axis=Y) if cyc else line(0.2, axis=Y)
+    else:
+        pos = circle(0.05, 3) if cyc else circle(0.08, 0.5)
+    if rev == 0:
+        quat = np.tile(IDENTITY, (N, 1))
+    elif rev == 1:
+        quat = about(Z, 0.5 * np.sin(2 * np.pi * 3 * phase())) if cyc else about(Z, 2 * phase())
+    else:
+        quat = wrist_circles(0.5, 3) if cyc else two_axis_turn(1.0)
+    pquat = about(X, 1.5 * phase()) if passive else None
+    contact = None
+    if inter:
+        contact = contact_window(40, N) if inter in (2, 4) else contact_window(90, 96)
+    soft = inter in (3, 4)
+    penetration = np.where(contact, 0.02 if soft else 0.001, 0.0) if contact is not None else None
+    return make(pos=pos, quat=quat, pquat=pquat, contact=contact, penetration=penetration)
+
+
+@pytest.mark.parametrize("code", MotionCode.all(), ids=str)
+def test_every_code_is_measured_from_a_trajectory_that_executes_it(code):
+    measured, evidence = measure_code(build(code))
+    assert measured == code, format_evidence(evidence)
+
+
+def test_table_ii_examples():
+    flip = make(pos=line(0.1, axis=Z), quat=about(Y, np.pi * phase()), contact=np.ones(N, bool))
+    flip.passive_pos = flip.active_pos + [_rotate(q, [0.05, 0, 0]) for q in flip.active_quat]
+    flip.passive_quat = flip.active_quat
+    assert code_of(flip) == "101-0-01-01-0"
+    assert code_of(make(quat=about(X, 2 * phase()))) == "000-0-00-01-0"
+
+
+def test_evidence_is_json_and_formats():
+    code, evidence = measure_code(build(MotionCode.parse("111-1-11-01-1")))
+    text = json.dumps(evidence)
+    assert json.loads(text)["code"] == str(code)
+    printed = format_evidence(evidence)
+    assert str(code) in printed and "soft by penetration" in printed
+    assert len(printed.splitlines()) == 6
+
+
+def test_code_reward_is_one_minus_hamming_over_nine():
+    assert code_reward("101-0-01-01-0", "101-0-01-01-0") == 1.0
+    assert code_reward("101-0-01-01-0", "101-0-01-00-0") == pytest.approx(8 / 9)
+    assert code_reward(MotionCode.parse("000-0-00-00-0"), "111-1-11-11-1") == 0.0
+
+
+# --- bad input ------------------------------------------------------------------------------------
+
+
+def test_empty_trajectory_is_rejected():
+    with pytest.raises(InvalidTrajectory, match="empty"):
+        measure_code(make(n=0))
+
+
+def test_nan_pose_is_rejected_naming_field_and_sample():
+    pos = np.zeros((N, 3))
+    pos[17, 1] = np.nan
+    with pytest.raises(InvalidTrajectory, match="active_pos.*sample 17"):
+        measure_code(make(pos=pos))
+
+
+def test_non_unit_quaternion_is_rejected():
+    quat = np.tile(IDENTITY, (N, 1))
+    quat[5] = [1.0, 0.2, 0.0, 0.0]
+    with pytest.raises(InvalidTrajectory, match="passive_quat.*sample 5.*unit"):
+        measure_code(make(pquat=quat))
+
+
+def test_negative_penetration_is_rejected():
+    with pytest.raises(InvalidTrajectory, match="penetration.*negative"):
+        measure_code(make(penetration=np.full(N, -0.001)))
+
+
+def test_zero_pieces_is_rejected():
+    with pytest.raises(InvalidTrajectory, match="pieces"):
+        measure_code(make(pieces=np.zeros(N, np.int32)))
+
+
+def test_invalid_trajectory_is_a_value_error():
+    assert issubclass(InvalidTrajectory, ValueError)
+
+
+def test_single_sample_gives_a_code():
+    assert code_of(make(n=1)) == "000-0-00-00-0"
+
+
+# --- random walks always give a valid code ------------------------------------------------------
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(1, 300), st.integers(0, 2**32 - 1), st.floats(0.0, 0.05), st.floats(0.0, 0.5))
+def test_random_walk_always_gives_a_valid_code(n, seed, step, turn):
+    rng = np.random.default_rng(seed)
+    pos = np.cumsum(rng.normal(0, step, (n, 3)), axis=0)
+    incr = rng.normal(0, turn, (n, 3))
+    quat = np.tile(IDENTITY, (n, 1))
+    for t in range(1, n):
+        angle = np.linalg.norm(incr[t])
+        axis = incr[t] / angle if angle > 0 else X
+        quat[t] = qmul(about(axis, [angle]), quat[t - 1 : t])[0]
+        quat[t] /= np.linalg.norm(quat[t])
+    traj = Trajectory(
+        dt=rng.uniform(0.001, 0.1),
+        active_pos=pos,
+        active_quat=quat,
+        passive_pos=pos[::-1] * 0.5,
+        passive_quat=quat[::-1],
+        contact=rng.random(n) < rng.random(),
+        penetration=np.abs(rng.normal(0, 0.005, n)),
+        deformation=np.abs(rng.normal(0, 0.03, n)),
+        pieces=np.maximum.accumulate(rng.integers(1, 3, n)).astype(np.int32),
+    )
+    code, evidence = measure_code(traj)
+    assert code in MotionCode.all()
+    assert all(0 <= c < k for c, k in zip(code.components, NUM_CLASSES, strict=True))
+    json.dumps(evidence)
