@@ -177,7 +177,7 @@ class InceptionI3d(nn.Module):
       ``AvgPool3d([2, 7, 7])`` with identical numerics; unlike it, any clip with T >= 8 and
       H, W >= 32 works. Smaller clips, or the wrong channel count, raise :class:`ClipShapeError`.
     - ``forward(x)`` gives logits (B, num_classes, T'') as the reference does, T'' = max(T' - 1, 1)
-      for the T' ~ T / 8 frames of Mixed_5c; ``(B, num_classes, T'', 1, 1)`` when
+      for the T' = ceil(T / 8) frames of Mixed_5c; ``(B, num_classes, T'', 1, 1)`` when
       ``spatial_squeeze`` is False (which the reference crashes on). :meth:`clip_logits` gives one
       (B, num_classes) row per clip: the logits of :meth:`extract_features`, equal to
       ``forward(x).mean(2)`` whenever T' <= 2 (e.g. T = 16).
@@ -186,6 +186,7 @@ class InceptionI3d(nn.Module):
     - A ``final_endpoint`` before "Logits" builds the backbone up to it and ``forward`` returns
       that endpoint's map; "Predictions" builds the same model as "Logits", as in the reference.
     - ``width`` scales every channel count (:func:`scale_width`); 1.0 is the published layout.
+      ``name`` is kept for the reference's signature; it names nothing in the state dict.
     """
 
     VALID_ENDPOINTS = tuple(name for name, _ in LAYOUT) + HEAD_ENDPOINTS
@@ -303,19 +304,27 @@ class I3DVariant:
     about: str
 
 
+# Sizes from torch.utils.flop_counter at batch 1, 400 classes (FLOPs = 2 x multiply-adds).
 I3D_VARIANTS: dict[str, I3DVariant] = {
     "full": I3DVariant(
-        1.0,
-        16,
-        224,
-        "the published layout, what rgb/flow_imagenet.pt load into; 16 frames is"
-        " 2.7 s at the paper's 6 fps, 224 px the checkpoints' training size",
+        width=1.0,
+        frames=16,
+        size=224,
+        about="the published layout (12.7 M parameters), what rgb/flow_imagenet.pt load into;"
+        " 55.6 GFLOPs per 16x224x224 clip, 14.0 at 112x112; 16 frames = 2.7 s at 6 fps",
     ),
     "small": I3DVariant(
-        0.5, 16, 112, "half the width at 112 px: about 1/4 of the parameters and 1/16 the FLOPs"
+        width=0.5,
+        frames=16,
+        size=112,
+        about="half width (3.3 M parameters): 4.3 GFLOPs per 16x112x112 clip",
     ),
     "tiny": I3DVariant(
-        0.25, 8, 64, "quarter width, 8 frames at 64 px: smoke tests and minutes-long CPU runs"
+        width=0.25,
+        frames=8,
+        size=64,
+        about="quarter width (0.92 M parameters): 0.25 GFLOPs per 8x64x64 clip, for smoke tests"
+        " and minutes-long CPU runs",
     ),
 }
 

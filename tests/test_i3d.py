@@ -106,10 +106,14 @@ def test_flow_and_charades_layouts_differ_only_where_the_checkpoints_do():
 
 def test_data_parallel_checkpoint_file_loads(tmp_path):
     source, target = build_i3d("tiny"), build_i3d("tiny")
-    torch.save({"module." + k: v for k, v in source.state_dict().items()}, tmp_path / "dp.pt")
-    load_i3d_checkpoint(target, tmp_path / "dp.pt")
-    for key, value in source.state_dict().items():
-        assert torch.equal(target.state_dict()[key], value), key
+    prefixed = {"module." + k: v for k, v in source.state_dict().items()}
+    for legacy in (False, True):  # the published files predate torch's zip format
+        path = tmp_path / f"dp-{legacy}.pt"
+        torch.save(prefixed, path, _use_new_zipfile_serialization=not legacy)
+        load_i3d_checkpoint(target, path)
+        for key, value in source.state_dict().items():
+            assert torch.equal(target.state_dict()[key], value), key
+        target = build_i3d("tiny")
 
 
 def test_checkpoint_without_batch_counters_loads(full):

@@ -1,0 +1,138 @@
+"""Throughput of the I3D backbone in clips/s: inference and Adam training steps, fp32 and
+channels_last_3d with bf16 autocast, on the CPU and on CUDA when there is one; prints a table.
+
+    .venv/bin/python bench/bench_i3d.py                       # full, small, tiny at T16 112x112
+    .venv/bin/python bench/bench_i3d.py --variants tiny --frames 8 --size 64
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import torch
+
+from predictor.i3d import I3D_VARIANTS, build_i3d
+
+NUM_CLASSES = 32  # about the five motion-code heads together; the backbone dominates the cost
+INFER_BATCH = 8  # measured.md's inference batch
+TRAIN_BATCH = 4  # measured.md's training batch
+WARMUP = 2  # first calls pay for allocation and oneDNN / cuDNN kernel selection
+LEARNING_RATE = 3e-4  # the paper's Adam rate; the value does not change the cost
+
+
+@dataclass(frozen=True)
+class Mode:
+    """Where and how a model runs."""
+
+    device: str
+    fast: bool  # channels_last_3d memory format plus bf16 autocast
+
+    @property
+    def label(self) -> str:
+        return "channels_last_3d + bf16" if self.fast else "fp32"
+
+
+def modes() -> list[Mode]:
+    """CPU modes always; CUDA modes when torch sees a GPU."""
+    devices = ["cpu"] + (["cuda"] if torch.cuda.is_available() else [])
+    return [Mode(device, fast) for device in devices for fast in (False, True)]
+
+
+def median_seconds(step: Callable[[], None], repeats: int, device: str) -> float:
+    """Median wall time of step() after warm-up, synchronising CUDA around each call."""
+    times = []
+    for i in range(WARMUP + repeats):
+        if device == "cuda":
+            torch.cuda.synchronize()
+        start = time.perf_counter()
+        step()
+        if device == "cuda":
+            torch.cuda.synchronize()
+        if i >= WARMUP:
+            times.append(time.perf_counter() - start)
+    return statistics.median(times)
+
+
+def prepare(
+    variant: str, mode: Mode, shape: tuple[int, ...]
+) -> tuple[torch.nn.Module, torch.Tensor]:
+    """A fresh model and a random clip batch, both on the mode's device and memory format."""
+    model = build_i3d(variant, num_classes=NUM_CLASSES).to(mode.device)
+    clip = torch.randn(shape, device=mode.device)
+    if mode.fast:
+        model = model.to(memory_format=torch.channels_last_3d)
+        clip = clip.to(memory_format=torch.channels_last_3d)
+    return model, clip
+
+
+def autocast(mode: Mode) -> torch.autocast:
+    return torch.autocast(mode.device, dtype=torch.bfloat16, enabled=mode.fast)
+
+
+def inference_rate(variant: str, mode: Mode, frames: int, size: int, repeats: int) -> float:
+    """Clips/s of eval-mode clip_logits under no_grad at batch INFER_BATCH."""
+    model, clip = prepare(variant, mode, (INFER_BATCH, 3, frames, size, size))
+    model.eval()
+
+    def step() -> None:
+        with torch.no_grad(), autocast(mode):
+            model.clip_logits(clip)
+
+    return INFER_BATCH / median_seconds(step, repeats, mode.device)
+
+
+def training_rate(variant: str, mode: Mode, frames: int, size: int, repeats: int) -> float:
+    """Clips/s of forward, cross-entropy, backward and an Adam step at batch TRAIN_BATCH."""
+    model, clip = prepare(variant, mode, (TRAIN_BATCH, 3, frames, size, size))
+    model.train()
+    labels = torch.randint(NUM_CLASSES, (TRAIN_BATCH,), device=mode.device)
+    optimizer = torch.optim.Adam(model.parameters(), lr=LEARNING_RATE)
+
+    def step() -> None:
+        optimizer.zero_grad(set_to_none=True)
+        with autocast(mode):
+            loss = torch.nn.functional.cross_entropy(model.clip_logits(clip), labels)
+        loss.backward()
+        optimizer.step()
+
+    return TRAIN_BATCH / median_seconds(step, repeats, mode.device)
+
+
+def main() -> None:
+    """Parse the options, run every variant in every mode, print a markdown table."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--variants", nargs="+", default=list(I3D_VARIANTS), choices=I3D_VARIANTS)
+    parser.add_argument("--frames", type=int, default=16, help="frames per clip")
+    parser.add_argument("--size", type=int, default=112, help="square frame side in pixels")
+    parser.add_argument("--repeats", type=int, default=5, help="timed calls per figure (median)")
+    args = parser.parse_args()
+    gpu = torch.cuda.get_device_name() if torch.cuda.is_available() else "none"
+    print(
+        f"torch {torch.__version__}, {torch.get_num_threads()} CPU threads, GPU: {gpu}; "
+        f"clips (3, {args.frames}, {args.size}, {args.size}), {NUM_CLASSES} classes, "
+        f"median of {args.repeats}\n"
+    )
+    print(
+        f"| variant | params | device | precision | infer clips/s (batch {INFER_BATCH}) "
+        f"| train clips/s (batch {TRAIN_BATCH}) |"
+    )
+    print("|---|---|---|---|---|---|")
+    for variant in args.variants:
+        params = sum(p.numel() for p in build_i3d(variant, num_classes=NUM_CLASSES).parameters())
+        for mode in modes():
+            shape = (args.frames, args.size, args.repeats)
+            infer = inference_rate(variant, mode, *shape)
+            train = training_rate(variant, mode, *shape)
+            print(
+                f"| {variant} | {params / 1e6:.2f} M | {mode.device} | {mode.label} "
+                f"| {infer:.1f} | {train:.1f} |",
+                flush=True,
+            )
+
+
+if __name__ == "__main__":
+    main()
