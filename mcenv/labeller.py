@@ -62,8 +62,19 @@ CYCLE_MIN_SWING_ANGLE = 0.1
 a held tool, below REVOLUTE_MIN_EXTENT."""
 
 REVERSAL_HYSTERESIS = 0.5
-"""A reversal is counted when the projection retraces this fraction of the minimum swing
-(5 mm, 0.05 rad): proportional to the smallest amplitude that counts, so noise never reverses."""
+"""A reversal is counted when the projection retraces this fraction of the swing size being looked
+for: half a swing is more than any jitter that size allows, and less than any swing that counts."""
+
+MIN_SWING_SECONDS = 0.12
+"""A swing lasts at least this long: half the period of a 4 Hz shake (faster than any scripted
+repetition), and several control steps, so sample-to-sample jitter does not make swings: measured
+on a still hand with 2 mm of white jitter, 0 of 100 episodes were cyclical at control steps from
+2 to 100 ms (with 0.08 s, 9 of 40 were at 50 ms and 4 mm of jitter; 0.12 s cut that to 2)."""
+
+SWING_SCALE_STEP = 2.0
+"""Swing sizes are searched from the minimum swing up in steps of this factor (hysteresis scaling
+with them), so a large noisy shake is seen at its own scale and a small stir after a long
+approach at the small one; a factor of 2 leaves every real swing within 2x of some scale."""
 
 SAME_PLACE_FRACTION = 0.5
 """Two swings belong to one repeated path when the second returns to within half a swing of where
@@ -338,19 +349,24 @@ def _turning_points(s: np.ndarray, hysteresis: float) -> list[int]:
     return points
 
 
-def _axis_cycles(path: np.ndarray, s: np.ndarray, min_swing: float) -> tuple[float, int]:
-    """Cycles of the longest repeated back-and-forth along projection ``s`` of ``path``.
+def _axis_cycles(
+    path: np.ndarray, s: np.ndarray, swing: float, min_steps: int
+) -> tuple[float, int]:
+    """Cycles of the longest repeated back-and-forth of swings >= ``swing`` along projection ``s``.
 
-    Swings run between turning points (the first and last from the ends of the path). A run is a
-    chain of interior swings, each at least ``min_swing``, each returning to where the swing
-    before it started (SAME_PLACE_FRACTION). Cycles = the run's travel, plus the end swings capped
-    at its median swing, over two median swings. Returns (cycles, reversals).
+    Swings run between turning points found with hysteresis REVERSAL_HYSTERESIS * swing (the
+    first and last swings from the ends of the path). A run is a chain of interior swings, each at
+    least ``swing`` and ``min_steps`` samples long, each returning to where the swing before it
+    started (SAME_PLACE_FRACTION, in the full path). Cycles = the run's travel, plus the end swings
+    capped at its median swing, over two median swings; without a run, half a cycle per big-enough
+    swing, at most one.
+    Returns (cycles, reversals).
     """
-    turns = _turning_points(s, REVERSAL_HYSTERESIS * min_swing)
+    turns = _turning_points(s, REVERSAL_HYSTERESIS * swing)
     points = [0, *turns, len(s) - 1]
     amps = np.abs(np.diff(s[points]))
     n = len(amps) - 1
-    ok = [amps[j] >= min_swing for j in range(len(amps))]
+    ok = (amps >= swing) & (np.diff(points) >= min_steps)
     best = 0.0
     j = 1
     while j < n:
@@ -375,22 +391,28 @@ def _axis_cycles(path: np.ndarray, s: np.ndarray, min_swing: float) -> tuple[flo
         best = max(best, travel / (2.0 * median))
         j += 1
     if best == 0.0:
-        best = min(0.5 * sum(ok), 1.0)
+        best = min(0.5 * int(ok.sum()), 1.0)
     return best, len(turns)
 
 
 def _path_cycles(path: np.ndarray, dt: float, min_swing: float) -> dict[str, Any]:
-    """Most cycles along any principal axis of a (T, 3) path, after light smoothing."""
+    """Most cycles along any principal axis of a (T, 3) path at any swing scale, smoothed first."""
+    best: dict[str, Any] = {"cycles": 0.0, "reversals": 0, "axis": -1, "swing": 0.0}
     smooth = _smooth(path, dt)
     centred = smooth - smooth.mean(axis=0)
     if len(path) < 3 or not np.any(centred):
-        return {"cycles": 0.0, "reversals": 0, "axis": -1}
+        return best
     _, _, vt = np.linalg.svd(centred, full_matrices=False)
-    best = {"cycles": 0.0, "reversals": 0, "axis": -1}
+    min_steps = max(1, int(np.ceil(MIN_SWING_SECONDS / dt)))
     for k, axis in enumerate(vt):
-        cycles, reversals = _axis_cycles(smooth, centred @ axis, min_swing)
-        if cycles > best["cycles"]:
-            best = {"cycles": float(cycles), "reversals": int(reversals), "axis": k}
+        s = centred @ axis
+        extent = float(np.ptp(s))
+        swing = min_swing
+        while swing <= extent:
+            cycles, reversals = _axis_cycles(smooth, s, swing, min_steps)
+            if cycles > best["cycles"]:
+                best = {"cycles": cycles, "reversals": reversals, "axis": k, "swing": swing}
+            swing *= SWING_SCALE_STEP
     return best
 
 
@@ -402,10 +424,12 @@ def measure_recurrence(traj: Trajectory) -> tuple[int, dict[str, Any]]:
     turn = _path_cycles(rot, traj.dt, CYCLE_MIN_SWING_ANGLE)
     cyclical = max(trans["cycles"], turn["cycles"]) >= CYCLICAL_MIN_CYCLES
     evidence = {
-        "translation_cycles": trans["cycles"],
-        "translation_reversals": trans["reversals"],
-        "rotation_cycles": turn["cycles"],
-        "rotation_reversals": turn["reversals"],
+        "translation_cycles": float(trans["cycles"]),
+        "translation_reversals": int(trans["reversals"]),
+        "translation_swing_m": float(trans["swing"]),
+        "rotation_cycles": float(turn["cycles"]),
+        "rotation_reversals": int(turn["reversals"]),
+        "rotation_swing_rad": float(turn["swing"]),
         "min_cycles": CYCLICAL_MIN_CYCLES,
         "cyclical": bool(cyclical),
     }

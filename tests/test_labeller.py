@@ -45,10 +45,11 @@ def make(
     deformation=None,
     pieces=None,
     n: int = N,
+    dt: float = DT,
 ) -> Trajectory:
     """A trajectory with a still hand at the origin and a still object beside it unless given."""
     return Trajectory(
-        dt=DT,
+        dt=dt,
         active_pos=np.zeros((n, 3)) if pos is None else pos,
         active_quat=np.tile(IDENTITY, (n, 1)) if quat is None else quat,
         passive_pos=np.tile([0.1, 0.0, 0.0], (n, 1)) if ppos is None else ppos,
@@ -226,6 +227,38 @@ def test_shaking_rotation_is_recurrent():
     quat = about(X, 0.5 * np.sin(2 * np.pi * 3 * phase()))
     index, ev = measure_recurrence(make(quat=quat))
     assert index == 1 and ev["rotation_cycles"] >= 2.5
+
+
+@pytest.mark.parametrize("dt", [0.002, 0.02, 0.05])
+def test_recurrence_survives_jitter_at_any_control_rate(dt):
+    n = int(round(4.0 / dt))
+    rng = np.random.default_rng(2)
+    jitter = rng.normal(0, 0.002, (n, 3))
+
+    def recurrent(pos):
+        return measure_recurrence(make(pos=pos + jitter, n=n, dt=dt))[0]
+
+    assert recurrent(there_and_back(0.05, 2, n=n)) == 1
+    assert recurrent(there_and_back(0.05, 1, n=n)) == 0
+    assert recurrent(there_and_back(0.05, 1.5, n=n)) == 0
+    assert recurrent(np.zeros((n, 3))) == 0
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_a_shake_under_heavy_jitter_is_recurrent_and_a_stroke_is_not(seed):
+    rng = np.random.default_rng(seed)
+    jitter = rng.normal(0, 0.005, (N, 3))
+    index, ev = measure_recurrence(make(pos=there_and_back(0.1, 2) + jitter))
+    assert index == 1 and ev["translation_swing_m"] >= 0.01
+    assert measure_recurrence(make(pos=there_and_back(0.1, 1) + jitter))[0] == 0
+
+
+@pytest.mark.parametrize("dt", [0.1, 0.05, 0.02])
+def test_jitter_alone_is_never_a_repetition(dt):
+    n = int(round(4.0 / dt))
+    for seed in range(20):
+        jitter = np.random.default_rng(seed).normal(0, 0.002, (n, 3))
+        assert measure_recurrence(make(pos=jitter, n=n, dt=dt))[0] == 0, seed
 
 
 def test_noisy_still_hand_is_not_recurrent():
