@@ -263,13 +263,26 @@ def _longest_run(mask: np.ndarray, gap: int) -> int:
     return best
 
 
+def _first_contact(contact: np.ndarray) -> int:
+    """Start of the first run of MIN_CONTACT_STEPS contact samples (a glance before it does not
+    start the manipulation), else the first contact sample, else len(contact)."""
+    if not contact.any():
+        return len(contact)
+    k = MIN_CONTACT_STEPS
+    if len(contact) >= k:
+        held = np.flatnonzero(np.convolve(contact, np.ones(k, int), mode="valid") == k)
+        if held.size:
+            return int(held[0])
+    return int(np.argmax(contact))
+
+
 def measure_interaction(traj: Trajectory) -> tuple[int, dict[str, Any]]:
     """Contact, engagement (rigid/soft) and duration (discontinuous/continuous) -> index 0..4."""
     contact = np.asarray(traj.contact, dtype=bool)
     n = len(contact)
     steps = int(contact.sum())
     touched = steps >= MIN_CONTACT_STEPS
-    first = int(np.argmax(contact)) if contact.any() else n
+    first = _first_contact(contact)
     after = contact[first:]
     span = max(len(after), 1)
     after_fraction = float(after.sum() / span) if after.size else 0.0
@@ -297,7 +310,7 @@ def measure_interaction(traj: Trajectory) -> tuple[int, dict[str, Any]]:
         "contact_steps": steps,
         "samples": n,
         "contact": touched,
-        "first_contact_step": first if contact.any() else -1,
+        "first_contact_step": first if first < n else -1,
         "contact_fraction_after_first": after_fraction,
         "longest_run_steps": run,
         "longest_run_fraction": run_fraction,
@@ -548,10 +561,10 @@ def measure_code(traj: Trajectory) -> tuple[MotionCode, dict[str, Any]]:
     check_trajectory(traj)
     indices: list[int] = []
     evidence: dict[str, Any] = {}
-    for name, measure in zip(COMPONENTS, _MEASURES, strict=True):
+    for i, (name, measure) in enumerate(zip(COMPONENTS, _MEASURES, strict=True)):
         index, ev = measure(traj)
         indices.append(index)
-        evidence[name] = {"value": COMPONENT_VALUES[COMPONENTS.index(name)][index], **ev}
+        evidence[name] = {"value": COMPONENT_VALUES[i][index], **ev}
     code = MotionCode.from_components(*indices)
     evidence["code"] = str(code)
     return code, evidence

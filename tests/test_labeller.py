@@ -363,6 +363,13 @@ def test_held_contact_is_continuous():
     assert index == 2 and ev["longest_run_fraction"] == 1.0
 
 
+def test_a_glance_before_a_held_contact_does_not_make_it_discontinuous():
+    contact = contact_window(120, N)
+    contact[10] = True
+    index, ev = measure_interaction(make(contact=contact))
+    assert index == 2 and ev["first_contact_step"] == 120
+
+
 def test_held_contact_with_one_sample_dropouts_is_continuous():
     contact = contact_window(30, N)
     contact[60::25] = False
