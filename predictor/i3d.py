@@ -118,12 +118,7 @@ class Unit3D(nn.Module):
         self.bn = nn.BatchNorm3d(out_channels, BN_EPS, BN_MOMENTUM) if batch_norm else None
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        pads = same_padding(x.shape[2:], self.kernel, self.stride)
-        if all(front == back for front, back in pads):  # let the conv pad: same zeros, no copy
-            padding = tuple(front for front, _ in pads)
-        else:
-            x, padding = _pad(x, pads), (0, 0, 0)
-        x = F.conv3d(x, self.conv3d.weight, self.conv3d.bias, self.stride, padding)
+        x = self.conv3d(_pad(x, same_padding(x.shape[2:], self.kernel, self.stride)))
         if self.bn is not None:
             x = self.bn(x)
         return F.relu(x) if self.activation else x
@@ -340,6 +335,7 @@ def build_i3d(
 
 
 Model = TypeVar("Model", bound=nn.Module)
+PARALLEL_WRAPPERS = (nn.DataParallel, nn.parallel.DistributedDataParallel)
 
 
 def _read_state_dict(source: str | os.PathLike[str] | Mapping) -> Mapping:
@@ -378,13 +374,15 @@ def load_i3d_checkpoint(
 ) -> Model:
     """Load a pytorch-i3d checkpoint strictly, dropping DataParallel's ``module.`` prefix.
 
+    A DataParallel or DistributedDataParallel model is loaded through its ``module``.
     Checkpoints saved before BatchNorm counted batches lack ``num_batches_tracked``; the model's
     own counters are kept for those. Any other difference raises CheckpointError naming the
     first differing key and both shapes.
     """
+    target = model.module if isinstance(model, PARALLEL_WRAPPERS) else model
     raw = _read_state_dict(path_or_state_dict)
     state = {str(key).removeprefix("module."): value for key, value in raw.items()}
-    model_state = model.state_dict()
+    model_state = target.state_dict()
     for key, value in model_state.items():
         if key.endswith("num_batches_tracked") and key not in state:
             state[key] = value
@@ -393,7 +391,7 @@ def load_i3d_checkpoint(
         more = f" (and {len(problems) - 1} more)" if len(problems) > 1 else ""
         raise CheckpointError(problems[0] + more)
     try:
-        model.load_state_dict(state, strict=True)
+        target.load_state_dict(state, strict=True)
     except RuntimeError as err:
         raise CheckpointError(str(err).strip().splitlines()[0]) from err
     return model

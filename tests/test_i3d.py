@@ -116,6 +116,12 @@ def test_data_parallel_checkpoint_file_loads(tmp_path):
         target = build_i3d("tiny")
 
 
+def test_checkpoint_loads_into_a_data_parallel_model():
+    source, target = build_i3d("tiny"), build_i3d("tiny")
+    assert load_i3d_checkpoint(torch.nn.DataParallel(target), source.state_dict()).module is target
+    assert torch.equal(target.logits.conv3d.weight, source.logits.conv3d.weight)
+
+
 def test_checkpoint_without_batch_counters_loads(full):
     old = {k: v for k, v in InceptionI3d().state_dict().items() if "num_batches_tracked" not in k}
     before = full.state_dict()["Mixed_5c.b0.bn.num_batches_tracked"].clone()
