@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 import os
 import tempfile
+from collections.abc import Sequence
 from pathlib import Path
 
 import cv2
@@ -65,6 +66,26 @@ def read_video(path: str | os.PathLike, min_frames: int = 1) -> tuple[np.ndarray
     if not math.isfinite(fps) or fps <= 0:
         raise VideoError(f"video {path}: no valid frame rate in the file ({fps})")
     return np.stack(frames), fps
+
+
+def read_frames(paths: Sequence[str | os.PathLike]) -> np.ndarray:
+    """Read image files (EPIC's ``frame_%010d.jpg``) into uint8 RGB frames (T, H, W, 3)."""
+    if not paths:
+        raise VideoError("no frame files to read")
+    frames = []
+    for p in paths:
+        path = Path(p)
+        if not path.is_file():
+            raise VideoError(f"frame {path}: file not found")
+        image = cv2.imread(str(path), cv2.IMREAD_COLOR)
+        if image is None:
+            raise VideoError(f"frame {path}: unreadable image")
+        if frames and image.shape != frames[0].shape:
+            raise VideoError(
+                f"frame {path}: size {image.shape[:2]} differs from {frames[0].shape[:2]}"
+            )
+        frames.append(cv2.cvtColor(image, cv2.COLOR_BGR2RGB))
+    return np.stack(frames)
 
 
 def write_video(path: str | os.PathLike, frames: np.ndarray, fps: float) -> Path:

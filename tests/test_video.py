@@ -5,6 +5,7 @@ import pytest
 
 from predictor.video import (
     VideoError,
+    read_frames,
     read_video,
     resize_frames,
     sample_frames,
@@ -108,3 +109,25 @@ def test_to_model_rgb_range():
     assert out[0, 0, 0].tolist() == pytest.approx([-1.0, 1.0, 128 / 127.5 - 1], abs=1e-6)
     with pytest.raises(ValueError, match="uint8"):
         to_model_rgb(frames.astype(np.float32))
+
+
+def test_read_frames_from_jpegs(tmp_path):
+    import cv2
+
+    frames = moving_square(3, size=32)
+    paths = []
+    for i, frame in enumerate(frames, start=1):
+        paths.append(tmp_path / f"frame_{i:010d}.jpg")
+        cv2.imwrite(str(paths[-1]), cv2.cvtColor(frame, cv2.COLOR_RGB2BGR))
+    out = read_frames(paths)
+    assert out.shape == (3, 32, 32, 3) and out.dtype == np.uint8
+    assert np.abs(out.astype(int) - frames).mean() < 4
+    assert out[0, 16, 1, 0] > 150  # still RGB: the red border
+    with pytest.raises(VideoError, match="frame_0000000009.jpg: file not found"):
+        read_frames([tmp_path / "frame_0000000009.jpg"])
+    (tmp_path / "bad.jpg").write_bytes(b"nope")
+    with pytest.raises(VideoError, match=r"bad\.jpg: unreadable image"):
+        read_frames([paths[0], tmp_path / "bad.jpg"])
+    cv2.imwrite(str(tmp_path / "big.jpg"), np.zeros((40, 40, 3), np.uint8))
+    with pytest.raises(VideoError, match=r"big\.jpg: size \(40, 40\) differs"):
+        read_frames([paths[0], tmp_path / "big.jpg"])

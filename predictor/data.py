@@ -1,0 +1,518 @@
+"""One clip loader for generated datasets and for EPIC-KITCHENS: annotations in, tensors out.
+
+Annotations are EPIC-style CSVs read by column name (EPIC-55 names the id ``uid``, EPIC-100
+``narration_id``; both orders work), with the motion code in a ``motion_code`` column or in a
+separate ``uid,motion_code`` CSV. Frames come from one of two layouts (:class:`FrameLayout`):
+
+- generated (``mcenv generate``): ``videos/{video_id}.mp4`` holds one whole clip, and the
+  optional ``flow/{video_id}.npz`` (``predictor.flow.save_flow``) holds the flow between its
+  consecutive frames at the video's resolution;
+- EPIC-KITCHENS: RGB JPEGs ``rgb/{participant_id}/{video_id}/frame_{frame:010d}.jpg`` for the
+  frames ``start_frame..stop_frame`` (1-based), and flow JPEGs in ``u/`` and ``v/`` folders.
+  EPIC computed flow at half the RGB rate (between RGB frames 2k - 1 and 2k + 1), so RGB frame
+  ``r`` maps to flow frame ``ceil(r / 2)`` (``flow_stride``).
+"""
+
+from __future__ import annotations
+
+import ast
+import csv
+import hashlib
+import math
+import os
+import re
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import cv2
+import numpy as np
+import torch
+from torch.utils.data import Dataset
+
+from mcenv.taxonomy import COMPONENTS, MotionCode
+from predictor.flow import FlowCache, compute_flow, default_method, load_flow, read_flow_frames
+from predictor.nouns import NounEncoder
+from predictor.video import (
+    DEFAULT_FPS,
+    VideoError,
+    read_frames,
+    read_video,
+    sample_indices,
+    to_model_rgb,
+)
+
+TRAIN_SCALE = 1.15
+"""Train-time crops come from frames resized to 1.15x the crop (I3D's 256 -> 224 is 1.14x)."""
+
+EPIC_FPS = 60.0
+"""EPIC-55's usual video rate: used only when a row's timestamps cannot give the rate."""
+
+ID_COLUMNS = ("uid", "narration_id")
+"""The clip id: EPIC-55 and generated manifests say ``uid``, EPIC-100 ``narration_id``."""
+
+REQUIRED_COLUMNS = ("participant_id", "video_id", "start_frame", "stop_frame")
+
+_INT_COLUMNS = ("start_frame", "stop_frame", "verb_class", "noun_class", "seed")
+_TEXT_COLUMNS = (
+    "participant_id",
+    "video_id",
+    "narration",
+    "start_timestamp",
+    "stop_timestamp",
+    "verb",
+    "noun",
+    "task",
+    "camera",
+    "split",
+)
+_OPTIONAL_TEXT = ("task", "camera", "split")
+"""Generator-only columns: None when absent, so records from EPIC say 'unknown'."""
+_KNOWN = {
+    *ID_COLUMNS,
+    *_INT_COLUMNS,
+    *_TEXT_COLUMNS,
+    *COMPONENTS,
+    "all_nouns",
+    "all_noun_classes",
+    "motion_code",
+}
+_SAFE_KEY = re.compile(r"^[A-Za-z0-9._-]+$")
+
+
+class AnnotationError(ValueError):
+    """An annotation or code CSV that cannot be read; the message names the file and row."""
+
+
+@dataclass(frozen=True)
+class ClipRecord:
+    """One annotated clip: EPIC's columns, its motion code, and the generator's extra columns.
+
+    ``nouns`` is the parsed ``all_nouns`` list (or ``(noun,)`` when that column is absent);
+    ``extra`` keeps every column this loader does not know, as text.
+    """
+
+    uid: str
+    participant_id: str
+    video_id: str
+    start_frame: int
+    stop_frame: int
+    motion_code: MotionCode | None = None
+    narration: str = ""
+    start_timestamp: str = ""
+    stop_timestamp: str = ""
+    verb: str = ""
+    verb_class: int | None = None
+    noun: str = ""
+    noun_class: int | None = None
+    nouns: tuple[str, ...] = ()
+    noun_classes: tuple[int, ...] = ()
+    task: str | None = None
+    seed: int | None = None
+    camera: str | None = None
+    split: str | None = None
+    extra: dict[str, str] = field(default_factory=dict, compare=False)
+
+    @property
+    def target(self) -> tuple[int, int, int, int, int]:
+        """The five component class indices the heads are trained on."""
+        if self.motion_code is None:
+            raise AnnotationError(f"clip {self.uid}: no motion code")
+        return self.motion_code.components
+
+    def fields(self) -> dict[str, object]:
+        """Values the frame-path patterns may use: every column, by name."""
+        values = {k: v for k, v in self.__dict__.items() if k != "extra"}
+        return {**self.extra, **values}
+
+
+def parse_timestamp(text: str) -> float:
+    """Seconds from EPIC's ``HH:MM:SS.fff`` (or ``MM:SS.ff``, or plain seconds)."""
+    parts = text.strip().split(":")
+    try:
+        seconds = 0.0
+        for part in parts:
+            seconds = seconds * 60 + float(part)
+    except ValueError as err:
+        raise ValueError(f"timestamp {text!r}: expected HH:MM:SS.fff") from err
+    return seconds
+
+
+def _literal_list(text: str, what: str, kind: type) -> tuple:
+    """A Python-list string such as "['knife', 'bread']", checked element by element."""
+    try:
+        value = ast.literal_eval(text)
+    except (ValueError, SyntaxError) as err:
+        raise ValueError(f"{what} {text!r}: not a Python list") from err
+    if not isinstance(value, list | tuple) or not all(isinstance(v, kind) for v in value):
+        raise ValueError(f"{what} {text!r}: expected a list of {kind.__name__}")
+    return tuple(value)
+
+
+def _read_csv(path: Path) -> tuple[list[str], list[tuple[int, dict[str, str]]]]:
+    """(header, [(line number, row)]) of a CSV, or AnnotationError naming the file."""
+    if not path.is_file():
+        raise AnnotationError(f"annotations {path}: file not found")
+    try:
+        with path.open(newline="", encoding="utf-8") as f:
+            reader = csv.DictReader(f)
+            rows = [(reader.line_num, row) for row in reader]
+            header = list(reader.fieldnames or [])
+    except (UnicodeDecodeError, csv.Error) as err:
+        raise AnnotationError(f"annotations {path}: unreadable CSV ({err})") from err
+    return header, rows
+
+
+def read_codes(path: str | os.PathLike) -> dict[str, MotionCode]:
+    """A ``uid,motion_code`` CSV as a dict; a bad or repeated row is an AnnotationError."""
+    path = Path(path)
+    header, rows = _read_csv(path)
+    id_column = next((c for c in ID_COLUMNS if c in header), None)
+    if id_column is None or "motion_code" not in header:
+        raise AnnotationError(f"codes {path}: needs columns uid and motion_code, has {header}")
+    codes: dict[str, MotionCode] = {}
+    for line, row in rows:
+        uid = row[id_column].strip()
+        if uid in codes:
+            raise AnnotationError(f"codes {path} line {line}: uid {uid} appears twice")
+        try:
+            codes[uid] = MotionCode.parse(row["motion_code"])
+        except ValueError as err:
+            raise AnnotationError(f"codes {path} line {line} (uid {uid}): {err}") from err
+    return codes
+
+
+def read_annotations(
+    csv_path: str | os.PathLike, codes_csv: str | os.PathLike | None = None
+) -> list[ClipRecord]:
+    """Clip records from an EPIC-style CSV, columns matched by name.
+
+    With ``codes_csv`` the codes come from that ``uid,motion_code`` file instead, and only the
+    clips it lists are returned (EPIC's CSV covers every clip, the code file the labelled ones);
+    a uid it lists that the annotations lack is an error.
+    """
+    path = Path(csv_path)
+    header, rows = _read_csv(path)
+    id_column = next((c for c in ID_COLUMNS if c in header), None)
+    missing = [c for c in REQUIRED_COLUMNS if c not in header]
+    if id_column is None or missing:
+        need = missing + ([] if id_column else ["uid (or narration_id)"])
+        raise AnnotationError(f"annotations {path}: missing columns {', '.join(need)}")
+    codes = read_codes(codes_csv) if codes_csv is not None else None
+    records = []
+    for line, row in rows:
+        uid = (row.get(id_column) or "").strip()
+        if codes is not None and uid not in codes:
+            continue
+        try:
+            record = _record(row, uid, codes)
+        except ValueError as err:
+            raise AnnotationError(f"annotations {path} line {line} (uid {uid}): {err}") from err
+        records.append(record)
+    if codes is not None:
+        absent = sorted(set(codes) - {r.uid for r in records})
+        if absent:
+            shown = ", ".join(absent[:5]) + (" ..." if len(absent) > 5 else "")
+            raise AnnotationError(f"codes {codes_csv}: {len(absent)} uids not in {path}: {shown}")
+    return records
+
+
+def _record(row: dict[str, str], uid: str, codes: dict[str, MotionCode] | None) -> ClipRecord:
+    """One CSV row as a ClipRecord; ValueError names the column and the problem."""
+    if not uid:
+        raise ValueError("empty uid")
+    values: dict[str, object] = {"uid": uid}
+    for name in _TEXT_COLUMNS:
+        text = (row.get(name) or "").strip()
+        values[name] = (text or None) if name in _OPTIONAL_TEXT else text
+    if not values["video_id"]:
+        raise ValueError("column video_id is empty")
+    for name in _INT_COLUMNS:
+        text = (row.get(name) or "").strip()
+        if text:
+            try:
+                values[name] = int(text)
+            except ValueError as err:
+                raise ValueError(f"column {name} {text!r}: not an integer") from err
+        elif name in REQUIRED_COLUMNS:
+            raise ValueError(f"column {name} is empty")
+    if values["stop_frame"] < values["start_frame"]:
+        raise ValueError(f"stop_frame {values['stop_frame']} < start_frame {values['start_frame']}")
+    if (row.get("all_nouns") or "").strip():
+        values["nouns"] = _literal_list(row["all_nouns"], "all_nouns", str)
+    elif values.get("noun"):
+        values["nouns"] = (values["noun"],)
+    if (row.get("all_noun_classes") or "").strip():
+        values["noun_classes"] = _literal_list(row["all_noun_classes"], "all_noun_classes", int)
+    values["motion_code"] = _code(row, codes[uid] if codes is not None else None)
+    extra = {k: v for k, v in row.items() if k is not None and k not in _KNOWN}
+    return ClipRecord(**values, extra=extra)  # type: ignore[arg-type]
+
+
+def _code(row: dict[str, str], given: MotionCode | None) -> MotionCode | None:
+    """The row's code from the code file, ``motion_code`` or the five component columns.
+
+    When both the code and component columns are present they must agree.
+    """
+    text = (row.get("motion_code") or "").strip()
+    code = given or (MotionCode.parse(text) if text else None)
+    present = [c for c in COMPONENTS if (row.get(c) or "").strip()]
+    if not present:
+        return code
+    if len(present) < len(COMPONENTS):
+        absent = [c for c in COMPONENTS if c not in present]
+        raise ValueError(f"component columns incomplete: {', '.join(absent)} empty")
+    try:
+        indices = tuple(int(row[c]) for c in COMPONENTS)
+    except ValueError as err:
+        raise ValueError(f"component columns {[row[c] for c in COMPONENTS]}: not integers") from err
+    from_components = MotionCode.from_components(*indices)
+    if code is not None and given is None and code != from_components:
+        raise ValueError(f"motion_code {code} disagrees with component columns {indices}")
+    return code or from_components
+
+
+def replace_nouns(
+    records: Sequence[ClipRecord], nouns_list: Iterable[Sequence[str]]
+) -> list[ClipRecord]:
+    """Copies of ``records`` with new nouns (e.g. from ``predictor.nouns.corrupt_nouns``)."""
+    return [replace(r, nouns=tuple(n)) for r, n in zip(records, nouns_list, strict=True)]
+
+
+@dataclass(frozen=True)
+class FrameLayout:
+    """Where a clip's frames live under the dataset root; each pattern is a ``str.format``
+    template over the record's columns (plus ``frame`` and, for flow JPEGs, ``axis``)."""
+
+    video: str | None = "videos/{video_id}.mp4"
+    flow_file: str | None = "flow/{video_id}.npz"
+    rgb_frame: str | None = None
+    flow_frame: str | None = None
+    flow_stride: int = 2
+    fps: float | None = None
+
+    def __post_init__(self) -> None:
+        if (self.video is None) == (self.rgb_frame is None):
+            raise ValueError("a FrameLayout needs exactly one of video and rgb_frame")
+        if self.flow_stride < 1:
+            raise ValueError(f"flow_stride must be at least 1, got {self.flow_stride}")
+
+
+GENERATED_LAYOUT = FrameLayout()
+"""``mcenv generate``'s layout: one mp4 per clip, optional precomputed flow npz."""
+
+EPIC_LAYOUT = FrameLayout(
+    video=None,
+    flow_file=None,
+    rgb_frame="rgb/{participant_id}/{video_id}/frame_{frame:010d}.jpg",
+    flow_frame="flow/{participant_id}/{video_id}/{axis}/frame_{frame:010d}.jpg",
+)
+"""EPIC-KITCHENS' frame JPEGs; the rate comes from each row's frames and timestamps."""
+
+
+def detect_layout(root: str | os.PathLike) -> FrameLayout:
+    """GENERATED_LAYOUT when ``root/videos`` exists, EPIC_LAYOUT when ``root/rgb`` does."""
+    root = Path(root)
+    if (root / "videos").is_dir():
+        return GENERATED_LAYOUT
+    if (root / "rgb").is_dir():
+        return EPIC_LAYOUT
+    raise VideoError(f"dataset {root}: neither videos/ (generated) nor rgb/ (EPIC frames) found")
+
+
+def fit_length(count: int, length: int) -> np.ndarray:
+    """``length`` indices into ``count`` items: spread uniformly, or padded with the last one."""
+    if count < 1:
+        raise ValueError("cannot fit an empty sequence")
+    if count >= length:
+        return np.rint(np.linspace(0, count - 1, length)).astype(np.int64)
+    return np.concatenate([np.arange(count), np.full(length - count, count - 1)]).astype(np.int64)
+
+
+def record_fps(record: ClipRecord, default: float = EPIC_FPS) -> float:
+    """A clip's source frame rate from its stop frame and time (EPIC rows carry both).
+
+    EPIC numbers frames from 1 at time 0, so the rate is ``(stop_frame - 1) / stop_time``;
+    ``default`` when the timestamp is missing or zero.
+    """
+    try:
+        stop = parse_timestamp(record.stop_timestamp)
+    except ValueError:
+        return default
+    if stop > 0 and record.stop_frame > 1:
+        return (record.stop_frame - 1) / stop
+    return default
+
+
+def _crop_box(rng: np.random.Generator | None) -> tuple[float, float, float]:
+    """(scale over the crop, top, left as fractions of the slack): random with ``rng``, else
+    the centre of a frame whose short side is the crop."""
+    if rng is None:
+        return 1.0, 0.5, 0.5
+    return TRAIN_SCALE, float(rng.random()), float(rng.random())
+
+
+def _spatial(
+    frames: np.ndarray, size: int, box: tuple[float, float, float], flip: bool, flow: bool
+) -> np.ndarray:
+    """Resize (T, H, W, C) frames so the short side is ``scale * size``, crop size x size at
+    the box, maybe mirror. Flow values are displacements: they scale with the resize, and u
+    changes sign on a mirror."""
+    scale, top_frac, left_frac = box
+    height, width = frames.shape[1:3]
+    factor = size * scale / min(height, width)
+    new_h, new_w = max(size, round(height * factor)), max(size, round(width * factor))
+    interpolation = cv2.INTER_AREA if factor < 1 else cv2.INTER_LINEAR
+    top, left = round(top_frac * (new_h - size)), round(left_frac * (new_w - size))
+    out = np.empty((len(frames), size, size, frames.shape[3]), frames.dtype)
+    for i, frame in enumerate(frames):
+        resized = cv2.resize(frame, (new_w, new_h), interpolation=interpolation)
+        out[i] = resized.reshape(new_h, new_w, -1)[top : top + size, left : left + size]
+    if flip:
+        out = out[:, :, ::-1]
+    if flow:
+        gain = np.array([new_w / width, new_h / height], np.float32)
+        out = np.clip(out * gain, -1.0, 1.0).astype(np.float32)
+        if flip:
+            out[..., 0] *= -1
+    return np.ascontiguousarray(out)
+
+
+class ClipDataset(Dataset):
+    """Clips as model inputs: ``rgb`` (3, T, H, W) in [-1, 1], ``flow`` (2, T, H, W),
+    ``nouns`` (dim,) with an encoder, ``target`` (5,) int64 component indices, and ``uid``.
+
+    Frames are sampled at ``fps``, then fitted to ``frames`` (spread uniformly over a longer
+    clip, padded with the last frame for a shorter one); flow frames likewise. Eval resizes
+    the short side to ``size`` and crops the centre; ``train=True`` crops at random from a
+    ``TRAIN_SCALE`` larger frame and mirrors half the clips, seeded by (seed, epoch, index).
+    Flow without a precomputed file is computed on the sampled frames, through ``flow_cache``
+    when given.
+    """
+
+    def __init__(
+        self,
+        records: Sequence[ClipRecord],
+        root: str | os.PathLike,
+        frames: int = 16,
+        size: int = 112,
+        fps: float = DEFAULT_FPS,
+        streams: Sequence[str] = ("rgb", "flow"),
+        flow_cache: FlowCache | None = None,
+        noun_encoder: NounEncoder | None = None,
+        train: bool = False,
+        seed: int = 0,
+        layout: FrameLayout | None = None,
+    ) -> None:
+        unknown = sorted(set(streams) - {"rgb", "flow"})
+        if unknown or not streams:
+            raise ValueError(f"streams must be a non-empty subset of rgb, flow; got {streams}")
+        if frames < 1 or size < 1 or fps <= 0:
+            raise ValueError(f"frames, size and fps must be positive, got {frames}, {size}, {fps}")
+        unlabelled = [r.uid for r in records if r.motion_code is None]
+        if unlabelled:
+            raise AnnotationError(f"{len(unlabelled)} clips have no motion code: {unlabelled[:3]}")
+        self.records = list(records)
+        self.root = Path(root)
+        self.layout = layout or detect_layout(self.root)
+        self.frames, self.size, self.fps = frames, size, fps
+        self.streams = tuple(streams)
+        self.flow_cache = flow_cache
+        self.train, self.seed, self.epoch = train, seed, 0
+        self.noun_vectors = (
+            np.stack([noun_encoder.encode(r.nouns) for r in self.records])
+            if noun_encoder is not None and self.records
+            else None
+        )
+
+    def __len__(self) -> int:
+        return len(self.records)
+
+    def set_epoch(self, epoch: int) -> None:
+        """Draw new crops and flips for ``epoch`` (call it like DistributedSampler.set_epoch)."""
+        self.epoch = epoch
+
+    def __getitem__(self, index: int) -> dict[str, torch.Tensor | str]:
+        record = self.records[index]
+        rgb, flow = self._load(record)
+        rng = np.random.default_rng([self.seed, self.epoch, index]) if self.train else None
+        box = _crop_box(rng)
+        flip = bool(rng.random() < 0.5) if rng is not None else False
+        item: dict[str, torch.Tensor | str] = {"uid": record.uid}
+        if "rgb" in self.streams:
+            rgb = rgb[fit_length(len(rgb), self.frames)]
+            rgb = to_model_rgb(_spatial(rgb, self.size, box, flip, flow=False))
+            item["rgb"] = torch.from_numpy(np.ascontiguousarray(rgb.transpose(3, 0, 1, 2)))
+        if "flow" in self.streams:
+            flow = flow[fit_length(len(flow), self.frames)]
+            flow = _spatial(flow, self.size, box, flip, flow=True)
+            item["flow"] = torch.from_numpy(np.ascontiguousarray(flow.transpose(3, 0, 1, 2)))
+        if self.noun_vectors is not None:
+            item["nouns"] = torch.from_numpy(self.noun_vectors[index])
+        item["target"] = torch.tensor(record.target, dtype=torch.int64)
+        return item
+
+    def _load(self, record: ClipRecord) -> tuple[np.ndarray | None, np.ndarray | None]:
+        """(RGB uint8 (S, H, W, 3) or None, flow float32 (N, H, W, 2) or None), at ``fps``."""
+        want_flow = "flow" in self.streams
+        if self.layout.video is not None:
+            return self._load_video(record, want_flow)
+        return self._load_epic(record, want_flow)
+
+    def _path(self, pattern: str, record: ClipRecord, **more: object) -> Path:
+        """A pattern filled in from the record; a column the pattern names must exist."""
+        try:
+            return self.root / pattern.format(**record.fields(), **more)
+        except (KeyError, IndexError, ValueError) as err:
+            raise AnnotationError(f"clip {record.uid}: pattern {pattern!r}: {err}") from err
+
+    def _load_video(self, record: ClipRecord, want_flow: bool):
+        path = self._path(self.layout.video, record)
+        frames, src_fps = read_video(path)
+        rgb = frames[sample_indices(len(frames), src_fps, self.fps)]
+        if not want_flow:
+            return rgb, None
+        stored = self._path(self.layout.flow_file, record) if self.layout.flow_file else None
+        if len(frames) < 2:
+            raise VideoError(f"video {path}: too short for flow, 1 frame")
+        if stored is not None and stored.is_file():
+            flow, _ = load_flow(stored)
+            if len(flow) != len(frames) - 1:
+                raise VideoError(
+                    f"flow {stored}: {len(flow)} flow frames for a {len(frames)}-frame video"
+                )
+            # flow[i] runs from frame i to i + 1: take it at every sampled frame but the last.
+            picks = sample_indices(len(frames), src_fps, self.fps)
+            picks = picks[:-1] if len(picks) > 1 else picks
+            return rgb, flow[np.minimum(picks, len(flow) - 1)]
+        return rgb, self._computed_flow(record, rgb, path)
+
+    def _computed_flow(self, record: ClipRecord, rgb: np.ndarray, path: Path) -> np.ndarray:
+        """Flow between consecutive sampled frames, through the cache when there is one."""
+        if len(rgb) < 2:
+            raise VideoError(
+                f"video {path}: too short for flow, {len(rgb)} frame at {self.fps} fps"
+            )
+        if self.flow_cache is None:
+            return compute_flow(rgb, default_method())
+        key = f"{record.video_id}-{record.start_frame}-{record.stop_frame}-{self.fps:g}fps"
+        if not _SAFE_KEY.match(key):
+            key = hashlib.sha1(key.encode()).hexdigest()
+        return self.flow_cache.get(key, rgb)
+
+    def _load_epic(self, record: ClipRecord, want_flow: bool):
+        count = record.stop_frame - record.start_frame + 1
+        src_fps = self.layout.fps or record_fps(record)
+        numbers = record.start_frame + sample_indices(count, src_fps, self.fps)
+        rgb = None
+        if "rgb" in self.streams or (want_flow and self.layout.flow_frame is None):
+            paths = [self._path(self.layout.rgb_frame, record, frame=int(n)) for n in numbers]
+            rgb = read_frames(paths)
+        if not want_flow:
+            return rgb, None
+        if self.layout.flow_frame is None:
+            return rgb, self._computed_flow(record, rgb, self.root / record.video_id)
+        flow_numbers = [max(1, math.ceil(int(n) / self.layout.flow_stride)) for n in numbers]
+        u = [self._path(self.layout.flow_frame, record, frame=n, axis="u") for n in flow_numbers]
+        v = [self._path(self.layout.flow_frame, record, frame=n, axis="v") for n in flow_numbers]
+        return rgb, read_flow_frames(u, v)
