@@ -2,7 +2,19 @@
 
 Each component has a small pure function ``measure_<component>(traj) -> (class index, evidence)``;
 :func:`measure_code` runs all five and returns the code with the evidence behind every decision,
-so a disagreement with a scripted motion's declared code can be traced to a number.
+so a disagreement with a scripted motion's declared code can be traced to a number:
+
+- interaction: contact on at least MIN_CONTACT_STEPS samples, else ``000``. Soft when the deepest
+  penetration or the largest deformation passes its threshold, or the passive object's pieces
+  increase (a cut). Continuous when, from the first contact to the end, the samples in contact
+  and the longest unbroken contact run are both most of that span.
+- recurrence: on the smoothed translation path and on the rotation path, the projection on each
+  principal axis is cut into swings at its reversals, at swing sizes from the minimum up; a
+  chain of swings that keeps returning to the same places, two full cycles long, is cyclical.
+- prismatic / revolute: the number of principal axes of the translation path / of the unwrapped
+  rotation-vector path with a significant extent, absolute and relative to the largest.
+- passive: the passive object's own motion, per step the smaller of its motion in the world and
+  its motion in the active unit's frame, summed, against an absolute and a relative threshold.
 
 Thresholds are module constants; each carries the reason for its value. The env's scripted motions
 are designed against these definitions (``mcenv check-labels`` verifies they agree).
