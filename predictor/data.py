@@ -378,6 +378,30 @@ def _spatial(
     return np.ascontiguousarray(out)
 
 
+def prepare_inputs(
+    rgb: np.ndarray | None,
+    flow: np.ndarray | None,
+    frames: int,
+    size: int,
+    streams: Sequence[str],
+    box: tuple[float, float, float] = (1.0, 0.5, 0.5),
+    flip: bool = False,
+) -> dict[str, torch.Tensor]:
+    """Model tensors from frames already sampled at the model's fps: ``rgb`` (3, T, H, W) in
+    [-1, 1] and ``flow`` (2, T, H, W); the one preprocessing path for training and inference
+    (the default box is the eval centre crop)."""
+    out: dict[str, torch.Tensor] = {}
+    if "rgb" in streams:
+        rgb = rgb[fit_length(len(rgb), frames)]
+        rgb = to_model_rgb(_spatial(rgb, size, box, flip, flow=False))
+        out["rgb"] = torch.from_numpy(np.ascontiguousarray(rgb.transpose(3, 0, 1, 2)))
+    if "flow" in streams:
+        flow = flow[fit_length(len(flow), frames)]
+        flow = _spatial(flow, size, box, flip, flow=True)
+        out["flow"] = torch.from_numpy(np.ascontiguousarray(flow.transpose(3, 0, 1, 2)))
+    return out
+
+
 class ClipDataset(Dataset):
     """Clips as model inputs: ``rgb`` (3, T, H, W) in [-1, 1], ``flow`` (2, T, H, W),
     ``nouns`` (dim,) with an encoder, ``target`` (5,) int64 component indices, and ``uid``.
@@ -439,14 +463,7 @@ class ClipDataset(Dataset):
         box = _crop_box(rng)
         flip = bool(rng.random() < 0.5) if rng is not None else False
         item: dict[str, torch.Tensor | str] = {"uid": record.uid}
-        if "rgb" in self.streams:
-            rgb = rgb[fit_length(len(rgb), self.frames)]
-            rgb = to_model_rgb(_spatial(rgb, self.size, box, flip, flow=False))
-            item["rgb"] = torch.from_numpy(np.ascontiguousarray(rgb.transpose(3, 0, 1, 2)))
-        if "flow" in self.streams:
-            flow = flow[fit_length(len(flow), self.frames)]
-            flow = _spatial(flow, self.size, box, flip, flow=True)
-            item["flow"] = torch.from_numpy(np.ascontiguousarray(flow.transpose(3, 0, 1, 2)))
+        item.update(prepare_inputs(rgb, flow, self.frames, self.size, self.streams, box, flip))
         if self.noun_vectors is not None:
             item["nouns"] = torch.from_numpy(self.noun_vectors[index])
         item["target"] = torch.tensor(record.target, dtype=torch.int64)
