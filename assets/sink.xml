@@ -1,0 +1,20 @@
+<mujoco>
+  <!-- Fixture: a shallow sink basin on the counter with a tap. Local frame: the basin floor. -->
+  <worldbody>
+    <body name="sink" pos="0.25 0.55 0.9">
+      <geom name="sink_floor" type="box" pos="0 0 0.003" size="0.12 0.15 0.003" material="metal"/>
+      <geom name="sink_wall_n" type="box" pos="0.115 0 0.03" size="0.005 0.15 0.03"
+            material="metal"/>
+      <geom name="sink_wall_s" type="box" pos="-0.115 0 0.03" size="0.005 0.15 0.03"
+            material="metal"/>
+      <geom name="sink_wall_e" type="box" pos="0 0.145 0.03" size="0.11 0.005 0.03"
+            material="metal"/>
+      <geom name="sink_wall_w" type="box" pos="0 -0.145 0.03" size="0.11 0.005 0.03"
+            material="metal"/>
+      <geom name="tap_pipe" type="capsule" fromto="0.15 0 0 0.15 0 0.22" size="0.012"
+            material="metal"/>
+      <geom name="tap_spout" type="capsule" fromto="0.15 0 0.22 0.06 0 0.2" size="0.01"
+            material="metal"/>
+    </body>
+  </worldbody>
+</mujoco>

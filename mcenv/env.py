@@ -1,0 +1,326 @@
+"""``MotionCodeKitchen-v0``: a gymnasium env in which a floating hand performs kitchen motions.
+
+A thin env in the style of gymnasium's ``mujoco_env``: :class:`mcenv.physics.KitchenSim` owns the
+model and its physics; this class adds the spaces, reset/step/render and the trajectory record.
+
+Action: Box [-1, 1]^7, clipped: hand linear velocity (3; 1 = ``LINEAR_SPEED`` m/s), angular
+velocity (3, world frame; 1 = ``ANGULAR_SPEED`` rad/s), grip (1; > 0 closes the fingers and, on
+the step it turns positive, grasps the nearest graspable object within ``GRASP_REACH``; <= 0
+opens and releases). A NaN action raises ValueError.
+
+Observation: Dict with ``"state"`` (see :attr:`MotionCodeKitchenEnv.state_layout`),
+``"target_code"`` (MultiBinary(9)) and, with ``obs_mode="rgb"``, ``"image"`` (uint8 HxWx3).
+
+Version history: v0, the first version.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+from typing import Any
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+from gymnasium import spaces
+
+from mcenv import gl, scene
+from mcenv.physics import KitchenSim
+from mcenv.tasks import TASKS, NoTaskForCode, Task, get_task, tasks_for_code
+from mcenv.taxonomy import MotionCode
+from mcenv.trajectory import Trajectory, TrajectoryRecorder
+
+OBS_MODES: tuple[str, ...] = ("state", "rgb")
+QUALITIES: tuple[str, ...] = ("fast", "high")
+
+QUALITY_PRESETS: dict[str, dict[str, int | bool]] = {
+    "fast": {"offsamples": 0, "shadowsize": 0, "shadows": False},
+    "high": {"offsamples": 4, "shadowsize": 2048, "shadows": True},
+}
+"""Render presets. ``fast`` (default): no shadows and no MSAA, the two costs measured.md found
+dominate software GL (about 10x). ``high``: 4x MSAA and a 2048 shadow map from the key light."""
+
+STATE_FIELDS: tuple[tuple[str, int], ...] = (
+    ("hand_pos", 3),
+    ("hand_quat", 4),
+    ("hand_angvel", 3),
+    ("hand_linvel", 3),
+    ("grip", 1),
+    ("fingers", 1),
+    ("holding", 1),
+    ("tip_pos", 3),
+    ("tool_pos", 3),
+    ("tool_quat", 4),
+    ("passive_pos", 3),
+    ("passive_quat", 4),
+    ("passive_joint", 1),
+    ("pieces", 1),
+)
+"""The state vector, in order: name and size. ``tool_*`` is the hand's pose for a bare-hand
+task; ``passive_joint`` is the hinge/slide value of an articulated passive part (else 0)."""
+
+STATE_BOUND = 50.0
+"""Bound of every state value: positions (m) lie within a few metres, quaternions within 1,
+velocities far below this; values are clipped to it so observations stay in the space."""
+
+
+def _check_positive(name: str, value: Any) -> int:
+    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 1:
+        raise ValueError(f"{name} must be a positive int, got {value!r}")
+    return int(value)
+
+
+def _check_choice(name: str, value: Any, choices: tuple[str, ...]) -> str:
+    if value not in choices:
+        raise ValueError(f"{name} must be one of {', '.join(choices)}; got {value!r}")
+    return str(value)
+
+
+class MotionCodeKitchenEnv(gym.Env):
+    """The kitchen env; every kwarg is typed and JSON-serialisable (so ``EnvSpec.to_json`` works).
+
+    Args:
+        render_mode: ``"rgb_array"`` (uint8 HxWx3), ``"depth_array"`` (float32 metres) or None.
+        width, height: image size in pixels, for render() and the ``"image"`` observation.
+        camera: ``"ego"`` (head-mounted), ``"third"`` (across the counter) or ``"top"``.
+        obs_mode: ``"state"``, or ``"rgb"`` to add the camera image to the observation.
+        quality: ``"fast"`` or ``"high"`` (see ``QUALITY_PRESETS``).
+        max_steps: control steps per episode; the episode truncates after them.
+        frame_skip: physics steps (2 ms each) per control step.
+        task: the task used when reset() gets no option (None: drawn from the seed).
+    """
+
+    metadata = {"render_modes": ["rgb_array", "depth_array"], "render_fps": 25}
+
+    def __init__(
+        self,
+        render_mode: str | None = None,
+        width: int = 112,
+        height: int = 112,
+        camera: str = "ego",
+        obs_mode: str = "state",
+        quality: str = "fast",
+        max_steps: int = 150,
+        frame_skip: int = 20,
+        task: str | None = None,
+    ) -> None:
+        if render_mode is not None:
+            _check_choice("render_mode", render_mode, tuple(self.metadata["render_modes"]))
+        self.render_mode = render_mode
+        self.width = _check_positive("width", width)
+        self.height = _check_positive("height", height)
+        self.camera = _check_choice("camera", camera, scene.CAMERA_NAMES)
+        self.obs_mode = _check_choice("obs_mode", obs_mode, OBS_MODES)
+        self.quality = _check_choice("quality", quality, QUALITIES)
+        self.max_steps = _check_positive("max_steps", max_steps)
+        self.frame_skip = _check_positive("frame_skip", frame_skip)
+        self.default_task = get_task(task).name if task is not None else None
+
+        self.sim = KitchenSim()
+        self.model, self.data = self.sim.model, self.sim.data
+        self.metadata = {**self.metadata, "render_fps": int(round(1.0 / self.dt))}
+        self._renderer: mujoco.Renderer | None = None
+        self._camera_id = self.model.camera(self.camera).id
+
+        self.state_layout: dict[str, slice] = {}
+        start = 0
+        for name, size in STATE_FIELDS:
+            self.state_layout[name] = slice(start, start + size)
+            start += size
+        self._state_size = start
+        obs: dict[str, spaces.Space] = {
+            "state": spaces.Box(-STATE_BOUND, STATE_BOUND, (start,), np.float64),
+            "target_code": spaces.MultiBinary(MotionCode.LENGTH),
+        }
+        if self.obs_mode == "rgb":
+            obs["image"] = spaces.Box(0, 255, (self.height, self.width, 3), np.uint8)
+        self.observation_space = spaces.Dict(obs)
+        self.action_space = spaces.Box(-1.0, 1.0, (7,), np.float32)
+
+        self.task: Task | None = None
+        self._steps = 0
+        self._recorder: TrajectoryRecorder | None = None
+        self._labeller: Any = None
+
+    @property
+    def dt(self) -> float:
+        """Seconds per control step."""
+        return float(self.model.opt.timestep) * self.frame_skip
+
+    # ----- episode -----------------------------------------------------------------------
+
+    def _choose_task(self, options: dict[str, Any] | None) -> Task:
+        """The task from the options, else the env's default, else drawn from the seed."""
+        options = dict(options or {})
+        unknown = set(options) - {"task", "target_code"}
+        if unknown:
+            raise ValueError(
+                f"reset options: unknown keys {sorted(unknown)}; use task or target_code"
+            )
+        if "task" in options and "target_code" in options:
+            raise ValueError("reset options: give either task or target_code, not both")
+        if "task" in options:
+            return get_task(options["task"])
+        if "target_code" in options:
+            found = tasks_for_code(options["target_code"])
+            return found[int(self.np_random.integers(len(found)))]
+        if self.default_task is not None:
+            return get_task(self.default_task)
+        return get_task(TASKS[int(self.np_random.integers(len(TASKS)))])
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+        """Start an episode: the task's start pose, the tool already held when it uses one."""
+        super().reset(seed=seed)
+        task = self._choose_task(options)
+        self.task = task
+        self.sim.reset(task, self.np_random)
+        self._steps = 0
+        self._recorder = TrajectoryRecorder(self.dt, task.active, task.passive)
+        self._recorder.append(**self.sim.sample())
+        return self._observation(), self._info()
+
+    def step(
+        self, action: np.ndarray
+    ) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
+        """Apply one action for ``frame_skip`` physics steps and record the sample."""
+        if self.task is None or self._recorder is None:
+            raise RuntimeError("call reset() before step()")
+        act = np.asarray(action, dtype=np.float64)
+        if act.shape != (7,):
+            raise ValueError(f"action must have shape (7,), got {act.shape}")
+        if np.isnan(act).any():
+            raise ValueError(f"action contains NaN: {act.tolist()}")
+        act = np.clip(act, -1.0, 1.0)
+        self.sim.control(act, self.dt)
+        self.sim.step(self.frame_skip)
+        self._steps += 1
+        self._recorder.append(**self.sim.sample())
+        truncated = self._steps >= self.max_steps
+        info = self._info()
+        reward = 0.0
+        if truncated:
+            reward = self._score(info)
+        return self._observation(), reward, False, truncated, info
+
+    def _score(self, info: dict[str, Any]) -> float:
+        """At the episode's end, measure the executed code and give the labeller's reward."""
+        labeller = self._load_labeller()
+        if labeller is None or self.task is None:
+            return 0.0
+        executed, evidence = labeller.measure_code(self.trajectory())
+        info["executed_code"] = str(executed)
+        info["code_hamming"] = int(self.task.code.hamming(executed))
+        info["evidence"] = evidence
+        return float(labeller.code_reward(self.task.code, executed))
+
+    def _load_labeller(self) -> Any:
+        """mcenv.labeller once it exists (it is written separately); None until then."""
+        if self._labeller is None and importlib.util.find_spec("mcenv.labeller") is not None:
+            import mcenv.labeller as labeller
+
+            self._labeller = labeller
+        return self._labeller
+
+    def trajectory(self) -> Trajectory:
+        """The episode so far, one sample per control step (and one at reset)."""
+        if self._recorder is None or self.task is None:
+            raise RuntimeError("call reset() before trajectory()")
+        return self._recorder.finish(meta={"task": self.task.name})
+
+    # ----- observation -------------------------------------------------------------------
+
+    def _state(self) -> np.ndarray:
+        sim, d = self.sim, self.data
+        state = np.zeros(self._state_size)
+        lay = self.state_layout
+        state[lay["hand_pos"]] = d.xpos[sim.hand]
+        state[lay["hand_quat"]] = d.xquat[sim.hand]
+        vel = sim.hand_velocity()
+        state[lay["hand_angvel"]] = vel[:3]
+        state[lay["hand_linvel"]] = vel[3:]
+        state[lay["grip"]] = sim.grip
+        state[lay["fingers"]] = sim.finger_opening()
+        state[lay["holding"]] = float(sim.held_body >= 0 or sim.held_handle >= 0)
+        state[lay["tip_pos"]] = d.site_xpos[sim.tip_site]
+        tool = self.model.body(self.task.tool).id if self.task and self.task.tool else sim.hand
+        state[lay["tool_pos"]] = d.xpos[tool]
+        state[lay["tool_quat"]] = d.xquat[tool]
+        pos, quat = sim.passive_pose()
+        state[lay["passive_pos"]] = pos
+        state[lay["passive_quat"]] = quat
+        if sim.passive_joint >= 0:
+            state[lay["passive_joint"]] = d.qpos[sim.passive_joint]
+        state[lay["pieces"]] = 1 + sum(1 for k in sim.cut_planes if not d.eq_active[sim.cut_eqs[k]])
+        return np.clip(state, -STATE_BOUND, STATE_BOUND)
+
+    def _observation(self) -> dict[str, np.ndarray]:
+        assert self.task is not None
+        obs = {
+            "state": self._state(),
+            "target_code": np.array(self.task.code.bits, dtype=np.int8),
+        }
+        if self.obs_mode == "rgb":
+            obs["image"] = self._render_rgb()
+        return obs
+
+    def _info(self) -> dict[str, Any]:
+        assert self.task is not None
+        return {
+            "task": self.task.name,
+            "nouns": self.task.nouns,
+            "target_code": str(self.task.code),
+            "active": self.task.active,
+            "passive": self.task.passive,
+        }
+
+    # ----- rendering ---------------------------------------------------------------------
+
+    def _get_renderer(self) -> mujoco.Renderer:
+        """Create the renderer on first use, with the quality preset applied to the model."""
+        if self._renderer is None:
+            preset = QUALITY_PRESETS[self.quality]
+            m = self.model
+            m.vis.global_.offwidth = max(m.vis.global_.offwidth, self.width)
+            m.vis.global_.offheight = max(m.vis.global_.offheight, self.height)
+            m.vis.quality.offsamples = int(preset["offsamples"])
+            m.vis.quality.shadowsize = int(preset["shadowsize"])
+            m.light_castshadow[:] = False
+            if preset["shadows"]:
+                m.light_castshadow[m.light("key").id] = True
+            self._renderer = gl.guarded(lambda: mujoco.Renderer(m, self.height, self.width))
+            self._renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = bool(preset["shadows"])
+        return self._renderer
+
+    def _render_rgb(self) -> np.ndarray:
+        renderer = self._get_renderer()
+        renderer.update_scene(self.data, camera=self._camera_id)
+        return renderer.render()
+
+    def render(self) -> np.ndarray | None:
+        """The camera image: uint8 HxWx3 for ``rgb_array``, float32 metres for ``depth_array``."""
+        if self.render_mode is None:
+            gym.logger.warn("render() called without a render_mode; pass render_mode to make()")
+            return None
+        if self.task is None:
+            raise RuntimeError("call reset() before render()")
+        if self.render_mode == "rgb_array":
+            return self._render_rgb()
+        renderer = self._get_renderer()
+        renderer.enable_depth_rendering()
+        try:
+            renderer.update_scene(self.data, camera=self._camera_id)
+            depth = renderer.render().astype(np.float32)
+        finally:
+            renderer.disable_depth_rendering()
+        return depth
+
+    def close(self) -> None:
+        """Free the renderer's GL context."""
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+
+__all__ = ["MotionCodeKitchenEnv", "NoTaskForCode"]

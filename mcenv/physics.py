@@ -1,0 +1,476 @@
+"""The kitchen's physics: hand drive, grasping, cutting, task start poses, and sensing.
+
+:class:`KitchenSim` owns one compiled kitchen (``mcenv.scene``) and does what the gym env needs
+each step: move the mocap target, grasp or release by switching a weld (or a point connect for
+handles) with the current relative pose written into ``eq_data``, release the loaf's welds once
+the blade has passed through a cut plane, and measure the trajectory sample from physics
+(contacts, penetration, deformation, pieces). It never reads a task's declared code.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from mcenv import scene
+from mcenv.tasks import Task
+
+LINEAR_SPEED = 0.3
+"""Hand speed (m/s) at action magnitude 1: a 10 cm stroke in a third of a second."""
+
+ANGULAR_SPEED = 2.5
+"""Hand angular speed (rad/s) at action magnitude 1: a quarter turn in 0.6 s (a pour)."""
+
+MAX_LEAD = 0.03
+"""How far (m) the mocap target may run ahead of the hand; a blocked hand (a closed door, the
+board under a knife) does not wind up a spring that later fires it off."""
+
+WORKSPACE_LOW = np.array([-0.25, -0.8, 0.88])
+WORKSPACE_HIGH = np.array([0.8, 0.8, 1.5])
+"""Box (m) the mocap target is kept in: above the counter, in front of the wall."""
+
+GRASP_REACH = 0.05
+"""A grip grasps the nearest graspable object whose grasp point is within this (m) of the
+hand's grasp point: about the fingers' half opening."""
+
+FINGER_CLOSED = 0.043
+"""Finger slide target (m) when gripping: fully closed; the fingers stop on what they hold."""
+
+SETTLE_STEPS = 60
+"""Physics steps (0.12 s) run at reset with the hand held still, so resting objects, the held
+tool and the fingers start at rest."""
+
+CUT_PLANE_TOLERANCE = 0.01
+"""The blade edge must be within this (m) of a cut plane to release it (a slice is 1.4-5 cm)."""
+
+CUT_DEPTH_MARGIN = 0.006
+"""... and its edge within this (m) of the loaf's bottom: the blade has passed through."""
+
+BLADE_HALF_LENGTH = 0.085
+"""Half the knife blade's length (m), from assets/knife.xml."""
+
+START_JITTER = 0.004
+"""Per-seed jitter (m, uniform +-) of the hand's start position."""
+
+SOFT_REGIONS: tuple[str, ...] = ("bowl_contents",)
+"""Geoms with no collision that a tool can enter; depth inside them is penetration."""
+
+
+def _geoms_of(model: mujoco.MjModel, body: int) -> range:
+    """Geom ids that belong to one body (they are contiguous)."""
+    start = int(model.body_geomadr[body])
+    return range(start, start + int(model.body_geomnum[body])) if start >= 0 else range(0)
+
+
+def _euler_quat(euler_deg: tuple[float, float, float]) -> np.ndarray:
+    """Quaternion of z (yaw), then y (pitch), then x (roll) rotations, in degrees."""
+    out = np.array([1.0, 0.0, 0.0, 0.0])
+    for axis, angle in zip(((0, 0, 1), (0, 1, 0), (1, 0, 0)), euler_deg, strict=True):
+        q = np.zeros(4)
+        mujoco.mju_axisAngle2Quat(q, np.array(axis, float), np.deg2rad(angle))
+        res = np.zeros(4)
+        mujoco.mju_mulQuat(res, out, q)
+        out = res
+    return out
+
+
+def _quat_mat(quat: np.ndarray) -> np.ndarray:
+    mat = np.zeros(9)
+    mujoco.mju_quat2Mat(mat, quat)
+    return mat.reshape(3, 3)
+
+
+def _mul_quat(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    res = np.zeros(4)
+    mujoco.mju_mulQuat(res, a, b)
+    return res
+
+
+def _neg_quat(q: np.ndarray) -> np.ndarray:
+    res = np.zeros(4)
+    mujoco.mju_negQuat(res, q)
+    return res
+
+
+class KitchenSim:
+    """One kitchen model and its data, with the task-specific physics the env needs."""
+
+    def __init__(self) -> None:
+        self.xml = scene.compose_xml(dough=True)
+        self.model = mujoco.MjModel.from_xml_string(self.xml)
+        self.data = mujoco.MjData(self.model)
+        self.base = scene.SceneBase(self.model)
+        m = self.model
+        self.hand = m.body("hand").id
+        self.mocap = int(m.body_mocapid[m.body("hand_mocap").id])
+        self.grasp_site = m.site("hand_grasp").id
+        self.eq_weld = m.equality("grasp_weld").id
+        self.eq_connect = m.equality("grasp_connect").id
+        self.cut_eqs = [m.equality(f"cut_{i}").id for i in range(len(scene.LOAF_SLICES) - 1)]
+        self.slices = [m.body(f"loaf_{i}").id for i in range(len(scene.LOAF_SLICES))]
+        self.dough_flex = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_FLEX, "dough")
+        self.graspable = np.array([m.body(n).id for n in scene.GRASPABLE])
+        self.handles = [(m.body(b).id, m.site(s).id) for b, s in scene.HANDLES.items()]
+        self.finger_acts = [m.actuator("finger_l_act").id, m.actuator("finger_r_act").id]
+        self.finger_qpos = [
+            m.jnt_qposadr[m.joint(n).id] for n in ("finger_l_slide", "finger_r_slide")
+        ]
+        self.hand_geoms = list(_geoms_of(m, self.hand))
+        for finger in ("finger_l", "finger_r"):
+            self.hand_geoms += list(_geoms_of(m, m.body(finger).id))
+        self.knife_tip = m.site("knife_tip").id
+        self.task: Task | None = None
+        self.grip = 0.0
+        self.held_body = -1
+        self.held_handle = -1
+
+    # ----- reset -------------------------------------------------------------------------
+
+    def reset(self, task: Task, rng: np.random.Generator) -> None:
+        """Vary the scene from ``rng``, arrange the task's start pose, and let it settle."""
+        m, d = self.model, self.data
+        mujoco.mj_resetData(m, d)
+        var = scene.draw_variation(m, rng)
+        scene.apply_variation(m, self.base, var)
+        self.task = task
+        self._place_rest(var)
+        for joint, value in task.start.joints:
+            d.qpos[m.jnt_qposadr[m.joint(joint).id]] = value
+        self._place_loaf(task, var)
+        mujoco.mj_forward(m, d)
+        self._place_passive(task)
+        mujoco.mj_forward(m, d)
+        self._select_passive(task)
+        hand_pos, hand_quat = self._hand_start(task, rng)
+        self._set_free(self.hand, hand_pos, hand_quat)
+        d.mocap_pos[self.mocap] = hand_pos
+        d.mocap_quat[self.mocap] = hand_quat
+        d.eq_active[self.eq_weld] = 0
+        d.eq_active[self.eq_connect] = 0
+        self.held_body = -1
+        self.held_handle = -1
+        closed = task.start.closed or task.start.held is not None
+        if task.start.held is not None:
+            held = m.body(task.start.held).id
+            self._set_free(held, hand_pos, hand_quat)
+            mujoco.mj_forward(m, d)
+            self._weld(held)
+        self.grip = 1.0 if closed else -1.0
+        d.ctrl[self.finger_acts] = FINGER_CLOSED if closed else 0.0
+        mujoco.mj_forward(m, d)
+        mujoco.mj_step(m, d, nstep=SETTLE_STEPS)
+        self._select_active(task)
+        self.dough_rest = self._dough_verts().copy()
+
+    def _set_free(self, body: int, pos: np.ndarray, quat: np.ndarray) -> None:
+        """Put a free body at a pose, at rest."""
+        m, d = self.model, self.data
+        jnt = m.body_jntadr[body]
+        adr, vadr = m.jnt_qposadr[jnt], m.jnt_dofadr[jnt]
+        d.qpos[adr : adr + 3] = pos
+        d.qpos[adr + 3 : adr + 7] = quat / np.linalg.norm(quat)
+        d.qvel[vadr : vadr + 6] = 0.0
+
+    def _place_rest(self, var: scene.Variation) -> None:
+        """Free tools and items at their rest spots, jittered by the variation."""
+        m = self.model
+        for name in (*scene.TOOLS, *scene.ITEMS):
+            body = m.body(name).id
+            adr = m.jnt_qposadr[m.body_jntadr[body]]
+            pos = m.qpos0[adr : adr + 3] + var.rest_offset[name]
+            yaw = np.zeros(4)
+            mujoco.mju_axisAngle2Quat(yaw, np.array([0.0, 0.0, 1.0]), var.rest_yaw[name])
+            self._set_free(body, pos, _mul_quat(yaw, m.qpos0[adr + 3 : adr + 7]))
+
+    def _loaf_plane_y(self, k: int) -> float:
+        """Distance (m) along the loaf from its -y end to cut plane ``k``."""
+        t = scene.LOAF_SLICES
+        return sum(t[: k + 1]) + k * scene.LOAF_GAP + scene.LOAF_GAP / 2
+
+    def _place_loaf(self, task: Task, var: scene.Variation) -> None:
+        """Put the loaf on the board; for a cut, the chosen plane over the board's -y edge."""
+        m = self.model
+        board = m.body_pos[m.body("board").id]
+        top = board[2] + 0.02
+        half_len = scene.BOARD_HALF_LENGTH
+        if task.start.cut_plane is None:
+            start_y = board[1] - self._loaf_plane_y(len(scene.LOAF_SLICES) - 1) / 2 + 0.0
+        else:
+            start_y = board[1] - half_len - self._loaf_plane_y(task.start.cut_plane)
+        x = board[0] + var.rest_offset["loaf"][0]
+        y = start_y
+        for body, t in zip(self.slices, scene.LOAF_SLICES, strict=True):
+            pos = np.array([x, y + t / 2, top + scene.LOAF_HALF_HEIGHT])
+            self._set_free(body, pos, np.array([1.0, 0.0, 0.0, 0.0]))
+            y += t + scene.LOAF_GAP
+
+    def _place_passive(self, task: Task) -> None:
+        """Move the passive object to the sink or drawer when the task starts it there."""
+        m, d = self.model, self.data
+        if task.start.place not in ("sink", "drawer"):
+            return
+        body = m.body(task.passive).id
+        floor = d.xpos[m.body(task.start.place).id].copy()
+        height = scene.PLACE_HEIGHT[task.passive]
+        floor[2] += scene.PLACE_FLOOR[task.start.place] + height
+        self._set_free(body, floor, d.xquat[body].copy())
+
+    def _select_passive(self, task: Task) -> None:
+        """Find the passive object's bodies (the severed piece, the moving part) and geoms."""
+        m = self.model
+        if task.passive == "loaf":
+            k = task.start.cut_plane
+            bodies = self.slices[: k + 1] if k is not None else self.slices
+            self.cut_planes = [k] if k is not None else []
+        else:
+            bodies = [] if task.passive == "dough" else [m.body(task.passive).id]
+            self.cut_planes = []
+        self.passive_bodies = bodies
+        self.passive_geoms = [g for b in bodies for g in _geoms_of(m, b)]
+        self.passive_flex = self.dough_flex if task.passive == "dough" else -1
+        self.passive_joint = -1
+        if bodies and m.body_jntnum[bodies[0]] == 1:
+            jnt = m.body_jntadr[bodies[0]]
+            if int(m.jnt_type[jnt]) != int(mujoco.mjtJoint.mjJNT_FREE):
+                self.passive_joint = int(m.jnt_qposadr[jnt])
+
+    def _select_active(self, task: Task) -> None:
+        """The active unit's geoms (hand, plus the tool), and masks for vectorised contacts."""
+        m = self.model
+        geoms = list(self.hand_geoms)
+        if task.tool is not None:
+            geoms += list(_geoms_of(m, m.body(task.tool).id))
+        self.active_geoms = geoms
+        self.active_mask = np.zeros(m.ngeom + 1, bool)
+        self.active_mask[geoms] = True
+        self.passive_mask = np.zeros(m.ngeom + 1, bool)
+        self.passive_mask[self.passive_geoms] = True
+        soft = [m.geom(n).id for n in SOFT_REGIONS]
+        self.overlap_pairs = [
+            (a, p)
+            for a in geoms
+            for p in self.passive_geoms
+            if p in soft or not self._can_collide(a, p)
+        ]
+        if task.tool is not None:
+            self.tip_site = m.site(f"{task.tool}_tip").id
+        else:
+            self.tip_site = self.grasp_site
+
+    def _can_collide(self, a: int, b: int) -> bool:
+        m = self.model
+        return bool(
+            (m.geom_contype[a] & m.geom_conaffinity[b])
+            or (m.geom_contype[b] & m.geom_conaffinity[a])
+        )
+
+    def anchor(self, task: Task) -> tuple[np.ndarray, np.ndarray]:
+        """The passive object's anchor point and frame (a rotation matrix) for start poses."""
+        m, d = self.model, self.data
+        if task.passive == "dough":
+            return self._dough_verts().mean(axis=0), np.eye(3)
+        if task.passive == "loaf":
+            k = task.start.cut_plane
+            first = d.xpos[self.slices[0]]
+            if k is None:
+                mid = np.mean([d.xpos[b] for b in self.slices], axis=0)
+            else:
+                mid = first.copy()
+                mid[1] += self._loaf_plane_y(k) - scene.LOAF_SLICES[0] / 2
+            mid[2] = first[2] + scene.LOAF_HALF_HEIGHT
+            return mid, np.eye(3)
+        name = task.passive
+        if name in scene.HANDLES:
+            site = m.site(scene.HANDLES[name]).id
+            return d.site_xpos[site].copy(), d.xmat[m.body(name).id].reshape(3, 3).copy()
+        if name == "bowl":
+            return d.site_xpos[m.site("bowl_tip").id].copy(), np.eye(3)
+        body = m.body(name).id
+        return d.xpos[body].copy(), np.eye(3)
+
+    def _hand_start(self, task: Task, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+        """Hand pose that puts the active tip at the task's start offset from the anchor."""
+        m = self.model
+        point, frame = self.anchor(task)
+        offset = np.asarray(task.start.tip, float)
+        if task.start.frame == "passive":
+            offset = frame @ offset
+        quat = _euler_quat(task.start.euler)
+        tip_local = np.zeros(3)
+        if task.tool is not None:
+            tip_local = m.site_pos[m.site(f"{task.tool}_tip").id]
+        target = point + offset + rng.uniform(-1, 1, 3) * START_JITTER
+        return target - _quat_mat(quat) @ tip_local, quat
+
+    # ----- control -----------------------------------------------------------------------
+
+    def control(self, action: np.ndarray, dt: float) -> None:
+        """Move the mocap target by the action's velocities and apply the grip."""
+        d = self.data
+        hand = d.xpos[self.hand]
+        target = d.mocap_pos[self.mocap] + action[:3] * LINEAR_SPEED * dt
+        target = np.clip(target, WORKSPACE_LOW, WORKSPACE_HIGH)
+        lead = target - hand
+        dist = float(np.linalg.norm(lead))
+        if dist > MAX_LEAD:
+            target = hand + lead * (MAX_LEAD / dist)
+        d.mocap_pos[self.mocap] = target
+        omega = action[3:6] * ANGULAR_SPEED * dt
+        angle = float(np.linalg.norm(omega))
+        if angle > 0:
+            dq = np.zeros(4)
+            mujoco.mju_axisAngle2Quat(dq, omega / angle, angle)
+            quat = _mul_quat(dq, d.mocap_quat[self.mocap])
+            d.mocap_quat[self.mocap] = quat / np.linalg.norm(quat)
+        grip = float(action[6])
+        if grip > 0 >= self.grip:
+            self._grasp_nearest()
+        elif grip <= 0 < self.grip:
+            self.release()
+        self.grip = grip
+        d.ctrl[self.finger_acts] = FINGER_CLOSED if grip > 0 else 0.0
+
+    def step(self, n: int) -> None:
+        """Advance ``n`` physics steps, then release any cut the blade has passed through."""
+        mujoco.mj_step(self.model, self.data, nstep=n)
+        self._check_cuts()
+
+    def _grasp_nearest(self) -> None:
+        """Weld the nearest free graspable, or connect the nearest handle, within reach."""
+        d = self.data
+        here = d.site_xpos[self.grasp_site]
+        best, best_dist, is_handle = -1, GRASP_REACH, False
+        dists = np.linalg.norm(d.xpos[self.graspable] - here, axis=1)
+        for body, dist in zip(self.graspable, dists, strict=True):
+            if dist < best_dist and body != self.held_body:
+                best, best_dist, is_handle = int(body), float(dist), False
+        for body, site in self.handles:
+            dist = float(np.linalg.norm(d.site_xpos[site] - here))
+            if dist < best_dist:
+                best, best_dist, is_handle = body, dist, True
+        if best < 0 or self.held_body >= 0:
+            return
+        if is_handle:
+            self._connect(best)
+        else:
+            self._weld(best)
+
+    def _weld(self, body: int) -> None:
+        """Hold ``body`` rigidly at its current pose relative to the hand."""
+        m, d = self.model, self.data
+        p1, q1 = d.xpos[self.hand], d.xquat[self.hand]
+        p2, q2 = d.xpos[body], d.xquat[body]
+        m.eq_obj2id[self.eq_weld] = body
+        data = m.eq_data[self.eq_weld]
+        data[0:3] = 0.0
+        data[3:6] = _quat_mat(q1).T @ (p2 - p1)
+        data[6:10] = _mul_quat(_neg_quat(q1), q2)
+        data[10] = 1.0
+        d.eq_active[self.eq_weld] = 1
+        self.held_body = body
+
+    def _connect(self, body: int) -> None:
+        """Hold ``body`` (a handle) at the hand's grasp point, leaving rotation free."""
+        m, d = self.model, self.data
+        here = d.site_xpos[self.grasp_site]
+        m.eq_obj2id[self.eq_connect] = body
+        data = m.eq_data[self.eq_connect]
+        data[0:3] = d.xmat[self.hand].reshape(3, 3).T @ (here - d.xpos[self.hand])
+        data[3:6] = d.xmat[body].reshape(3, 3).T @ (here - d.xpos[body])
+        d.eq_active[self.eq_connect] = 1
+        self.held_handle = body
+
+    def release(self) -> None:
+        """Let go of whatever the hand holds."""
+        self.data.eq_active[self.eq_weld] = 0
+        self.data.eq_active[self.eq_connect] = 0
+        self.held_body = -1
+        self.held_handle = -1
+
+    def _check_cuts(self) -> None:
+        """Release a loaf weld once the held knife's edge has passed through its plane."""
+        if not self.cut_planes or self.held_body != self.model.body("knife").id:
+            return
+        d = self.data
+        edge = d.site_xpos[self.knife_tip]
+        for k in self.cut_planes:
+            eq = self.cut_eqs[k]
+            if not d.eq_active[eq]:
+                continue
+            body = self.slices[k]
+            local = d.xmat[body].reshape(3, 3).T @ (edge - d.xpos[body])
+            plane = scene.LOAF_SLICES[k] / 2 + scene.LOAF_GAP / 2
+            if (
+                abs(local[1] - plane) < CUT_PLANE_TOLERANCE
+                and abs(local[0]) < BLADE_HALF_LENGTH
+                and local[2] < -scene.LOAF_HALF_HEIGHT + CUT_DEPTH_MARGIN
+            ):
+                d.eq_active[eq] = 0
+
+    # ----- sensing -----------------------------------------------------------------------
+
+    def _dough_verts(self) -> np.ndarray:
+        m, d = self.model, self.data
+        adr, num = m.flex_vertadr[self.dough_flex], m.flex_vertnum[self.dough_flex]
+        return d.flexvert_xpos[adr : adr + num]
+
+    def passive_pose(self) -> tuple[np.ndarray, np.ndarray]:
+        """Centre (mass-weighted) and orientation of the passive object."""
+        m, d = self.model, self.data
+        if not self.passive_bodies:
+            return self._dough_verts().mean(axis=0), np.array([1.0, 0.0, 0.0, 0.0])
+        mass = m.body_mass[self.passive_bodies]
+        centre = (d.xipos[self.passive_bodies] * mass[:, None]).sum(0) / mass.sum()
+        return centre, d.xquat[self.passive_bodies[0]].copy()
+
+    def sample(self) -> dict[str, np.ndarray | float | bool | int]:
+        """One trajectory sample, every field measured from the physics state."""
+        m, d = self.model, self.data
+        n = d.ncon
+        contact, depth = False, 0.0
+        if n:
+            geom = d.contact.geom[:n]
+            dist = d.contact.dist[:n]
+            a, p = self.active_mask, self.passive_mask
+            hit = (a[geom[:, 0]] & p[geom[:, 1]]) | (a[geom[:, 1]] & p[geom[:, 0]])
+            if self.passive_flex >= 0:
+                flex = d.contact.flex[:n]
+                hit |= ((flex[:, 0] == self.passive_flex) & a[geom[:, 1]]) | (
+                    (flex[:, 1] == self.passive_flex) & a[geom[:, 0]]
+                )
+            if hit.any():
+                contact = True
+                depth = max(0.0, float(-dist[hit].min()))
+        for g1, g2 in self.overlap_pairs:
+            gap = mujoco.mj_geomDistance(m, d, g1, g2, 0.01, None)
+            if gap < 0:
+                contact = True
+                depth = max(depth, -gap)
+        deformation = 0.0
+        if self.passive_flex >= 0:
+            moved = np.linalg.norm(self._dough_verts() - self.dough_rest, axis=1).max()
+            deformation = float(moved) / scene.DOUGH_SIZE
+        pieces = 1 + sum(1 for k in self.cut_planes if not d.eq_active[self.cut_eqs[k]])
+        passive_pos, passive_quat = self.passive_pose()
+        return {
+            "active_pos": d.xpos[self.hand].copy(),
+            "active_quat": d.xquat[self.hand].copy(),
+            "passive_pos": passive_pos,
+            "passive_quat": passive_quat,
+            "contact": contact,
+            "penetration": depth,
+            "deformation": deformation,
+            "pieces": pieces,
+        }
+
+    def hand_velocity(self) -> np.ndarray:
+        """The hand's world-frame (angular, linear) velocity, 6 values."""
+        vel = np.zeros(6)
+        mujoco.mj_objectVelocity(
+            self.model, self.data, int(mujoco.mjtObj.mjOBJ_BODY), self.hand, vel, 0
+        )
+        return vel
+
+    def finger_opening(self) -> float:
+        """Mean finger closure (m, 0 open)."""
+        return float(np.mean(self.data.qpos[self.finger_qpos]))

@@ -1,0 +1,319 @@
+"""The kitchen scene: composes the MJCF from parts and applies per-seed variation.
+
+Composition follows dm_control's composer: fixtures, tools and items are small entities, each
+an MJCF part under ``assets/`` (the loaf and the dough are generated here, since their shape is a
+parameter). :func:`compose_xml` merges them into one model; it draws nothing at random, so the
+same arguments always give the same bytes. :func:`draw_variation` draws a :class:`Variation`
+(placement, colours, lighting, camera jitter) from a ``numpy.random.Generator`` the caller passes
+in, and :func:`apply_variation` writes it into a compiled model without recompiling.
+"""
+
+from __future__ import annotations
+
+import importlib.resources
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+FIXTURES: tuple[str, ...] = ("unit", "stove", "sink", "board")
+"""Static furniture parts (one MJCF file each)."""
+
+TOOLS: tuple[str, ...] = ("knife", "turner", "spoon", "whisk", "cup", "shaker", "sponge", "towel")
+"""Free bodies the hand can hold as its active tool."""
+
+ITEMS: tuple[str, ...] = ("plate", "patty", "bowl")
+"""Free items read from MJCF parts; the loaf and the dough are generated."""
+
+GRASPABLE: tuple[str, ...] = (*TOOLS, "plate", "patty")
+"""Free bodies a grip welds to the hand (held rigidly, pose written into the weld)."""
+
+HANDLES: dict[str, str] = {
+    "door": "door_grip",
+    "drawer": "drawer_grip",
+    "knob": "knob_grip",
+    "button": "button_grip",
+}
+"""Articulated parts a grip connects to at a point (a ball joint: the hand keeps its own
+orientation while the part turns), by the site that marks the handle."""
+
+LOAF_SLICES: tuple[float, ...] = (0.014, 0.03, 0.03, 0.03, 0.05)
+"""Slice thicknesses along y (m): a thin heel (peel, scrape), then cut-sized slices."""
+
+LOAF_HALF_WIDTH = 0.045
+"""Half the loaf's width along x (m)."""
+
+LOAF_HALF_HEIGHT = 0.035
+"""Half the loaf's height (m)."""
+
+LOAF_GAP = 0.001
+"""Gap between slices (m): no slice-slice contacts, which measured.md shows costs most."""
+
+DOUGH_COUNT = 4
+"""Flex grid points per side: the 4^3 trilinear box mujoco-notes.md found well behaved."""
+
+DOUGH_SPACING = 0.018
+"""Grid spacing (m): a 5.4 cm cube the two fingers (8.6 cm open) can close on."""
+
+DOUGH_YOUNG = 3.0e3
+"""Young's modulus (Pa): soft enough that a finger press compresses it by tens of percent."""
+
+DOUGH_REST = (0.2, 0.25, 0.93)
+"""Where the dough's grid is placed (m). Its bottom layer is pinned and its counter contacts
+are off (collision bit 16): mujoco-notes.md measured that this cuts its step cost about 4x."""
+
+COUNTER_TOP = 0.9
+"""Height of the counter's top surface (m)."""
+
+BOARD_HALF_LENGTH = 0.18
+"""Half the cutting board's length along y (m), from assets/board.xml."""
+
+DOUGH_SIZE = DOUGH_SPACING * (DOUGH_COUNT - 1)
+"""Edge of the dough cube (m): deformation is vertex displacement over this."""
+
+PLACE_FLOOR: dict[str, float] = {"sink": 0.006, "drawer": 0.008}
+"""Height (m) of the floor of the sink and of the drawer above their body origins."""
+
+PLACE_HEIGHT: dict[str, float] = {"plate": 0.0045, "cup": 0.046, "spoon": 0.012, "knife": 0.013}
+"""Height (m) of an object's origin above the surface it rests on."""
+
+LIGHTS: tuple[tuple[str, tuple[float, float, float], tuple[float, float, float]], ...] = (
+    ("key", (0.1, -0.4, 2.3), (0.75, 0.75, 0.72)),
+    ("fill", (-0.6, 0.6, 2.0), (0.3, 0.3, 0.33)),
+)
+"""Lights: name, position, diffuse colour; both point at the counter."""
+
+CAMERAS: tuple[tuple[str, tuple[float, float, float], tuple[float, float, float], float], ...] = (
+    ("ego", (-0.42, 0.0, 1.62), (0.28, 0.0, 0.9), 70.0),
+    ("third", (0.7, -1.15, 1.5), (0.2, 0.0, 0.95), 55.0),
+    ("top", (0.28, 0.0, 2.3), (0.28, 0.0, 0.9), 50.0),
+)
+"""Cameras: name, position, look-at point, vertical field of view (degrees). ``ego`` is
+head-mounted (EPIC-KITCHENS style, looking down and forward), ``third`` across the counter."""
+
+CAMERA_NAMES: tuple[str, ...] = tuple(c[0] for c in CAMERAS)
+
+POSITION_JITTER = 0.015
+"""Per-seed placement jitter of free bodies and fixtures (m, uniform +-)."""
+
+YAW_JITTER = 0.25
+"""Per-seed yaw jitter of resting tools and items (rad, uniform +-)."""
+
+CAMERA_POS_JITTER = 0.02
+"""Per-seed camera position jitter (m, uniform +-)."""
+
+CAMERA_ANGLE_JITTER = 0.035
+"""Per-seed camera orientation jitter (rad, about 2 degrees, uniform +-)."""
+
+COLOUR_JITTER = 0.08
+"""Per-seed material colour jitter (additive per channel, uniform +-)."""
+
+LIGHT_POS_JITTER = 0.3
+"""Per-seed light position jitter (m, uniform +-)."""
+
+LIGHT_SCALE = (0.8, 1.15)
+"""Per-seed range of the light intensity multiplier."""
+
+
+def _asset_text(name: str) -> str:
+    """Read an MJCF part from the ``mcenv.assets`` package."""
+    return importlib.resources.files("mcenv.assets").joinpath(name).read_text()
+
+
+def _merge(root: ET.Element, part: ET.Element) -> None:
+    """Append each section of ``part`` (worldbody, asset, equality...) to the same in ``root``."""
+    for section in part:
+        target = root.find(section.tag)
+        if target is None:
+            target = ET.SubElement(root, section.tag)
+        target.extend(list(section))
+
+
+def _fmt(values: tuple[float, ...] | np.ndarray) -> str:
+    """Format numbers for MJCF with a fixed precision, so output bytes are stable."""
+    return " ".join(f"{float(v):.6g}" for v in values)
+
+
+def look_at_xyaxes(pos: tuple[float, ...], target: tuple[float, ...]) -> np.ndarray:
+    """Camera x and y axes (MJCF ``xyaxes``) for a camera at ``pos`` looking at ``target``."""
+    forward = np.asarray(target, float) - np.asarray(pos, float)
+    forward /= np.linalg.norm(forward)
+    right = np.cross(forward, (0.0, 0.0, 1.0))
+    if np.linalg.norm(right) < 1e-6:
+        right = np.array([0.0, -1.0, 0.0])
+    right /= np.linalg.norm(right)
+    up = np.cross(right, forward)
+    return np.concatenate([right, up])
+
+
+def _loaf(worldbody: ET.Element, equality: ET.Element) -> None:
+    """Add the loaf: free slices along y chained by welds ``cut_0..`` that a cut releases."""
+    y = 0.0
+    x0, y0, z0 = 0.17, -0.25, COUNTER_TOP + 0.02 + LOAF_HALF_HEIGHT
+    for i, t in enumerate(LOAF_SLICES):
+        body = ET.SubElement(
+            worldbody, "body", name=f"loaf_{i}", pos=_fmt((x0, y0 + y + t / 2, z0))
+        )
+        ET.SubElement(body, "freejoint", name=f"loaf_{i}_free")
+        ET.SubElement(
+            body,
+            "geom",
+            name=f"loaf_{i}_geom",
+            type="box",
+            size=_fmt((LOAF_HALF_WIDTH, t / 2, LOAF_HALF_HEIGHT)),
+            material="bread",
+            density="300",
+            contype="2",
+            conaffinity="1",
+        )
+        y += t + LOAF_GAP
+    for i in range(len(LOAF_SLICES) - 1):
+        ET.SubElement(
+            equality,
+            "weld",
+            name=f"cut_{i}",
+            body1=f"loaf_{i}",
+            body2=f"loaf_{i + 1}",
+            solref="0.004 1",
+        )
+
+
+def _dough(worldbody: ET.Element) -> None:
+    """Add the squeezable dough: a trilinear flex box (``<composite>`` is gone in MuJoCo 4)."""
+    flex = ET.SubElement(
+        worldbody,
+        "flexcomp",
+        name="dough",
+        type="grid",
+        count=_fmt((DOUGH_COUNT,) * 3),
+        spacing=_fmt((DOUGH_SPACING,) * 3),
+        pos=_fmt(DOUGH_REST),
+        dim="3",
+        dof="trilinear",
+        radius="0.001",
+        mass="0.08",
+        material="dough",
+    )
+    ET.SubElement(flex, "elasticity", young=f"{DOUGH_YOUNG:g}", poisson="0.3", damping="0.002")
+    ET.SubElement(
+        flex,
+        "contact",
+        condim="3",
+        solref="0.01 1",
+        selfcollide="none",
+        contype="16",
+        conaffinity="16",
+    )
+    last = 1  # trilinear: pins index the 2x2x2 corner nodes, not the vertex grid
+    ET.SubElement(flex, "pin", gridrange=_fmt((0, 0, 0, last, last, 0)))
+
+
+def compose_xml(dough: bool = False) -> str:
+    """The whole kitchen as MJCF text; ``dough`` adds the flex object (it costs step time)."""
+    root = ET.fromstring(_asset_text("kitchen.xml"))
+    for name in (*FIXTURES, *TOOLS, *ITEMS, "hand"):
+        _merge(root, ET.fromstring(_asset_text(f"{name}.xml")))
+    worldbody = root.find("worldbody")
+    equality = root.find("equality")
+    assert worldbody is not None and equality is not None
+    _loaf(worldbody, equality)
+    if dough:
+        _dough(worldbody)
+    for name, pos, diffuse in LIGHTS:
+        ET.SubElement(
+            worldbody,
+            "light",
+            name=name,
+            pos=_fmt(pos),
+            dir=_fmt(np.array((0.28, 0.0, COUNTER_TOP)) - np.array(pos)),
+            diffuse=_fmt(diffuse),
+            castshadow="false",
+        )
+    for name, pos, target, fovy in CAMERAS:
+        ET.SubElement(
+            worldbody,
+            "camera",
+            name=name,
+            pos=_fmt(pos),
+            xyaxes=_fmt(look_at_xyaxes(pos, target)),
+            fovy=f"{fovy:g}",
+        )
+    ET.indent(root)
+    return ET.tostring(root, encoding="unicode")
+
+
+@dataclass(frozen=True)
+class Variation:
+    """One seed's draw: offsets and multipliers, applied on top of the composed model."""
+
+    fixture_offset: dict[str, np.ndarray]
+    rest_offset: dict[str, np.ndarray]
+    rest_yaw: dict[str, float]
+    material_rgb: dict[str, np.ndarray]
+    light_offset: np.ndarray
+    light_scale: np.ndarray
+    camera_offset: np.ndarray
+    camera_rotvec: np.ndarray
+
+
+def draw_variation(model: mujoco.MjModel, rng: np.random.Generator) -> Variation:
+    """Draw placement, colour, lighting and camera jitter; uses only ``rng``."""
+    u = rng.uniform
+    fixtures = {n: np.array([*u(-1, 1, 2) * POSITION_JITTER, 0.0]) for n in FIXTURES}
+    free = (*TOOLS, *ITEMS, "loaf")
+    rest = {n: np.array([*u(-1, 1, 2) * POSITION_JITTER, 0.0]) for n in free}
+    yaw = {n: float(u(-1, 1) * YAW_JITTER) for n in free}
+    materials = {
+        mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_MATERIAL, i): u(-1, 1, 3) * COLOUR_JITTER
+        for i in range(model.nmat)
+    }
+    return Variation(
+        fixture_offset=fixtures,
+        rest_offset=rest,
+        rest_yaw=yaw,
+        material_rgb=materials,
+        light_offset=u(-1, 1, (model.nlight, 3)) * LIGHT_POS_JITTER,
+        light_scale=u(*LIGHT_SCALE, model.nlight),
+        camera_offset=u(-1, 1, (model.ncam, 3)) * CAMERA_POS_JITTER,
+        camera_rotvec=u(-1, 1, (model.ncam, 3)) * CAMERA_ANGLE_JITTER,
+    )
+
+
+class SceneBase:
+    """The compiled model's values before any variation, so each draw starts from the same."""
+
+    def __init__(self, model: mujoco.MjModel) -> None:
+        self.body_pos = model.body_pos.copy()
+        self.mat_rgba = model.mat_rgba.copy()
+        self.light_pos = model.light_pos.copy()
+        self.light_diffuse = model.light_diffuse.copy()
+        self.cam_pos = model.cam_pos.copy()
+        self.cam_quat = model.cam_quat.copy()
+
+
+def _rotvec_quat(rotvec: np.ndarray) -> np.ndarray:
+    """Unit quaternion (w, x, y, z) of a rotation vector."""
+    quat = np.array([1.0, 0.0, 0.0, 0.0])
+    angle = float(np.linalg.norm(rotvec))
+    if angle > 0:
+        mujoco.mju_axisAngle2Quat(quat, rotvec / angle, angle)
+    return quat
+
+
+def apply_variation(model: mujoco.MjModel, base: SceneBase, var: Variation) -> None:
+    """Write a variation's fixture placement, colours, lights and cameras into ``model``."""
+    model.body_pos[:] = base.body_pos
+    for name, offset in var.fixture_offset.items():
+        model.body_pos[model.body(name).id] += offset
+    model.mat_rgba[:] = base.mat_rgba
+    for name, delta in var.material_rgb.items():
+        i = model.material(name).id
+        model.mat_rgba[i, :3] = np.clip(base.mat_rgba[i, :3] + delta, 0.0, 1.0)
+    model.light_pos[:] = base.light_pos + var.light_offset
+    model.light_diffuse[:] = np.clip(base.light_diffuse * var.light_scale[:, None], 0.0, 1.0)
+    model.cam_pos[:] = base.cam_pos + var.camera_offset
+    for i in range(model.ncam):
+        quat = np.zeros(4)
+        mujoco.mju_mulQuat(quat, _rotvec_quat(var.camera_rotvec[i]), base.cam_quat[i])
+        model.cam_quat[i] = quat

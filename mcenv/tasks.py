@@ -1,0 +1,412 @@
+"""The task registry: one manipulation per motion, each with its objects and declared code.
+
+A :class:`Task` names the verb, the active tool (``None`` for the bare hand), the passive object,
+the EPIC-style nouns, the declared code (a row of the paper's Table II) and how the episode
+starts (:class:`Start`). The same object appears in several tasks with different codes (the cup
+is poured, shaken, picked, pushed), so the nouns alone never give the code.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from mcenv.taxonomy import MotionCode
+from mcenv.verbs import VERB_TABLE
+
+
+class UnknownTask(ValueError):
+    """Raised for a task name that is not registered; the message lists the valid names."""
+
+
+class NoTaskForCode(ValueError):
+    """Raised when no registered task declares the requested target code."""
+
+
+@dataclass(frozen=True)
+class Start:
+    """How an episode starts: where the hand is relative to the passive object, and the scene.
+
+    - ``tip``: where the active tip (the held tool's ``<tool>_tip`` site, or the hand's grasp
+      point for the bare hand) starts, as an offset (m) from the passive object's anchor (its
+      centre; the handle of an articulated part; the top of the cut plane for the loaf).
+    - ``frame``: ``"world"`` or ``"passive"``: the axes ``tip`` is expressed in.
+    - ``euler``: the hand's orientation, degrees, applied z (yaw) then y (pitch) then x (roll);
+      zero is fingers down with a held tool pointing along +x.
+    - ``held``: the body welded to the hand at the start (the tool, or the passive object when
+      the hand itself moves it, as when shaking a cup); ``None`` for an open hand.
+    - ``closed``: start with the fingers closed (pushing with a fist), without grasping.
+    - ``joints``: initial joint values (e.g. the door already open for ``close_door``).
+    - ``cut_plane``: for the loaf, which slice boundary sits over the board's edge; the piece
+      beyond it is the passive object and falls free when the cut releases.
+    - ``place``: where the passive object starts when not at its rest spot: ``"sink"``,
+      ``"drawer"`` or ``"hand"`` (with ``held``).
+    """
+
+    tip: tuple[float, float, float] = (0.0, 0.0, 0.05)
+    frame: str = "world"
+    euler: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    held: str | None = None
+    closed: bool = False
+    joints: tuple[tuple[str, float], ...] = ()
+    cut_plane: int | None = None
+    place: str | None = None
+
+
+@dataclass(frozen=True)
+class Task:
+    """One manipulation: verb, active tool, passive object, nouns, declared code, start."""
+
+    name: str
+    verb: str
+    tool: str | None
+    passive: str
+    nouns: tuple[str, ...]
+    code: MotionCode
+    start: Start = field(default_factory=Start)
+
+    @property
+    def active(self) -> str:
+        """The active unit's name: the tool (held by the hand), or ``"hand"``."""
+        return self.tool or "hand"
+
+
+def _t(
+    name: str,
+    verb: str,
+    tool: str | None,
+    passive: str,
+    nouns: tuple[str, ...],
+    code: str,
+    **start: object,
+) -> Task:
+    return Task(name, verb, tool, passive, nouns, MotionCode.parse(code), Start(**start))  # type: ignore[arg-type]
+
+
+_POUR = "000-0-00-01-0"
+_SPRINKLE = "000-0-01-00-0"
+_ROTATE = "100-0-00-01-0"
+_PRESS = "100-0-01-00-1"
+_KNOB = "100-0-11-01-1"
+_PUSH = "101-0-01-00-0"
+_FLIP = "101-0-01-01-0"
+_PICK = "101-0-11-00-0"
+_DOOR = "101-0-11-00-1"
+_SHAKE_REV = "101-1-00-01-0"
+_SHAKE_PRI = "101-1-01-00-0"
+_WASH = "101-1-11-01-1"
+_DRY = "110-0-11-01-0"
+_SQUEEZE_HAND = "111-0-00-00-0"
+_DIP = "111-0-01-00-0"
+_CUT = "111-0-01-00-1"
+_SQUEEZE = "111-0-01-01-0"
+_DRY_HANDS = "111-0-01-01-1"
+_FOLD = "111-0-11-00-0"
+_MIX = "111-1-11-00-0"
+
+_OPEN_DOOR = 1.2
+"""Door angle (rad) when a task starts with it open."""
+
+_OPEN_DRAWER = -0.15
+"""Drawer slide (m) when a task starts with it open."""
+
+_REGISTRY: tuple[Task, ...] = (
+    _t("pour", "pour", "cup", "bowl", ("cup", "bowl"), _POUR, tip=(0.0, -0.09, 0.12), held="cup"),
+    _t(
+        "sprinkle",
+        "sprinkle",
+        "shaker",
+        "bowl",
+        ("shaker", "bowl"),
+        _SPRINKLE,
+        tip=(0.0, 0.0, 0.12),
+        euler=(0.0, 180.0, 0.0),
+        held="shaker",
+    ),
+    _t("rotate", "rotate", None, "cup", ("cup",), _ROTATE, tip=(0.0, 0.0, 0.08)),
+    _t("press", "press", None, "button", ("button", "stove"), _PRESS, tip=(-0.04, 0.0, 0.0)),
+    _t("turn_knob", "turn on", None, "knob", ("knob", "stove"), _KNOB, tip=(-0.01, 0.035, 0.02)),
+    _t("push", "push", None, "plate", ("plate",), _PUSH, tip=(-0.11, 0.0, 0.012), closed=True),
+    _t("pull", "pull", None, "plate", ("plate",), _PUSH, tip=(0.11, 0.0, 0.012), closed=True),
+    _t(
+        "wipe",
+        "wipe",
+        "sponge",
+        "plate",
+        ("sponge", "plate"),
+        _PUSH,
+        tip=(0.0, 0.0, 0.008),
+        held="sponge",
+    ),
+    _t(
+        "spread",
+        "spread",
+        "spoon",
+        "plate",
+        ("spoon", "plate"),
+        _PUSH,
+        tip=(-0.03, 0.0, 0.01),
+        euler=(0.0, 10.0, 0.0),
+        held="spoon",
+    ),
+    _t(
+        "flip",
+        "flip",
+        "turner",
+        "patty",
+        ("turner", "patty"),
+        _FLIP,
+        tip=(-0.05, 0.0, -0.002),
+        held="turner",
+    ),
+    _t("pick_place", "pick", None, "cup", ("cup",), _PICK, tip=(0.0, 0.0, 0.06)),
+    _t("put_in", "put in", None, "cup", ("cup", "sink"), _PICK, tip=(0.0, 0.0, 0.06)),
+    _t(
+        "take_out",
+        "take out",
+        None,
+        "spoon",
+        ("spoon", "drawer"),
+        _PICK,
+        tip=(0.0, 0.0, 0.04),
+        joints=(("drawer_slide", _OPEN_DRAWER),),
+        place="drawer",
+    ),
+    _t("open_door", "open", None, "door", ("door", "cupboard"), _DOOR, tip=(-0.01, 0.0, 0.0)),
+    _t(
+        "close_door",
+        "close",
+        None,
+        "door",
+        ("door", "cupboard"),
+        _DOOR,
+        tip=(-0.01, 0.0, 0.0),
+        frame="passive",
+        joints=(("door_hinge", _OPEN_DOOR),),
+    ),
+    _t(
+        "open_drawer",
+        "open",
+        None,
+        "drawer",
+        ("drawer",),
+        _DOOR,
+        tip=(0.0, 0.0, 0.0),
+        euler=(90.0, 0.0, 0.0),
+    ),
+    _t(
+        "close_drawer",
+        "close",
+        None,
+        "drawer",
+        ("drawer",),
+        _DOOR,
+        tip=(0.0, 0.0, 0.0),
+        euler=(90.0, 0.0, 0.0),
+        joints=(("drawer_slide", _OPEN_DRAWER),),
+    ),
+    _t(
+        "shake_revolute",
+        "shake",
+        None,
+        "cup",
+        ("cup",),
+        _SHAKE_REV,
+        tip=(0.0, 0.0, 0.15),
+        held="cup",
+        place="hand",
+    ),
+    _t(
+        "shake_prismatic",
+        "shake",
+        None,
+        "shaker",
+        ("shaker",),
+        _SHAKE_PRI,
+        tip=(0.0, 0.0, 0.15),
+        held="shaker",
+        place="hand",
+    ),
+    _t(
+        "shake_wash",
+        "wash",
+        "sponge",
+        "plate",
+        ("sponge", "plate", "sink"),
+        _WASH,
+        tip=(0.0, 0.0, 0.008),
+        held="sponge",
+        place="sink",
+    ),
+    _t("dry", "dry", "towel", "cup", ("towel", "cup"), _DRY, tip=(0.0, 0.0, 0.06), held="towel"),
+    _t("dry_hands", "dry", None, "towel", ("towel", "hand"), _DRY_HANDS, tip=(0.0, 0.0, 0.03)),
+    _t("squeeze_in_hand", "squeeze", None, "dough", ("dough",), _SQUEEZE_HAND, tip=(0.0, 0.0, 0.0)),
+    _t("squeeze", "squeeze", None, "dough", ("dough",), _SQUEEZE, tip=(0.0, 0.0, 0.06)),
+    _t("squeeze_fold", "fold", None, "dough", ("dough",), _FOLD, tip=(0.0, 0.0, 0.01)),
+    _t(
+        "dip",
+        "dip",
+        "spoon",
+        "bowl",
+        ("spoon", "bowl"),
+        _DIP,
+        tip=(0.0, 0.0, 0.03),
+        euler=(0.0, 45.0, 0.0),
+        held="spoon",
+    ),
+    _t(
+        "insert",
+        "insert",
+        "knife",
+        "loaf",
+        ("knife", "bread"),
+        _DIP,
+        tip=(0.0, 0.0, 0.01),
+        held="knife",
+    ),
+    _t(
+        "pierce",
+        "pierce",
+        "knife",
+        "patty",
+        ("knife", "patty"),
+        _DIP,
+        tip=(0.0, 0.0, 0.015),
+        held="knife",
+    ),
+    _t(
+        "cut",
+        "cut",
+        "knife",
+        "loaf",
+        ("knife", "bread"),
+        _CUT,
+        tip=(0.0, 0.0, 0.012),
+        held="knife",
+        cut_plane=2,
+    ),
+    _t(
+        "slice",
+        "slice",
+        "knife",
+        "loaf",
+        ("knife", "bread"),
+        _CUT,
+        tip=(0.0, 0.0, 0.012),
+        held="knife",
+        cut_plane=3,
+    ),
+    _t(
+        "chop",
+        "chop",
+        "knife",
+        "loaf",
+        ("knife", "bread"),
+        _CUT,
+        tip=(0.0, 0.0, 0.05),
+        held="knife",
+        cut_plane=1,
+    ),
+    _t(
+        "peel",
+        "peel",
+        "knife",
+        "loaf",
+        ("knife", "bread"),
+        _CUT,
+        tip=(0.0, 0.0, 0.012),
+        held="knife",
+        cut_plane=0,
+    ),
+    _t(
+        "scrape",
+        "scrape",
+        "knife",
+        "loaf",
+        ("knife", "bread"),
+        _CUT,
+        tip=(0.0, 0.0, 0.012),
+        euler=(0.0, 20.0, 0.0),
+        held="knife",
+        cut_plane=0,
+    ),
+    _t(
+        "mix",
+        "mix",
+        "spoon",
+        "bowl",
+        ("spoon", "bowl"),
+        _MIX,
+        tip=(0.0, 0.0, -0.008),
+        euler=(0.0, 50.0, 0.0),
+        held="spoon",
+    ),
+    _t(
+        "stir",
+        "stir",
+        "spoon",
+        "bowl",
+        ("spoon", "bowl"),
+        _MIX,
+        tip=(0.0, 0.0, -0.008),
+        euler=(0.0, 50.0, 0.0),
+        held="spoon",
+    ),
+    _t(
+        "beat",
+        "beat",
+        "whisk",
+        "bowl",
+        ("whisk", "bowl"),
+        _MIX,
+        tip=(0.0, 0.0, -0.005),
+        euler=(0.0, 40.0, 0.0),
+        held="whisk",
+    ),
+    _t(
+        "whisk",
+        "whisk",
+        "whisk",
+        "bowl",
+        ("whisk", "bowl"),
+        _MIX,
+        tip=(0.0, 0.0, -0.005),
+        euler=(0.0, 40.0, 0.0),
+        held="whisk",
+    ),
+)
+
+TASKS: tuple[str, ...] = tuple(t.name for t in _REGISTRY)
+"""Every registered task name, in a fixed order."""
+
+_BY_NAME: dict[str, Task] = {t.name: t for t in _REGISTRY}
+
+
+def get_task(name: str) -> Task:
+    """The task called ``name``; UnknownTask (listing the valid names) otherwise."""
+    try:
+        return _BY_NAME[name]
+    except (KeyError, TypeError):
+        raise UnknownTask(f"unknown task {name!r}; valid tasks: {', '.join(TASKS)}") from None
+
+
+def tasks_for_code(code: MotionCode | str) -> tuple[Task, ...]:
+    """The tasks whose declared code is ``code``; NoTaskForCode when there are none."""
+    target = MotionCode.parse(code)
+    found = tuple(t for t in _REGISTRY if t.code == target)
+    if not found:
+        covered = sorted({str(t.code) for t in _REGISTRY})
+        raise NoTaskForCode(
+            f"no task declares code {target}; codes with a task: {', '.join(covered)}"
+        )
+    return found
+
+
+def _check_registry() -> None:
+    """Each declared code must be a row of Table II listing the task's verb."""
+    for task in _REGISTRY:
+        rows = [r for r in VERB_TABLE if r.code == task.code]
+        if not any(task.verb in r.verbs for r in rows):
+            raise RuntimeError(f"task {task.name}: verb {task.verb!r} not in row {task.code}")
+
+
+_check_registry()
