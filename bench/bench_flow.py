@@ -1,0 +1,113 @@
+"""Optical-flow cost: ms per frame pair for each DIS preset and TV-L1 (when cv2.optflow exists).
+
+Also the cost of the flow cache for one clip (quantise + write, read) and its size on disk.
+Frames are a smooth random texture translating and a textured square moving across it, so
+every method has structure to track. Prints a markdown table; medians over ``--repeats``.
+
+    .venv/bin/python bench/bench_flow.py [--pairs 20] [--repeats 5] [--sizes 112,224]
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import tempfile
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from predictor.flow import (
+    DIS_PRESETS,
+    TVL1_FAST,
+    FlowMethod,
+    compute_flow,
+    dis_method,
+    has_tvl1,
+    load_flow,
+    save_flow,
+    tvl1_method,
+)
+
+CACHE_CLIP_FRAMES = 32
+"""Frames of the clip whose flow the cache bench writes and reads (measured.md's clip length)."""
+
+
+def synthetic_clip(num_frames: int, size: int, seed: int = 0) -> np.ndarray:
+    """uint8 RGB (T, size, size, 3): a background drifting 1 px/frame, a square moving 3 px."""
+    rng = np.random.default_rng(seed)
+    big = cv2.GaussianBlur(rng.uniform(0, 255, (size * 2, size * 2)), (0, 0), size / 56)
+    big = cv2.normalize(big, None, 0, 255, cv2.NORM_MINMAX).astype(np.uint8)
+    side = size // 4
+    patch = rng.integers(0, 255, (side, side), dtype=np.uint8)
+    frames = []
+    for t in range(num_frames):
+        frame = big[t : t + size, t : t + size].copy()
+        x = (3 * t) % (size - side)
+        frame[size // 3 : size // 3 + side, x : x + side] = patch
+        frames.append(np.repeat(frame[..., None], 3, axis=2))
+    return np.stack(frames)
+
+
+def ms_per_pair(frames: np.ndarray, method: FlowMethod, repeats: int) -> float:
+    """Median over ``repeats`` of compute_flow's wall time divided by the number of pairs."""
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        compute_flow(frames, method)
+        times.append((time.perf_counter() - start) * 1000 / (len(frames) - 1))
+    return statistics.median(times)
+
+
+def cache_costs(size: int, repeats: int) -> tuple[float, float, int]:
+    """(write ms, read ms, bytes) of one CACHE_CLIP_FRAMES-frame clip's flow file."""
+    method = dis_method("fast")
+    flow = compute_flow(synthetic_clip(CACHE_CLIP_FRAMES, size), method)
+    writes, reads = [], []
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "clip.npz"
+        for _ in range(repeats):
+            start = time.perf_counter()
+            save_flow(path, flow, method)
+            writes.append((time.perf_counter() - start) * 1000)
+            start = time.perf_counter()
+            load_flow(path)
+            reads.append((time.perf_counter() - start) * 1000)
+        nbytes = path.stat().st_size
+    return statistics.median(writes), statistics.median(reads), nbytes
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--pairs", type=int, default=20, help="frame pairs per timing")
+    parser.add_argument("--repeats", type=int, default=5, help="timings per figure (median)")
+    parser.add_argument("--sizes", default="112,224", help="square frame sizes, comma-separated")
+    args = parser.parse_args()
+    sizes = [int(s) for s in args.sizes.split(",")]
+
+    methods = [(f"DIS {p}", dis_method(p)) for p in DIS_PRESETS]
+    if has_tvl1():
+        methods.append((f"TV-L1 {TVL1_FAST}", tvl1_method()))
+        methods.append(("TV-L1 OpenCV defaults", FlowMethod("tvl1", {})))
+    print(f"OpenCV {cv2.__version__}, {cv2.getNumThreads()} threads, cv2.optflow: {has_tvl1()}")
+    print(f"{args.pairs} pairs per timing, median of {args.repeats}\n")
+    print("| method | " + " | ".join(f"{s}² ms/pair" for s in sizes) + " |")
+    print("|---|" + "---|" * len(sizes))
+    clips = {s: synthetic_clip(args.pairs + 1, s) for s in sizes}
+    for name, method in methods:
+        cells = [f"{ms_per_pair(clips[s], method, args.repeats):.2f}" for s in sizes]
+        print(f"| {name} | " + " | ".join(cells) + " |")
+    if not has_tvl1():
+        print("| TV-L1 | not available (needs opencv-contrib-python-headless) |")
+
+    print(f"\nFlow cache, one {CACHE_CLIP_FRAMES}-frame clip (uint8 u/v, compressed npz):\n")
+    print("| size | write ms | read ms | bytes |")
+    print("|---|---|---|---|")
+    for s in sizes:
+        write_ms, read_ms, nbytes = cache_costs(s, args.repeats)
+        print(f"| {s}² | {write_ms:.1f} | {read_ms:.1f} | {nbytes / 1000:.1f} k |")
+
+
+if __name__ == "__main__":
+    main()
