@@ -14,7 +14,8 @@ so a disagreement with a scripted motion's declared code can be traced to a numb
 - prismatic / revolute: the number of principal axes of the translation path / of the unwrapped
   rotation-vector path with a significant extent, absolute and relative to the largest.
 - passive: the passive object's own motion, per step the smaller of its motion in the world and
-  its motion in the active unit's frame, summed, against an absolute and a relative threshold.
+  its motion in the active unit's frame (less what a change of shape explains), summed into a path
+  whose length must pass an absolute threshold and a fraction of its length in the world.
 
 Thresholds are module constants; each carries the reason for its value. The env's scripted motions
 are designed against these definitions (``mcenv check-labels`` verifies they agree).
@@ -118,14 +119,20 @@ PASSIVE_ANGLE_LENGTH = 0.05
 """Metres per radian: turns rotation into a displacement, the radius of a typical kitchen object
 (a 10 cm cup or knob rotated by 1 rad moves its rim 5 cm)."""
 
-PASSIVE_STILL_SPEED = 0.005
-"""Metres per second (of the combined motion). Slower per-step motion counts as still: a resting
-body creeps micrometres per second, and the slowest passive motion a script makes (a door, a
-drawer, a knob, a button) moves centimetres per second."""
+PASSIVE_STEP = 0.003
+"""Metres: the resolution at which the passive object's path is measured (a new point once it is
+this far from the last). Motion that returns within 3 mm adds nothing: the ringing of a soft body
+(+-1 mm, measured on the dough at 25 Hz control) or the weld lag of a carried cup."""
 
-PASSIVE_MIN_OWN = 0.003
-"""Metres summed over the episode: the passive object's own motion must add up to more than 3 mm,
-below a button's stroke (the smallest passive motion a script makes) and above contact jitter."""
+PASSIVE_SHAPE_LENGTH = 0.1
+"""Metres: the size used to turn a change of deformation into a displacement of the centre. A body
+changing shape moves its centre by at most its largest vertex displacement, deformation x size;
+0.1 m is above every deformable object's size (the dough is 5.4 cm), so a squeezed body's centre
+sinking with its shape is never counted as motion of its own."""
+
+PASSIVE_MIN_OWN = 0.006
+"""Metres: the passive object's own path must be at least 6 mm long, half the 12 mm stroke of the
+button springing back (the smallest passive motion a script makes), twice PASSIVE_STEP."""
 
 PASSIVE_MIN_FRACTION = 0.2
 """Own motion must be at least a fifth of the world motion: a carried or shaken cup lags its weld
@@ -520,36 +527,61 @@ def measure_revolute(traj: Trajectory) -> tuple[int, dict[str, Any]]:
 # --- passive motion -------------------------------------------------------------------------------
 
 
-def _step_motion(centres: np.ndarray, quats: np.ndarray) -> np.ndarray:
-    """Per-step |d centre| + L |d angle| (T-1,) of a pose sequence."""
-    if len(centres) < 2:
-        return np.zeros(0)
-    moved = np.linalg.norm(np.diff(centres, axis=0), axis=1)
-    turned = _qangle(_qmul(quats[1:], _qconj(quats[:-1])))
-    return moved + PASSIVE_ANGLE_LENGTH * turned
+def _path_length(path: np.ndarray, step: float) -> float:
+    """Length of a path measured at resolution ``step``: a new point once ``step`` from the last."""
+    total = 0.0
+    anchor = path[0]
+    for point in path[1:]:
+        d = float(np.linalg.norm(point - anchor))
+        if d >= step:
+            total += d
+            anchor = point
+    return total
+
+
+def _pose_steps(centres: np.ndarray, quats: np.ndarray) -> np.ndarray:
+    """Per-step (d centre, L * rotation vector) (T-1, 6), in the frame the poses are given in."""
+    turned = _qlog(_qmul(quats[1:], _qconj(quats[:-1])))
+    return np.concatenate([np.diff(centres, axis=0), PASSIVE_ANGLE_LENGTH * turned], axis=1)
 
 
 def measure_passive(traj: Trajectory) -> tuple[int, dict[str, Any]]:
-    """1 when the passive object moves in the world and not rigidly with the active unit."""
+    """1 when the passive object moves in the world and not rigidly with the active unit.
+
+    Per step the passive pose moves by ``world`` (in the world) and by ``relative`` (in the
+    active unit's frame, turned back into world axes); its own step is the smaller of the two
+    (zero when it stays still, zero when it is carried rigidly), less what its change of shape
+    explains. The own steps are summed into a path whose length, at PASSIVE_STEP resolution, is
+    compared with the length of its path in the world.
+    """
     pa = np.asarray(traj.active_pos, dtype=np.float64)
     qa = np.asarray(traj.active_quat, dtype=np.float64)
     pp = np.asarray(traj.passive_pos, dtype=np.float64)
     qp = np.asarray(traj.passive_quat, dtype=np.float64)
-    world = _step_motion(pp, qp)
-    inv = _qconj(qa)
-    relative = _step_motion(_qrotate(inv, pp - pa), _qmul(inv, qp))
-    still = PASSIVE_STILL_SPEED * traj.dt
-    world = np.where(world < still, 0.0, world)
-    own = np.minimum(world, relative)
-    own = np.where(own < still, 0.0, own)
-    world_sum, own_sum = float(world.sum()), float(own.sum())
+    world_sum = own_sum = 0.0
+    if len(pp) > 1:
+        inv = _qconj(qa)
+        world = _pose_steps(pp, qp)
+        local = _pose_steps(_qrotate(inv, pp - pa), _qmul(inv, qp))
+        relative = np.concatenate(
+            [_qrotate(qa[1:], local[:, :3]), _qrotate(qa[1:], local[:, 3:])], axis=1
+        )
+        w_norm = np.linalg.norm(world, axis=1)
+        r_norm = np.linalg.norm(relative, axis=1)
+        own = np.where((w_norm <= r_norm)[:, None], world, relative)
+        own_norm = np.minimum(w_norm, r_norm)
+        shape = PASSIVE_SHAPE_LENGTH * np.abs(np.diff(np.asarray(traj.deformation, float)))
+        keep = np.clip(1.0 - shape / np.maximum(own_norm, 1e-12), 0.0, 1.0)
+        start = np.zeros((1, 6))
+        world_sum = _path_length(np.concatenate([start, np.cumsum(world, axis=0)]), PASSIVE_STEP)
+        own_path = np.concatenate([start, np.cumsum(own * keep[:, None], axis=0)])
+        own_sum = _path_length(own_path, PASSIVE_STEP)
     fraction = own_sum / world_sum if world_sum > 0 else 0.0
     moves = own_sum >= PASSIVE_MIN_OWN and fraction >= PASSIVE_MIN_FRACTION
     evidence = {
         "own_motion_m": own_sum,
         "world_motion_m": world_sum,
         "own_fraction": fraction,
-        "relative_motion_m": float(relative.sum()),
         "net_displacement_m": float(np.linalg.norm(pp[-1] - pp[0])),
         "min_own_m": PASSIVE_MIN_OWN,
         "min_fraction": PASSIVE_MIN_FRACTION,

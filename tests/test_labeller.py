@@ -305,12 +305,27 @@ def test_knob_turned_by_a_pushing_finger_is_passive_1():
 
 
 def test_button_springing_back_after_the_press_is_passive_1():
-    stroke = 0.008
+    stroke = 0.012
     press = np.concatenate([np.linspace(0, stroke, 60), np.full(40, stroke), np.zeros(100)])
     finger = np.outer(np.concatenate([press[:100], np.linspace(stroke, -0.05, 100)]), -Z)
     button = np.outer(press, -Z) + [0, 0, -0.01]
     index, ev = measure_passive(make(pos=finger, ppos=button))
     assert index == 1
+
+
+def test_a_ringing_soft_body_is_passive_0():
+    ring = np.outer(0.0015 * (-1.0) ** np.arange(N) * np.exp(-np.arange(N) / 80), Y)
+    index, ev = measure_passive(make(ppos=ring + [0.1, 0, 0], deformation=np.full(N, 0.1)))
+    assert index == 0 and ev["own_motion_m"] == 0.0
+
+
+def test_a_squeezed_body_whose_centre_sinks_with_its_shape_is_passive_0():
+    squeeze = np.concatenate([np.linspace(0, 0.4, 60), np.full(80, 0.4), np.linspace(0.4, 0, 60)])
+    centre = np.outer(-0.5 * 0.054 * squeeze, Z) + [0.1, 0, 0]
+    traj = make(ppos=centre, deformation=squeeze, contact=np.ones(N, bool))
+    assert measure_passive(traj)[0] == 0
+    traj.deformation = np.zeros(N)
+    assert measure_passive(traj)[0] == 1
 
 
 def test_severed_piece_falling_away_is_passive_1():
