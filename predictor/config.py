@@ -1,0 +1,90 @@
+"""One config dataclass for training (CleanRL style): its field docs are the ``--help`` text."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+from dataclasses import dataclass, field
+from typing import Any
+
+
+def _f(default: Any, help: str) -> Any:
+    return field(default=default, metadata={"help": help})
+
+
+@dataclass
+class TrainConfig:
+    """Training recipe; defaults are the paper's (Adam 3e-4, x0.6 every 5 epochs, backbone frozen
+    for 3 epochs, L2 weight decay, 50 epochs, frames at 6 fps)."""
+
+    data: str = _f("", "dataset folder (manifest.csv) or an annotation CSV")
+    out: str = _f("runs/predictor", "run folder: checkpoints, history, config")
+    variant: str = _f("small", "I3D variant: full (published checkpoints), small, tiny")
+    streams: str = _f("rgb,flow", "visual streams, comma-separated: rgb, flow")
+    nouns: str = _f("both", "train with noun vectors: on, off, or both (two models)")
+    word_vectors: str = _f(
+        "", "word vectors file (word2vec .bin/.txt, gensim .kv); '' = GloVe 50-d"
+    )
+    epochs: int = _f(50, "epochs")
+    batch_size: int = _f(8, "clips per batch (per process under torchrun)")
+    lr: float = _f(3e-4, "Adam learning rate")
+    lr_decay: float = _f(0.6, "learning-rate factor applied every lr_step epochs")
+    lr_step: int = _f(5, "epochs between learning-rate decays")
+    freeze_epochs: int = _f(3, "epochs with the I3D backbone frozen (heads only)")
+    weight_decay: float = _f(1e-5, "L2 weight decay")
+    lambdas: str = _f("1,1,1,1,1", "loss weight per head: interaction..passive")
+    frames: int = _f(16, "frames per clip fed to the model")
+    size: int = _f(112, "frame side in pixels")
+    fps: float = _f(6.0, "frames sampled per second of video")
+    split: str = _f("train", "manifest split to train on")
+    max_clips: int = _f(0, "use at most this many training clips (0 = all)")
+    seed: int = _f(0, "seed for weights, sampling and augmentation")
+    workers: int = _f(0, "DataLoader worker processes")
+    threads: int = _f(0, "torch CPU threads (0 = torch's default)")
+    bf16: bool = _f(False, "bf16 autocast and channels_last_3d on CPU (faster where AMX exists)")
+    resume: bool = _f(False, "continue from the run's last checkpoint")
+
+    @property
+    def stream_list(self) -> tuple[str, ...]:
+        return tuple(s.strip() for s in self.streams.split(",") if s.strip())
+
+    @property
+    def lambda_list(self) -> tuple[float, ...]:
+        vals = tuple(float(x) for x in self.lambdas.split(","))
+        if len(vals) != 5:
+            raise ValueError(f"lambdas needs 5 comma-separated weights, got {self.lambdas!r}")
+        return vals
+
+    @property
+    def noun_settings(self) -> tuple[bool, ...]:
+        """Which models to train: (False,) baseline, (True,) nouns, or both."""
+        table = {"on": (True,), "off": (False,), "both": (False, True)}
+        if self.nouns not in table:
+            raise ValueError(f"nouns must be on, off or both, got {self.nouns!r}")
+        return table[self.nouns]
+
+
+def add_dataclass_args(
+    parser: argparse.ArgumentParser, cls: type, skip: tuple[str, ...] = ()
+) -> None:
+    """Add one ``--flag`` per dataclass field, with its metadata help and default."""
+    for f in dataclasses.fields(cls):
+        if f.name in skip:
+            continue
+        flag = "--" + f.name.replace("_", "-")
+        help_text = f"{f.metadata.get('help', '')} (default: {f.default!r})"
+        if f.type in ("bool", bool):
+            parser.add_argument(
+                flag, action=argparse.BooleanOptionalAction, default=f.default, help=help_text
+            )
+        else:
+            kind = {"int": int, "float": float, "str": str}[str(f.type)]
+            parser.add_argument(flag, type=kind, default=f.default, help=help_text)
+
+
+def from_namespace(cls: type, ns: argparse.Namespace, **overrides: Any) -> Any:
+    """Build the dataclass from parsed args (fields it has), then apply overrides."""
+    names = {f.name for f in dataclasses.fields(cls)}
+    values = {k: v for k, v in vars(ns).items() if k in names}
+    values.update(overrides)
+    return cls(**values)

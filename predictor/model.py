@@ -1,0 +1,143 @@
+"""The paper's motion-code model: an I3D stream per modality, optional noun vector concatenated to
+its features, five classifier heads; late fusion averages the streams' per-head probabilities."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import asdict, dataclass
+
+import torch
+from torch import nn
+
+from mcenv.taxonomy import NUM_CLASSES, MotionCode
+from predictor.i3d import build_i3d
+
+IN_CHANNELS: dict[str, int] = {"rgb": 3, "flow": 2}
+"""Input channels per visual stream: RGB frames, and (u, v) optical flow."""
+
+NOUNS_ONLY = "nouns"
+"""Name of the auxiliary stream that sees only the noun vector (the table's nouns-only row)."""
+
+
+@dataclass(frozen=True)
+class ModelSpec:
+    """What a checkpoint needs to rebuild the model."""
+
+    variant: str = "small"
+    streams: tuple[str, ...] = ("rgb", "flow")
+    noun_dim: int = 0
+    dropout: float = 0.5
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: Mapping) -> ModelSpec:
+        return cls(
+            variant=str(d["variant"]),
+            streams=tuple(d["streams"]),
+            noun_dim=int(d["noun_dim"]),
+            dropout=float(d["dropout"]),
+        )
+
+
+class CodeHeads(nn.Module):
+    """Five linear classifiers, one per motion-code component (5, 2, 3, 3, 2 classes)."""
+
+    def __init__(self, in_features: int, dropout: float = 0.0) -> None:
+        super().__init__()
+        self.dropout = nn.Dropout(dropout)
+        self.heads = nn.ModuleList(nn.Linear(in_features, n) for n in NUM_CLASSES)
+
+    def forward(self, x: torch.Tensor) -> list[torch.Tensor]:
+        x = self.dropout(x)
+        return [head(x) for head in self.heads]
+
+
+class VisualStream(nn.Module):
+    """One I3D backbone and its heads; nouns, when given, are concatenated to the features."""
+
+    def __init__(self, variant: str, in_channels: int, noun_dim: int, dropout: float) -> None:
+        super().__init__()
+        self.backbone = build_i3d(variant, in_channels=in_channels, num_classes=400)
+        self.noun_dim = noun_dim
+        self.heads = CodeHeads(self.backbone.num_features + noun_dim, dropout)
+        self.backbone_frozen = False
+
+    def forward(self, clip: torch.Tensor, nouns: torch.Tensor | None = None) -> list[torch.Tensor]:
+        with torch.set_grad_enabled(torch.is_grad_enabled() and not self.backbone_frozen):
+            feats = self.backbone.extract_features(clip)
+        if self.noun_dim:
+            if nouns is None:
+                raise ValueError("this model was trained with nouns: pass a noun vector")
+            feats = torch.cat([feats, nouns.to(feats.dtype)], dim=1)
+        return self.heads(feats)
+
+
+class MotionCodeNet(nn.Module):
+    """Two-stream I3D with noun vectors and five heads per stream (plus a nouns-only stream)."""
+
+    def __init__(self, spec: ModelSpec) -> None:
+        super().__init__()
+        unknown = [s for s in spec.streams if s not in IN_CHANNELS]
+        if unknown or not spec.streams:
+            raise ValueError(
+                f"streams must be a subset of {sorted(IN_CHANNELS)}, got {spec.streams}"
+            )
+        self.spec = spec
+        self.streams = nn.ModuleDict(
+            {
+                s: VisualStream(spec.variant, IN_CHANNELS[s], spec.noun_dim, spec.dropout)
+                for s in spec.streams
+            }
+        )
+        self.nouns_only = CodeHeads(spec.noun_dim) if spec.noun_dim else None
+
+    def set_backbone_frozen(self, frozen: bool) -> None:
+        """Freeze the I3D backbones (no gradients: the recipe's first epochs train heads only)."""
+        for s in self.streams.values():
+            s.backbone_frozen = frozen
+
+    def backbones_eval(self) -> None:
+        """Put the backbones' BatchNorm in eval mode, so a frozen backbone stays fixed."""
+        for s in self.streams.values():
+            s.backbone.eval()
+
+    def forward(self, batch: Mapping[str, torch.Tensor]) -> dict[str, list[torch.Tensor]]:
+        """Logits per stream and head: {"rgb": [5 tensors], "flow": [...], "nouns": [...]}."""
+        nouns = batch.get("nouns") if self.spec.noun_dim else None
+        out = {s: m(batch[s], nouns) for s, m in self.streams.items()}
+        if self.nouns_only is not None and nouns is not None:
+            out[NOUNS_ONLY] = self.nouns_only(nouns)
+        return out
+
+
+def code_loss(
+    logits: Sequence[torch.Tensor], target: torch.Tensor, weights: Sequence[float] = (1.0,) * 5
+) -> torch.Tensor:
+    """sum_i lambda_i * CE_i over the five heads; ``target`` is (B, 5) component indices."""
+    return sum(
+        w * nn.functional.cross_entropy(lg.float(), target[:, i])
+        for i, (lg, w) in enumerate(zip(logits, weights, strict=True))
+    )
+
+
+def probabilities(logits: Mapping[str, Sequence[torch.Tensor]]) -> dict[str, list[torch.Tensor]]:
+    """Softmax per stream and head, plus ``"fused"``: the mean over the visual streams."""
+    probs = {s: [torch.softmax(lg.float(), dim=1) for lg in heads] for s, heads in logits.items()}
+    visual = [s for s in probs if s in IN_CHANNELS]
+    if visual:
+        probs["fused"] = [
+            torch.stack([probs[s][i] for s in visual]).mean(dim=0) for i in range(len(NUM_CLASSES))
+        ]
+    return probs
+
+
+def decode(head_probs: Sequence[torch.Tensor]) -> torch.Tensor:
+    """(B, 5) component indices: each head's argmax. Every combination is one of the 180 codes."""
+    return torch.stack([p.argmax(dim=1) for p in head_probs], dim=1)
+
+
+def decode_codes(head_probs: Sequence[torch.Tensor]) -> list[MotionCode]:
+    """Decoded MotionCodes, one per clip."""
+    return [MotionCode.from_components(*map(int, row)) for row in decode(head_probs).tolist()]

@@ -1,0 +1,177 @@
+"""Train, resume, evaluate and predict end to end on a tiny synthetic dataset, through the CLI."""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+import predictor
+from mcenv import MotionCode
+from predictor.video import write_video
+
+CODES = {"slide": "101-0-01-00-0", "bounce": "101-1-01-00-0"}
+NOUNS = {"slide": ["cup"], "bounce": ["knife", "board"]}
+TINY = ["--variant", "tiny", "--frames", "8", "--size", "32", "--batch-size", "4",
+        "--threads", "1", "--freeze-epochs", "1"]  # fmt: skip
+
+
+def _clip(kind: str, rng: np.random.Generator, n: int = 12, side: int = 40) -> np.ndarray:
+    """A bright square on a dark field: sliding right once, or bouncing up and down twice."""
+    frames = np.full((n, side, side, 3), 20, np.uint8)
+    x0, y0 = rng.integers(4, 10, size=2)
+    for t in range(n):
+        if kind == "slide":
+            x, y = x0 + 2 * t, y0 + 10
+        else:
+            x, y = x0 + 10, y0 + int(10 * abs(np.sin(2 * np.pi * 2 * t / n)))
+        frames[t, y : y + 8, x : x + 8] = (230, 200, 40)
+    return frames
+
+
+@pytest.fixture(scope="module")
+def dataset(tmp_path_factory) -> Path:
+    root = tmp_path_factory.mktemp("data")
+    rng = np.random.default_rng(0)
+    rows = []
+    for i in range(24):
+        kind = ("slide", "bounce")[i % 2]
+        vid = f"clip{i:03d}_ego"
+        write_video(root / "videos" / f"{vid}.mp4", _clip(kind, rng), 6.0)
+        code = MotionCode.parse(CODES[kind])
+        rows.append({"uid": vid, "participant_id": "SIMT", "video_id": vid,
+                     "narration": kind, "start_timestamp": "00:00:00.00",
+                     "stop_timestamp": "00:00:01.83", "start_frame": 1, "stop_frame": 12,
+                     "verb": kind, "verb_class": i % 2, "noun": NOUNS[kind][0], "noun_class": 0,
+                     "all_nouns": repr(NOUNS[kind]), "all_noun_classes": "[0]",
+                     "motion_code": str(code), "task": kind, "camera": "ego",
+                     "split": "test" if i >= 16 else "train"})  # fmt: skip
+    with (root / "manifest.csv").open("w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    return root
+
+
+def _cli(*args: str, env: dict | None = None) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-m", "predictor", *args],
+        capture_output=True,
+        text=True,
+        timeout=600,
+        env=env,
+    )
+
+
+@pytest.fixture(scope="module")
+def run(dataset, tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("run")
+    r = _cli("train", "--data", str(dataset), "--out", str(out), "--epochs", "2", *TINY)
+    assert r.returncode == 0, r.stderr[-2000:]
+    return out
+
+
+def test_train_writes_resumable_checkpoints(run, dataset):
+    for name in ("baseline", "nouns"):
+        state = torch.load(run / name / "checkpoint.pt", weights_only=False)
+        assert state["epoch"] == 1
+        assert {"model", "optimizer", "scheduler", "config", "data_fingerprint"} <= set(state)
+        history = json.loads((run / name / "history.json").read_text())
+        assert [h["frozen"] for h in history] == [True, False]
+        assert all(np.isfinite(h["loss"]) for h in history)
+    before = torch.load(run / "baseline" / "checkpoint.pt", weights_only=False)["model"]
+    r = _cli(
+        "train",
+        "--data",
+        str(dataset),
+        "--out",
+        str(run),
+        "--epochs",
+        "3",
+        "--resume",
+        "--nouns",
+        "off",
+        *TINY,
+    )
+    assert r.returncode == 0, r.stderr[-2000:]
+    state = torch.load(run / "baseline" / "checkpoint.pt", weights_only=False)
+    assert state["epoch"] == 2 and len(state["history"]) == 3
+    changed = [k for k in before if not torch.equal(before[k], state["model"][k])]
+    assert changed, "resumed training did not update any weight"
+
+
+def test_eval_writes_the_papers_table(run, dataset, tmp_path):
+    r = _cli("eval", "--data", str(dataset), "--checkpoint", str(run), "--out", str(tmp_path))
+    assert r.returncode == 0, r.stderr[-2000:]
+    result = json.loads((tmp_path / "results.json").read_text())
+    assert result["n_clips"] == 8
+    assert set(result["table"]) == {"Baseline", "Nouns", "Nouns (20% noise)", "Nouns only"}
+    assert set(result["table"]["Nouns"]) == {"RGB", "Flow", "Fused"}
+    for block in result["table"].values():
+        for stream in block.values():
+            assert all(0.0 <= v <= 100.0 for v in stream.values())
+    assert set(result["per_task"]) == {"slide", "bounce"}
+    assert len(list(tmp_path.glob("confusion_*.png"))) == 5
+    assert "| **Nouns (20% noise)** |" in (tmp_path / "results.md").read_text()
+
+
+def test_predict_from_python_and_cli(run, dataset):
+    model = predictor.load(run)
+    frames = _clip("bounce", np.random.default_rng(5))
+    p = model.predict(frames, nouns=["knife"], fps=6.0)
+    assert p.model == "nouns" and p.stream == "fused"
+    assert isinstance(p.code, MotionCode)
+    for comp, probs in p.probabilities.items():
+        assert sum(probs.values()) == pytest.approx(1.0, abs=1e-4), comp
+    assert model.predict(frames).model == "baseline"
+    r = _cli(
+        "predict",
+        str(dataset / "videos" / "clip001_ego.mp4"),
+        "--checkpoint",
+        str(run),
+        "--nouns",
+        "knife,board",
+        "--json",
+    )
+    assert r.returncode == 0, r.stderr[-2000:]
+    out = json.loads(r.stdout)
+    assert MotionCode.parse(out["code"]) and out["model"] == "nouns"
+
+
+def test_bad_inputs_are_one_line_and_status_2(run, tmp_path):
+    bad_video = tmp_path / "bad.mp4"
+    bad_video.write_bytes(b"not a video at all")
+    wrong = tmp_path / "wrong.pt"
+    state = torch.load(run / "baseline" / "checkpoint.pt", weights_only=False)
+    key = next(k for k in state["model"] if k.endswith("heads.heads.0.weight"))
+    state["model"][key] = torch.zeros(7, 3)
+    torch.save(state, wrong)
+    cases = [
+        (("predict", str(bad_video), "--checkpoint", str(run)), "bad.mp4"),
+        (("predict", str(bad_video), "--checkpoint", str(wrong)), "shape"),
+        (("predict", str(bad_video), "--checkpoint", str(tmp_path / "none")), "no such run"),
+        (("train", "--data", str(tmp_path / "nowhere"), "--out", str(tmp_path)), "nowhere"),
+    ]
+    for args, needle in cases:
+        r = _cli(*args)
+        assert r.returncode == 2, (args, r.stderr)
+        assert r.stderr.count("\n") == 1 and needle in r.stderr, r.stderr
+        assert "Traceback" not in r.stderr
+
+
+def test_torchrun_two_cpu_processes_on_gloo(dataset, tmp_path):
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    cmd = [sys.executable, "-m", "torch.distributed.run", "--nproc-per-node", "2",
+           "--master-port", "29517", "-m", "predictor", "train", "--data", str(dataset),
+           "--out", str(tmp_path), "--epochs", "1", "--nouns", "off", *TINY]  # fmt: skip
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=600, env=env)
+    assert r.returncode == 0, r.stderr[-3000:]
+    state = torch.load(tmp_path / "baseline" / "checkpoint.pt", weights_only=False)
+    assert state["epoch"] == 0 and np.isfinite(state["history"][0]["loss"])
