@@ -8,6 +8,7 @@ channels_last_3d with bf16 autocast, on the CPU and on CUDA when there is one; p
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import time
 from collections.abc import Callable
@@ -114,7 +115,7 @@ def main() -> None:
     print(
         f"torch {torch.__version__}, {torch.get_num_threads()} CPU threads, GPU: {gpu}; "
         f"clips (3, {args.frames}, {args.size}, {args.size}), {NUM_CLASSES} classes, "
-        f"median of {args.repeats}\n"
+        f"median of {args.repeats}; load average {os.getloadavg()[0]:.1f} at start\n"
     )
     print(
         f"| variant | params | device | precision | infer clips/s (batch {INFER_BATCH}) "

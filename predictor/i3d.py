@@ -23,8 +23,8 @@ from torch import nn
 BN_EPS = 1e-3  # TF Inception's epsilon, which the published weights were trained with
 BN_MOMENTUM = 0.01  # pytorch-i3d's momentum (TF's moving-average decay of 0.99)
 CHANNEL_MULTIPLE = 8  # scaled widths are rounded to this so convs stay SIMD friendly
-MIN_FRAMES = 8  # time is strided by 8 before Mixed_5c: fewer frames have no extent of their own
-MIN_SIZE = 32  # space is strided by 32 before Mixed_5c: smaller frames shrink below one cell
+MIN_FRAMES = 8  # time is strided by 8 before Mixed_5c: a shorter clip is mostly padding there
+MIN_SIZE = 32  # space is strided by 32 before Mixed_5c: a smaller frame is mostly padding there
 LOGITS_WINDOW = 2  # frames of Mixed_5c each logit averages: the reference's AvgPool3d([2, 7, 7])
 
 
