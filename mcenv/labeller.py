@@ -41,8 +41,10 @@ MIN_CONTACT_STEPS = 2
 """Contact on fewer samples is a single glancing touch (one control step of a brush)."""
 
 SOFT_PENETRATION = 0.005
-"""Metres. Rigid MuJoCo contacts penetrate ~1-2 mm (soft constraint), so deeper than 5 mm means the
-active unit is admitted into the passive object (a blade in the loaf, a spoon in the contents)."""
+"""Metres. Rigid MuJoCo contacts penetrate ~1-2 mm (soft constraint): measured in the kitchen with
+the hand driven down at full action for 60 steps, at most 1.7 mm (cup, plate, sponge); a knife in
+the loaf or the patty reached 8-15 mm and a spoon in the bowl contents 28-37 mm. 5 mm lies
+between, well over rigid depth: deeper means the active unit is admitted into the passive object."""
 
 SOFT_DEFORMATION = 0.05
 """Fraction of the object's size. A flex at rest settles within ~0.2% of its rest shape and a hand
@@ -63,7 +65,8 @@ list for one step while it re-forms; a lift-off in a tap lasts several control s
 # --- recurrence -----------------------------------------------------------------------------------
 SMOOTH_SECONDS = 0.05
 """Moving-average window before reversals are sought: removes step-to-step physics jitter while
-staying under a sixth of the period of a 3 Hz shake, the fastest repetition a script makes."""
+staying a fifth of the period of a 4 Hz shake (see MIN_SWING_SECONDS); at the env's 40 ms control
+step it is one sample, i.e. no smoothing, and the hysteresis alone rejects jitter."""
 
 CYCLE_MIN_SWING = 0.01
 """Metres peak to peak. A swing smaller than 1 cm is jitter or lag of the hand, not a repetition.
