@@ -16,9 +16,10 @@
       <geom group="0"/>
     </default>
     <default class="active">
-      <!-- Hand and tool geoms also meet bit 8 (bowl walls, which skip the counter) and bit 16
-           (the dough, whose counter contacts would dominate step time). -->
-      <geom conaffinity="25"/>
+      <!-- Hand and tool geoms also meet bit 8 (bowl walls, which skip the counter), bit 16
+           (the dough, whose counter contacts would dominate step time) and bit 32 (the towel's
+           soft cloth). -->
+      <geom conaffinity="57"/>
     </default>
     <default class="visual">
       <geom contype="0" conaffinity="0" group="1"/>

@@ -16,7 +16,7 @@
       </body>
       <body name="button" pos="-0.03 0.07 0.01">
         <joint name="button_slide" type="slide" axis="1 0 0" range="0 0.012" stiffness="400"
-               springref="-0.004" damping="2"/>
+               springref="-0.004" damping="2" solreflimit="0.004 1"/>
         <geom name="button_cap" type="cylinder" pos="-0.008 0 0" size="0.016 0.008"
               zaxis="1 0 0" material="red" mass="0.02"/>
         <site name="button_grip" pos="-0.016 0 0" size="0.005"/>

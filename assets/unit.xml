@@ -10,7 +10,7 @@
       <geom name="unit_shelf" type="box" pos="0 0 0.135" size="0.12 0.19 0.005" material="wood"/>
       <body name="drawer" pos="0 0 0.01">
         <joint name="drawer_slide" type="slide" axis="1 0 0" range="-0.18 0" damping="4"
-               frictionloss="0.05"/>
+               frictionloss="0.05" solreflimit="0.004 1"/>
         <geom name="drawer_bottom" type="box" pos="0 0 0.004" size="0.11 0.185 0.004"
               material="wood" mass="0.4"/>
         <geom name="drawer_front" type="box" pos="-0.115 0 0.055" size="0.005 0.189 0.055"
@@ -27,7 +27,7 @@
       </body>
       <body name="door" pos="-0.128 -0.19 0.268">
         <joint name="door_hinge" type="hinge" axis="0 0 1" range="0 1.9" damping="0.6"
-               frictionloss="0.02"/>
+               frictionloss="0.02" solreflimit="0.004 1"/>
         <geom name="door_leaf" type="box" pos="0 0.19 0" size="0.005 0.188 0.125" material="wood"
               mass="0.8"/>
         <geom name="door_handle" type="capsule" fromto="-0.025 0.34 -0.05 -0.025 0.34 0.05"

@@ -252,7 +252,7 @@ class MotionCodeKitchenEnv(gym.Env):
         state[lay["passive_quat"]] = quat
         if sim.passive_joint >= 0:
             state[lay["passive_joint"]] = d.qpos[sim.passive_joint]
-        state[lay["pieces"]] = 1 + sum(1 for k in sim.cut_planes if not d.eq_active[sim.cut_eqs[k]])
+        state[lay["pieces"]] = sim.pieces()
         return np.clip(state, -STATE_BOUND, STATE_BOUND)
 
     def _observation(self) -> dict[str, np.ndarray]:

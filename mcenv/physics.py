@@ -123,6 +123,8 @@ class KitchenSim:
         self.grip = 0.0
         self.held_body = -1
         self.held_handle = -1
+        self._contact_since = False
+        self._depth_since = 0.0
 
     # ----- reset -------------------------------------------------------------------------
 
@@ -161,6 +163,7 @@ class KitchenSim:
         mujoco.mj_step(m, d, nstep=SETTLE_STEPS)
         self._select_active(task)
         self.dough_rest = self._dough_verts().copy()
+        self._contact_since, self._depth_since = False, 0.0
 
     def _set_free(self, body: int, pos: np.ndarray, quat: np.ndarray) -> None:
         """Put a free body at a pose, at rest."""
@@ -280,8 +283,8 @@ class KitchenSim:
             mid[2] = first[2] + scene.LOAF_HALF_HEIGHT
             return mid, np.eye(3)
         name = task.passive
-        if name in scene.HANDLES:
-            site = m.site(scene.HANDLES[name]).id
+        if name in scene.GRIP_SITES:
+            site = m.site(scene.GRIP_SITES[name]).id
             return d.site_xpos[site].copy(), d.xmat[m.body(name).id].reshape(3, 3).copy()
         if name == "bowl":
             return d.site_xpos[m.site("bowl_tip").id].copy(), np.eye(3)
@@ -331,8 +334,15 @@ class KitchenSim:
         d.ctrl[self.finger_acts] = FINGER_CLOSED if grip > 0 else 0.0
 
     def step(self, n: int) -> None:
-        """Advance ``n`` physics steps, then release any cut the blade has passed through."""
-        mujoco.mj_step(self.model, self.data, nstep=n)
+        """Advance ``n`` physics steps, noting active-passive contact after each, then release
+        any cut the blade has passed through."""
+        m, d = self.model, self.data
+        for _ in range(n):
+            mujoco.mj_step(m, d)
+            touching, depth = self._touching()
+            if touching:
+                self._contact_since = True
+                self._depth_since = max(self._depth_since, depth)
         self._check_cuts()
 
     def _grasp_nearest(self) -> None:
@@ -423,24 +433,35 @@ class KitchenSim:
         centre = (d.xipos[self.passive_bodies] * mass[:, None]).sum(0) / mass.sum()
         return centre, d.xquat[self.passive_bodies[0]].copy()
 
-    def sample(self) -> dict[str, np.ndarray | float | bool | int]:
-        """One trajectory sample, every field measured from the physics state."""
-        m, d = self.model, self.data
+    def _touching(self) -> tuple[bool, float]:
+        """Whether the contact list has an active-passive contact now, and its deepest depth."""
+        d = self.data
         n = d.ncon
-        contact, depth = False, 0.0
-        if n:
-            geom = d.contact.geom[:n]
-            dist = d.contact.dist[:n]
-            a, p = self.active_mask, self.passive_mask
-            hit = (a[geom[:, 0]] & p[geom[:, 1]]) | (a[geom[:, 1]] & p[geom[:, 0]])
-            if self.passive_flex >= 0:
-                flex = d.contact.flex[:n]
-                hit |= ((flex[:, 0] == self.passive_flex) & a[geom[:, 1]]) | (
-                    (flex[:, 1] == self.passive_flex) & a[geom[:, 0]]
-                )
-            if hit.any():
-                contact = True
-                depth = max(0.0, float(-dist[hit].min()))
+        if not n:
+            return False, 0.0
+        geom = d.contact.geom[:n]
+        a, p = self.active_mask, self.passive_mask
+        hit = (a[geom[:, 0]] & p[geom[:, 1]]) | (a[geom[:, 1]] & p[geom[:, 0]])
+        if self.passive_flex >= 0:
+            flex = d.contact.flex[:n]
+            hit |= ((flex[:, 0] == self.passive_flex) & a[geom[:, 1]]) | (
+                (flex[:, 1] == self.passive_flex) & a[geom[:, 0]]
+            )
+        if not hit.any():
+            return False, 0.0
+        return True, max(0.0, float(-d.contact.dist[:n][hit].min()))
+
+    def sample(self) -> dict[str, np.ndarray | float | bool | int]:
+        """One trajectory sample, every field measured from the physics state.
+
+        Contact and contact depth cover every physics step since the last sample (a pushed
+        plate bounces ahead of the hand between steps); the depth inside regions the active
+        unit passes through (the loaf, the patty, the bowl's contents) is measured now.
+        """
+        m, d = self.model, self.data
+        contact, depth = self._touching()
+        contact, depth = contact or self._contact_since, max(depth, self._depth_since)
+        self._contact_since, self._depth_since = False, 0.0
         for g1, g2 in self.overlap_pairs:
             gap = mujoco.mj_geomDistance(m, d, g1, g2, 0.01, None)
             if gap < 0:
@@ -450,7 +471,6 @@ class KitchenSim:
         if self.passive_flex >= 0:
             moved = np.linalg.norm(self._dough_verts() - self.dough_rest, axis=1).max()
             deformation = float(moved) / scene.DOUGH_SIZE
-        pieces = 1 + sum(1 for k in self.cut_planes if not d.eq_active[self.cut_eqs[k]])
         passive_pos, passive_quat = self.passive_pose()
         return {
             "active_pos": d.xpos[self.hand].copy(),
@@ -460,8 +480,13 @@ class KitchenSim:
             "contact": contact,
             "penetration": depth,
             "deformation": deformation,
-            "pieces": pieces,
+            "pieces": self.pieces(),
         }
+
+    def pieces(self) -> int:
+        """Separate pieces of the passive object: released cut welds + 1."""
+        d = self.data
+        return 1 + sum(1 for k in self.cut_planes if not d.eq_active[self.cut_eqs[k]])
 
     def hand_velocity(self) -> np.ndarray:
         """The hand's world-frame (angular, linear) velocity, 6 values."""

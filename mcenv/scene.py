@@ -29,14 +29,13 @@ ITEMS: tuple[str, ...] = ("plate", "patty", "bowl")
 GRASPABLE: tuple[str, ...] = (*TOOLS, "plate", "patty")
 """Free bodies a grip welds to the hand (held rigidly, pose written into the weld)."""
 
-HANDLES: dict[str, str] = {
-    "door": "door_grip",
-    "drawer": "drawer_grip",
-    "knob": "knob_grip",
-    "button": "button_grip",
-}
+HANDLES: dict[str, str] = {"door": "door_grip", "drawer": "drawer_grip"}
 """Articulated parts a grip connects to at a point (a ball joint: the hand keeps its own
-orientation while the part turns), by the site that marks the handle."""
+orientation while the part turns), by the site that marks the handle. The knob and the button
+are pushed, not grasped."""
+
+GRIP_SITES: dict[str, str] = {**HANDLES, "knob": "knob_grip", "button": "button_grip"}
+"""The site that marks each articulated part's handle: the anchor of a task's start pose."""
 
 LOAF_SLICES: tuple[float, ...] = (0.014, 0.03, 0.03, 0.03, 0.05)
 """Slice thicknesses along y (m): a thin heel (peel, scrape), then cut-sized slices."""
