@@ -9,8 +9,13 @@ separate ``uid,motion_code`` CSV. Frames come from one of two layouts (:class:`F
   consecutive frames at the video's resolution;
 - EPIC-KITCHENS: RGB JPEGs ``rgb/{participant_id}/{video_id}/frame_{frame:010d}.jpg`` for the
   frames ``start_frame..stop_frame`` (1-based), and flow JPEGs in ``u/`` and ``v/`` folders.
-  EPIC computed flow at half the RGB rate (between RGB frames 2k - 1 and 2k + 1), so RGB frame
-  ``r`` maps to flow frame ``ceil(r / 2)`` (``flow_stride``).
+
+EPIC-55 computed flow at half the RGB rate: flow frame k runs from RGB frame
+``1 + (k - 1) * stride`` to ``dilation`` frames later, with stride 2 and dilation 3 (its
+``epic_kitchens.time.flow_frame_count``). RGB frame ``r`` reads the flow frame that starts at
+or just before it, ``k = ceil(r / stride)``; a video's last RGB frames have no flow frame of
+their own, so they read the last one there is (at most ``ceil(dilation / stride)`` back).
+EPIC-100's flow is indexed like its RGB (stride 1, dilation 1: :data:`EPIC100_LAYOUT`).
 """
 
 from __future__ import annotations
@@ -289,13 +294,24 @@ class FrameLayout:
     rgb_frame: str | None = None
     flow_frame: str | None = None
     flow_stride: int = 2
+    flow_dilation: int = 3
     fps: float | None = None
 
     def __post_init__(self) -> None:
         if (self.video is None) == (self.rgb_frame is None):
             raise ValueError("a FrameLayout needs exactly one of video and rgb_frame")
-        if self.flow_stride < 1:
-            raise ValueError(f"flow_stride must be at least 1, got {self.flow_stride}")
+        if self.flow_stride < 1 or self.flow_dilation < 1:
+            raise ValueError(
+                f"flow stride and dilation must be at least 1, got "
+                f"{self.flow_stride}, {self.flow_dilation}"
+            )
+
+    def flow_frames_for(self, rgb_frame: int) -> list[int]:
+        """Flow frame numbers for an RGB frame, best first: the one starting at or just
+        before it, then earlier ones for the end of a video, where flow frames run out."""
+        first = max(1, math.ceil(rgb_frame / self.flow_stride))
+        back = math.ceil(self.flow_dilation / self.flow_stride)
+        return list(range(first, max(0, first - back - 1), -1))
 
 
 GENERATED_LAYOUT = FrameLayout()
@@ -307,17 +323,34 @@ EPIC_LAYOUT = FrameLayout(
     rgb_frame="rgb/{participant_id}/{video_id}/frame_{frame:010d}.jpg",
     flow_frame="flow/{participant_id}/{video_id}/{axis}/frame_{frame:010d}.jpg",
 )
-"""EPIC-KITCHENS' frame JPEGs; the rate comes from each row's frames and timestamps."""
+"""EPIC-KITCHENS-55's frame JPEGs (flow at stride 2, dilation 3); the rate comes from each
+row's frames and timestamps."""
+
+EPIC100_LAYOUT = FrameLayout(
+    video=None,
+    flow_file=None,
+    rgb_frame="{participant_id}/rgb_frames/{video_id}/frame_{frame:010d}.jpg",
+    flow_frame="{participant_id}/flow_frames/{video_id}/{axis}/frame_{frame:010d}.jpg",
+    flow_stride=1,
+    flow_dilation=1,
+)
+"""EPIC-KITCHENS-100's download layout; its flow frames share the RGB frame numbers (as the
+official EPIC-100 TSN code's gulp adapter reads them)."""
 
 
 def detect_layout(root: str | os.PathLike) -> FrameLayout:
-    """GENERATED_LAYOUT when ``root/videos`` exists, EPIC_LAYOUT when ``root/rgb`` does."""
+    """GENERATED_LAYOUT when ``root/videos`` exists, EPIC_LAYOUT when ``root/rgb`` does,
+    EPIC100_LAYOUT when ``root/*/rgb_frames`` does."""
     root = Path(root)
     if (root / "videos").is_dir():
         return GENERATED_LAYOUT
     if (root / "rgb").is_dir():
         return EPIC_LAYOUT
-    raise VideoError(f"dataset {root}: neither videos/ (generated) nor rgb/ (EPIC frames) found")
+    if any(p.is_dir() for p in root.glob("*/rgb_frames")):
+        return EPIC100_LAYOUT
+    raise VideoError(
+        f"dataset {root}: no videos/ (generated), rgb/ (EPIC-55) or */rgb_frames (EPIC-100)"
+    )
 
 
 def fit_length(count: int, length: int) -> np.ndarray:
@@ -529,7 +562,15 @@ class ClipDataset(Dataset):
             return rgb, None
         if self.layout.flow_frame is None:
             return rgb, self._computed_flow(record, rgb, self.root / record.video_id)
-        flow_numbers = [max(1, math.ceil(int(n) / self.layout.flow_stride)) for n in numbers]
-        u = [self._path(self.layout.flow_frame, record, frame=n, axis="u") for n in flow_numbers]
-        v = [self._path(self.layout.flow_frame, record, frame=n, axis="v") for n in flow_numbers]
+        u, v = [], []
+        for n in numbers:
+            candidates = self.layout.flow_frames_for(int(n))
+            found = next(
+                (k for k in candidates if self._flow_path(record, k, "u").is_file()), candidates[0]
+            )
+            u.append(self._flow_path(record, found, "u"))
+            v.append(self._flow_path(record, found, "v"))
         return rgb, read_flow_frames(u, v)
+
+    def _flow_path(self, record: ClipRecord, frame: int, axis: str) -> Path:
+        return self._path(self.layout.flow_frame, record, frame=frame, axis=axis)

@@ -11,6 +11,7 @@ from gensim.models import KeyedVectors
 
 from mcenv.taxonomy import MotionCode
 from predictor.data import (
+    EPIC100_LAYOUT,
     EPIC_LAYOUT,
     GENERATED_LAYOUT,
     AnnotationError,
@@ -320,11 +321,36 @@ def test_epic_layout_patterns_are_configurable(epic):
     records = read_annotations(epic / "EPIC_100_train.csv", epic / "codes.csv")
     item = ClipDataset(records, epic, frames=4, size=16, streams=("rgb",), layout=layout)[1]
     assert item["rgb"].shape == (3, 4, 16, 16)
-    with pytest.raises(VideoError, match="neither videos/"):
+    with pytest.raises(VideoError, match=r"no videos/ \(generated\), rgb/ \(EPIC-55\)"):
         detect_layout(epic)
     bad = FrameLayout(video=None, rgb_frame="frames/{camera_angle}/{frame}.jpg")
     with pytest.raises(AnnotationError, match="camera_angle"):
         ClipDataset(records, epic, streams=("rgb",), layout=bad)[0]
+
+
+def test_flow_frame_mapping_and_the_end_of_a_video(epic):
+    assert EPIC_LAYOUT.flow_frames_for(1) == [1]
+    assert EPIC_LAYOUT.flow_frames_for(12) == [6, 5, 4]
+    assert EPIC_LAYOUT.flow_frames_for(13) == [7, 6, 5]
+    assert EPIC100_LAYOUT.flow_frames_for(12) == [12, 11]
+    records = read_annotations(epic / "EPIC_100_train.csv", epic / "codes.csv")
+    # Frames 31..79 sample 31, 41, 51, 61, 71 -> flow 16, 21, 26, 31, 36; drop 36 (as if the
+    # video ended): frame 71 reads flow 35.
+    for axis in "uv":
+        (epic / "flow" / "P01" / "P01_01" / axis / "frame_0000000036.jpg").unlink()
+    item = ClipDataset(records, epic, frames=5, size=24, streams=("flow",))[1]
+    u = item["flow"][0, :, 12, 12] * 128 / (24 / 48)
+    assert u.numpy() == pytest.approx([32, 42, 52, 62, 70], abs=1.5)
+    for axis in "uv":
+        (epic / "flow" / "P01" / "P01_01" / axis / "frame_0000000035.jpg").unlink()
+        (epic / "flow" / "P01" / "P01_01" / axis / "frame_0000000034.jpg").unlink()
+    with pytest.raises(VideoError, match=r"u/frame_0000000036\.jpg: file not found"):
+        ClipDataset(records, epic, frames=5, size=24, streams=("flow",))[1]
+
+
+def test_epic100_layout_is_detected(tmp_path):
+    (tmp_path / "P01" / "rgb_frames" / "P01_01").mkdir(parents=True)
+    assert detect_layout(tmp_path) == EPIC100_LAYOUT
 
 
 def test_missing_epic_frame_names_the_file(epic):
