@@ -53,8 +53,14 @@ def cache_dir() -> Path:
     return Path.home() / ".cache" / "motion-code-kitchen"
 
 
-def load_word_vectors(path: str | os.PathLike | None = None) -> KeyedVectors:
-    """Word vectors from ``path`` (word2vec .bin, .txt/.vec, gensim .kv), or the GloVe default."""
+def load_word_vectors(
+    path: str | os.PathLike | None = None, limit: int | None = None
+) -> KeyedVectors:
+    """Word vectors from ``path`` (word2vec .bin, .txt/.vec, gensim .kv), or the GloVe default.
+
+    ``limit`` keeps only the first (most frequent) words of a word2vec file: GoogleNews' 3M
+    words take 3.6 GB, its first 500k about 600 MB.
+    """
     if path is None:
         return load_default_glove()
     path = Path(path).expanduser()
@@ -66,10 +72,12 @@ def load_word_vectors(path: str | os.PathLike | None = None) -> KeyedVectors:
     kind = suffixes[-1] if suffixes else ""
     try:
         if kind in _BINARY_SUFFIXES:
-            return KeyedVectors.load_word2vec_format(str(path), binary=True)
+            return KeyedVectors.load_word2vec_format(str(path), binary=True, limit=limit)
         if kind in _TEXT_SUFFIXES:
             no_header = not _has_word2vec_header(path)
-            return KeyedVectors.load_word2vec_format(str(path), binary=False, no_header=no_header)
+            return KeyedVectors.load_word2vec_format(
+                str(path), binary=False, no_header=no_header, limit=limit
+            )
         if kind in _GENSIM_SUFFIXES:
             return KeyedVectors.load(str(path))
     except Exception as err:  # gensim raises many kinds on a bad file; name the file once.

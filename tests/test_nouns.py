@@ -47,6 +47,8 @@ def test_every_file_kind_loads_the_same_vectors(tmp_path, tiny_kv):
         kv = load_word_vectors(tmp_path / name)
         assert kv.index_to_key == WORDS, name
         assert np.array_equal(kv["oil"], vec("oil")), name
+    for name in ("w.bin", "w.txt", "glove.vec"):
+        assert load_word_vectors(tmp_path / name, limit=3).index_to_key == WORDS[:3], name
 
 
 def test_bad_vector_files_name_the_path(tmp_path):
