@@ -73,9 +73,10 @@ CYCLE_MIN_SWING = 0.01
 It is below PRISMATIC_MIN_EXTENT on purpose: a small vibration in place repeats (cyclical) without
 spanning a significant translation axis, which makes codes like 1-00-00 reachable."""
 
-CYCLE_MIN_SWING_ANGLE = 0.1
-"""Radians peak to peak (~6 degrees), for the same reason as CYCLE_MIN_SWING: above the wobble of
-a held tool, below REVOLUTE_MIN_EXTENT."""
+CYCLE_MIN_SWING_ANGLE = 0.2
+"""Radians peak to peak (~11 degrees), equal to REVOLUTE_MIN_EXTENT: a hand holding a handle
+wobbles up to 0.15 rad under a still action (measured on the drawer), and that must not repeat
+into a cycle. (Translation alone already makes codes like 1-00-00 reachable.)"""
 
 REVERSAL_HYSTERESIS = 0.5
 """A reversal is counted when the projection retraces this fraction of the swing size being looked

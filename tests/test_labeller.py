@@ -261,6 +261,11 @@ def test_jitter_alone_is_never_a_repetition(dt):
         assert measure_recurrence(make(pos=jitter, n=n, dt=dt))[0] == 0, seed
 
 
+def test_a_hand_wobbling_on_a_handle_is_not_recurrent():
+    quat = about(X, 0.07 * np.sin(2 * np.pi * 3 * phase()))
+    assert measure_recurrence(make(quat=quat))[0] == 0
+
+
 def test_noisy_still_hand_is_not_recurrent():
     rng = np.random.default_rng(1)
     assert measure_recurrence(make(pos=rng.normal(0, 0.001, (N, 3))))[0] == 0
