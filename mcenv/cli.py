@@ -40,6 +40,42 @@ def _cmd_explain(args: argparse.Namespace) -> int:
     return 0
 
 
+def _csv_list(text: str) -> tuple[str, ...]:
+    return tuple(t.strip() for t in text.split(",") if t.strip())
+
+
+def _cmd_generate(args: argparse.Namespace) -> int:
+    from mcenv.dataset import GenerateConfig, generate
+
+    cfg = GenerateConfig(
+        out=args.out,
+        clips=args.clips,
+        seed=args.seed,
+        size=args.size,
+        fps=args.fps,
+        cameras=_csv_list(args.cameras),
+        tasks=_csv_list(args.tasks),
+        flow=args.flow,
+        split_appearance=args.split_appearance,
+    )
+    manifest = generate(cfg, workers=args.workers, backend=args.backend)
+    print(f"wrote {manifest}")
+    return 0
+
+
+def _cmd_validate(args: argparse.Namespace) -> int:
+    from mcenv.dataset import validate
+
+    problems = validate(args.dir)
+    for p in problems:
+        print(p)
+    if problems:
+        print(f"{args.dir}: {len(problems)} problem(s)", file=sys.stderr)
+        return 1
+    print(f"{args.dir}: ok")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The command's parser; each subcommand sets ``func``."""
     p = _Parser(prog="mcenv", description=__doc__.splitlines()[0])
@@ -51,6 +87,31 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("explain", help="explain a motion code component by component")
     s.add_argument("code", help="a code such as 101-0-01-01-0 or 101001010")
     s.set_defaults(func=_cmd_explain)
+    s = sub.add_parser("generate", help="write a synthetic labelled clip dataset")
+    s.add_argument("--out", required=True, help="dataset folder (resumes if it exists)")
+    s.add_argument("--clips", type=int, required=True, help="number of clips")
+    s.add_argument("--seed", type=int, default=0, help="dataset seed")
+    s.add_argument("--workers", type=int, default=1, help="worker processes (spawned)")
+    s.add_argument(
+        "--backend",
+        choices=("local", "ray"),
+        default="local",
+        help="run clips locally or on a Ray cluster (extra 'ray')",
+    )
+    s.add_argument("--size", type=int, default=112, help="frame side in pixels")
+    s.add_argument("--fps", type=float, default=6.0, help="frames per second of the videos")
+    s.add_argument("--cameras", default="ego", help="comma-separated: ego,third,top")
+    s.add_argument("--tasks", default="", help="comma-separated task names (default: all)")
+    s.add_argument("--flow", action="store_true", help="also store optical flow per video")
+    s.add_argument(
+        "--split-appearance",
+        action="store_true",
+        help="val/test use textures, colours, lighting and camera poses train never sees",
+    )
+    s.set_defaults(func=_cmd_generate)
+    s = sub.add_parser("validate", help="check a generated dataset and say what is wrong")
+    s.add_argument("dir", help="dataset folder")
+    s.set_defaults(func=_cmd_validate)
     return p
 
 

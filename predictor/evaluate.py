@@ -87,16 +87,17 @@ def _block(p: Predictions) -> dict[str, dict[str, float]]:
 def evaluate(
     run: str | Path,
     data: str | Path,
-    split: str = "test",
+    split: str | None = "test",
     out: str | Path | None = None,
     batch_size: int = 8,
     seed: int = 0,
     max_clips: int = 0,
 ) -> dict:
-    """The paper's table for every model in ``run`` on ``split``; written under ``out`` if given."""
+    """The paper's table for every model in ``run`` on ``split`` (None: every clip); written
+    under ``out`` if given."""
     models = load_run(run)
     root, csv = dataset_source(str(data))
-    records = [r for r in read_annotations(csv) if (r.split or "test") == split]
+    records = [r for r in read_annotations(csv) if split is None or (r.split or "test") == split]
     if max_clips:
         records = records[:max_clips]
     if not records:

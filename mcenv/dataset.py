@@ -1,0 +1,401 @@
+"""Write synthetic labelled clip datasets: videos per camera, optional optical flow, trajectories,
+an EPIC-KITCHENS-style manifest and a dataset card.
+
+Every clip is planned up front from the arguments alone (task, episode seed, split), so the output
+is the same whatever the number of workers. Each clip's files are written to temporary names and
+renamed, then a per-clip row file marks it done: a killed run, started again with the same
+arguments, skips finished clips and redoes the rest.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import hashlib
+import json
+import os
+from collections import Counter
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from mcenv.taxonomy import COMPONENTS, MotionCode
+
+GENERATOR_VERSION = "1"
+"""Bumped whenever the same arguments would give different bytes."""
+
+EPIC_COLUMNS: tuple[str, ...] = (
+    "uid", "participant_id", "video_id", "narration", "start_timestamp", "stop_timestamp",
+    "start_frame", "stop_frame", "verb", "verb_class", "noun", "noun_class", "all_nouns",
+    "all_noun_classes",
+)  # fmt: skip
+"""The EPIC-KITCHENS-100 annotation columns, as EPIC names them."""
+
+EXTRA_COLUMNS: tuple[str, ...] = ("motion_code", *COMPONENTS, "task", "seed", "camera", "split")
+MANIFEST_COLUMNS = EPIC_COLUMNS + EXTRA_COLUMNS
+
+SPLIT_MODULUS = 10
+"""Episode seed % 10: 0 -> test, 1 -> val, else train (80/10/10 by seed)."""
+
+MANIFEST = "manifest.csv"
+CARD = "dataset_card.json"
+ROWS_DIR = "rows"
+
+
+class DatasetError(ValueError):
+    """A generation request or a dataset on disk that is not usable; the message says why."""
+
+
+@dataclass(frozen=True)
+class GenerateConfig:
+    """Everything that determines a dataset's bytes (all of it goes into the card)."""
+
+    out: str
+    clips: int
+    seed: int = 0
+    size: int = 112
+    fps: float = 6.0
+    cameras: tuple[str, ...] = ("ego",)
+    tasks: tuple[str, ...] = ()
+    flow: bool = False
+    split_appearance: bool = False
+
+    def identity(self) -> dict:
+        """The parameters that fix the content (``out`` and worker counts do not)."""
+        d = dataclasses.asdict(self)
+        d.pop("out")
+        return d
+
+
+@dataclass(frozen=True)
+class ClipPlan:
+    """One clip to make: its index, uid, task, episode seed, split and appearance pool."""
+
+    index: int
+    uid: str
+    task: str
+    seed: int
+    split: str
+    appearance: str
+
+
+def split_for_seed(seed: int) -> str:
+    """The split a clip belongs to, from its episode seed alone."""
+    r = seed % SPLIT_MODULUS
+    return "test" if r == 0 else "val" if r == 1 else "train"
+
+
+def plan_clips(cfg: GenerateConfig, all_tasks: Sequence[str]) -> list[ClipPlan]:
+    """The deterministic plan: tasks balanced by shuffled rounds, one seed per clip."""
+    tasks = list(cfg.tasks or all_tasks)
+    unknown = [t for t in tasks if t not in all_tasks]
+    if unknown:
+        raise DatasetError(f"unknown task(s) {unknown}; known: {', '.join(all_tasks)}")
+    if cfg.clips < 1:
+        raise DatasetError(f"--clips must be at least 1, got {cfg.clips}")
+    plans = []
+    order: list[int] = []
+    for i in range(cfg.clips):
+        rnd, pos = divmod(i, len(tasks))
+        if pos == 0:
+            order = list(np.random.default_rng([cfg.seed, rnd]).permutation(len(tasks)))
+        ep_seed = int(np.random.SeedSequence([cfg.seed, i]).generate_state(1)[0])
+        split = split_for_seed(ep_seed)
+        appearance = "heldout" if cfg.split_appearance and split != "train" else "train"
+        task = tasks[order[pos]]
+        plans.append(ClipPlan(i, f"sim{cfg.seed}_{i:06d}", task, ep_seed, split, appearance))
+    return plans
+
+
+def _timestamp(seconds: float) -> str:
+    """EPIC's HH:MM:SS.ss form."""
+    h, rem = divmod(seconds, 3600)
+    m, s = divmod(rem, 60)
+    return f"{int(h):02d}:{int(m):02d}:{s:05.2f}"
+
+
+def _atomic_write_text(path: Path, text: str) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+def vocabularies(all_tasks: Sequence[str]) -> tuple[list[str], list[str]]:
+    """(verbs, nouns): sorted class lists, so verb_class / noun_class are stable indices."""
+    from mcenv.tasks import get_task
+
+    verbs = sorted({get_task(t).verb for t in all_tasks})
+    nouns = sorted({n for t in all_tasks for n in get_task(t).nouns})
+    return verbs, nouns
+
+
+def make_clip(cfg: GenerateConfig, plan: ClipPlan) -> list[dict]:
+    """Record one clip, write its files atomically, return its manifest rows (one per camera)."""
+    from mcenv.demos import record_demo
+    from mcenv.tasks import TASKS, get_task
+    from predictor.video import write_video
+
+    out = Path(cfg.out)
+    demo = record_demo(
+        plan.task,
+        seed=plan.seed,
+        width=cfg.size,
+        height=cfg.size,
+        cameras=cfg.cameras,
+        fps=cfg.fps,
+        appearance=plan.appearance,
+    )
+    if demo.measured != demo.declared:
+        raise DatasetError(
+            f"{plan.uid} ({plan.task}, seed {plan.seed}): measured {demo.measured} != declared "
+            f"{demo.declared}; the scripted motion or the labeller is wrong"
+        )
+    demo.trajectory.meta.update(
+        declared=str(demo.declared),
+        measured=str(demo.measured),
+        task=plan.task,
+        seed=str(plan.seed),
+    )
+    demo.trajectory.save(out / "trajectories" / f"{plan.uid}.npz")
+    task = get_task(plan.task)
+    verbs, nouns = vocabularies(TASKS)
+    rows = []
+    for camera in cfg.cameras:
+        frames = demo.frames[camera]
+        video_id = f"{plan.uid}_{camera}"
+        write_video(out / "videos" / f"{video_id}.mp4", frames, cfg.fps)
+        if cfg.flow:
+            from predictor.flow import compute_flow, default_method, save_flow
+
+            method = default_method()
+            save_flow(out / "flow" / f"{video_id}.npz", compute_flow(frames, method), method)
+        code = demo.declared
+        rows.append(
+            {
+                "uid": video_id,
+                "participant_id": f"SIM{plan.appearance[0].upper()}",
+                "video_id": video_id,
+                "narration": f"{task.verb} {' '.join(task.nouns[:1])}".strip(),
+                "start_timestamp": _timestamp(0.0),
+                "stop_timestamp": _timestamp((len(frames) - 1) / cfg.fps),
+                "start_frame": 1,
+                "stop_frame": len(frames),
+                "verb": task.verb,
+                "verb_class": verbs.index(task.verb),
+                "noun": task.nouns[0],
+                "noun_class": nouns.index(task.nouns[0]),
+                "all_nouns": repr(list(task.nouns)),
+                "all_noun_classes": repr([nouns.index(n) for n in task.nouns]),
+                "motion_code": str(code),
+                **dict(zip(COMPONENTS, code.components, strict=True)),
+                "task": plan.task,
+                "seed": plan.seed,
+                "camera": camera,
+                "split": plan.split,
+            }
+        )
+    _atomic_write_text(out / ROWS_DIR / f"{plan.uid}.json", json.dumps(rows, sort_keys=True))
+    return rows
+
+
+def _done(out: Path, plan: ClipPlan, cfg: GenerateConfig) -> bool:
+    """A clip is done when its row file exists and every file it names is there."""
+    row_file = out / ROWS_DIR / f"{plan.uid}.json"
+    if not row_file.exists():
+        return False
+    return all(p.exists() for p in _clip_files(out, plan.uid, cfg))
+
+
+def _clip_files(out: Path, uid: str, cfg: GenerateConfig) -> list[Path]:
+    files = [out / "trajectories" / f"{uid}.npz"]
+    files += [out / "videos" / f"{uid}_{c}.mp4" for c in cfg.cameras]
+    if cfg.flow:
+        files += [out / "flow" / f"{uid}_{c}.npz" for c in cfg.cameras]
+    return files
+
+
+def _check_same_request(out: Path, cfg: GenerateConfig) -> None:
+    """Refuse to resume into a folder that was started with other arguments."""
+    req = out / "request.json"
+    ident = json.dumps(cfg.identity(), sort_keys=True)
+    if req.exists():
+        if req.read_text() != ident:
+            raise DatasetError(
+                f"{out} was generated with other arguments ({req.read_text()}); "
+                "use a new --out or the same arguments to resume"
+            )
+    else:
+        _atomic_write_text(req, ident)
+
+
+def _worker(args: tuple[GenerateConfig, ClipPlan]) -> int:
+    cfg, plan = args
+    make_clip(cfg, plan)
+    return plan.index
+
+
+def run_plans(
+    cfg: GenerateConfig,
+    plans: Sequence[ClipPlan],
+    workers: int,
+    backend: str,
+    progress: Callable[[int], None],
+) -> None:
+    """Make every planned clip with the chosen backend; ``progress`` is called once per clip."""
+    jobs = [(cfg, p) for p in plans]
+    if backend == "ray":
+        _run_ray(jobs, workers, progress)
+    elif workers <= 1:
+        for job in jobs:
+            _worker(job)
+            progress(1)
+    else:
+        import multiprocessing as mp
+
+        with mp.get_context("spawn").Pool(workers) as pool:
+            for _ in pool.imap_unordered(_worker, jobs):
+                progress(1)
+
+
+def _run_ray(
+    jobs: Sequence[tuple[GenerateConfig, ClipPlan]], workers: int, progress: Callable[[int], None]
+) -> None:
+    try:
+        import ray
+    except ImportError as err:
+        raise DatasetError(
+            "--backend ray needs ray: pip install 'motion-code-kitchen[ray]'"
+        ) from err
+    if not ray.is_initialized():
+        ray.init(num_cpus=max(workers, 1), include_dashboard=False, log_to_driver=False)
+    task = ray.remote(_worker)
+    pending = [task.remote(j) for j in jobs]
+    while pending:
+        done, pending = ray.wait(pending, num_returns=1)
+        ray.get(done)
+        progress(1)
+
+
+def generate(
+    cfg: GenerateConfig, workers: int = 1, backend: str = "local", show_progress: bool = True
+) -> Path:
+    """Write (or finish) the dataset; return the manifest's path."""
+    from tqdm import tqdm
+
+    from mcenv.tasks import TASKS
+
+    out = Path(cfg.out)
+    for sub in ("videos", "trajectories", ROWS_DIR, *(("flow",) if cfg.flow else ())):
+        (out / sub).mkdir(parents=True, exist_ok=True)
+    plans = plan_clips(cfg, TASKS)
+    _check_same_request(out, cfg)
+    todo = [p for p in plans if not _done(out, p, cfg)]
+    with tqdm(
+        total=len(plans),
+        initial=len(plans) - len(todo),
+        desc="clips",
+        unit="clip",
+        disable=not show_progress,
+    ) as bar:
+        run_plans(cfg, todo, workers, backend, bar.update)
+    rows = [r for p in plans for r in json.loads((out / ROWS_DIR / f"{p.uid}.json").read_text())]
+    _write_manifest(out / MANIFEST, rows)
+    _write_card(out, cfg, plans, rows)
+    return out / MANIFEST
+
+
+def _write_manifest(path: Path, rows: Iterable[dict]) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    with tmp.open("w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=MANIFEST_COLUMNS, lineterminator="\n")
+        w.writeheader()
+        w.writerows(rows)
+    os.replace(tmp, path)
+
+
+def _write_card(
+    out: Path, cfg: GenerateConfig, plans: Sequence[ClipPlan], rows: list[dict]
+) -> None:
+    card = {
+        "generator": "mcenv.generate",
+        "generator_version": GENERATOR_VERSION,
+        "parameters": cfg.identity(),
+        "clips": len(plans),
+        "rows": len(rows),
+        "splits": dict(sorted(Counter(p.split for p in plans).items())),
+        "tasks": dict(sorted(Counter(p.task for p in plans).items())),
+        "code_histogram": dict(
+            sorted(Counter(r["motion_code"] for r in rows if r["camera"] == cfg.cameras[0]).items())
+        ),
+        "manifest_sha1": hashlib.sha1((out / MANIFEST).read_bytes()).hexdigest(),
+    }
+    _atomic_write_text(out / CARD, json.dumps(card, indent=1, sort_keys=True))
+
+
+def validate(out: str | Path) -> list[str]:
+    """Problems found in a dataset folder (empty when it is whole and consistent)."""
+    from mcenv.trajectory import Trajectory
+    from predictor.video import VideoError, read_video
+
+    out = Path(out)
+    problems: list[str] = []
+    if not (out / MANIFEST).exists():
+        return [f"{out}: no {MANIFEST} (generation unfinished or not a dataset)"]
+    try:
+        card = json.loads((out / CARD).read_text())
+    except (OSError, ValueError) as err:
+        return [f"{out / CARD}: missing or unreadable ({err})"]
+    with (out / MANIFEST).open(newline="") as f:
+        rows = list(csv.DictReader(f))
+    if hashlib.sha1((out / MANIFEST).read_bytes()).hexdigest() != card.get("manifest_sha1"):
+        problems.append(f"{MANIFEST}: does not match the card's checksum (edited after writing)")
+    if len(rows) != card.get("rows"):
+        problems.append(f"{MANIFEST}: {len(rows)} rows, the card says {card.get('rows')}")
+    uids = [r["uid"] for r in rows]
+    for uid, n in Counter(uids).items():
+        if n > 1:
+            problems.append(f"{MANIFEST}: uid {uid} appears {n} times")
+    flow = bool(card.get("parameters", {}).get("flow"))
+    checked_traj: set[str] = set()
+    for r in rows:
+        where = f"row {r['uid']}"
+        try:
+            code = MotionCode.parse(r["motion_code"])
+        except ValueError as err:
+            problems.append(f"{where}: {err}")
+            continue
+        comps = tuple(int(r[c]) for c in COMPONENTS)
+        if comps != code.components:
+            problems.append(f"{where}: components {comps} disagree with code {code}")
+        try:
+            frames, _ = read_video(out / "videos" / f"{r['video_id']}.mp4")
+            if len(frames) != int(r["stop_frame"]) - int(r["start_frame"]) + 1:
+                problems.append(
+                    f"{where}: video has {len(frames)} frames, the row says "
+                    f"{r['start_frame']}..{r['stop_frame']}"
+                )
+        except VideoError as err:
+            problems.append(f"{where}: {err}")
+        if flow and not (out / "flow" / f"{r['video_id']}.npz").exists():
+            problems.append(f"{where}: flow file missing")
+        clip = r["video_id"][: -len(r["camera"]) - 1]
+        if clip not in checked_traj:
+            checked_traj.add(clip)
+            problems.extend(
+                _check_trajectory(out / "trajectories" / f"{clip}.npz", code, where, Trajectory)
+            )
+    return problems
+
+
+def _check_trajectory(path: Path, code: MotionCode, where: str, traj_cls: type) -> list[str]:
+    try:
+        traj = traj_cls.load(path)
+    except (OSError, ValueError, KeyError) as err:
+        return [f"{where}: trajectory {path.name} unreadable ({err})"]
+    out = []
+    for key in ("declared", "measured"):
+        if traj.meta.get(key) != str(code):
+            out.append(f"{where}: trajectory's {key} code {traj.meta.get(key)} != manifest {code}")
+    return out
