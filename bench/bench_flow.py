@@ -1,8 +1,9 @@
 """Optical-flow cost: ms per frame pair for each DIS preset and TV-L1 (when cv2.optflow exists).
 
-Also the cost of the flow cache for one clip (quantise + write, read) and its size on disk.
-Frames are a smooth random texture translating and a textured square moving across it, so
-every method has structure to track. Prints a markdown table; medians over ``--repeats``.
+Also each method's end-point error against the known motion, and the cost of the flow cache
+for one clip (quantise + write, read) and its size on disk. Frames are a smooth random texture
+drifting 1 px per frame diagonally and a noise square moving 3 px per frame across it, so every
+method has structure to track. Prints markdown tables; times are medians over ``--repeats``.
 
     .venv/bin/python bench/bench_flow.py [--pairs 20] [--repeats 5] [--sizes 112,224]
 """
@@ -20,6 +21,7 @@ import numpy as np
 
 from predictor.flow import (
     DIS_PRESETS,
+    FLOW_BOUND,
     TVL1_FAST,
     FlowMethod,
     compute_flow,
@@ -34,6 +36,19 @@ CACHE_CLIP_FRAMES = 32
 """Frames of the clip whose flow the cache bench writes and reads (measured.md's clip length)."""
 
 
+SQUARE_STEP = 3
+"""Pixels per frame the square moves right."""
+
+EPE_MARGIN = 4
+"""Border pixels left out of the end-point error: new background enters there."""
+
+
+def _square(size: int, t: int) -> tuple[int, int, int]:
+    """(top, left, side) of the square in frame t."""
+    side = size // 4
+    return size // 3, (SQUARE_STEP * t) % (size - side), side
+
+
 def synthetic_clip(num_frames: int, size: int, seed: int = 0) -> np.ndarray:
     """uint8 RGB (T, size, size, 3): a background drifting 1 px/frame, a square moving 3 px."""
     rng = np.random.default_rng(seed)
@@ -44,10 +59,27 @@ def synthetic_clip(num_frames: int, size: int, seed: int = 0) -> np.ndarray:
     frames = []
     for t in range(num_frames):
         frame = big[t : t + size, t : t + size].copy()
-        x = (3 * t) % (size - side)
-        frame[size // 3 : size // 3 + side, x : x + side] = patch
+        top, x, side = _square(size, t)
+        frame[top : top + side, x : x + side] = patch
         frames.append(np.repeat(frame[..., None], 3, axis=2))
     return np.stack(frames)
+
+
+def end_point_error(frames: np.ndarray, method: FlowMethod) -> float:
+    """Mean end-point error in pixels against the true motion, over pairs where the square
+    does not wrap round, away from the borders."""
+    flow = compute_flow(frames, method) * FLOW_BOUND
+    size = frames.shape[1]
+    errors = []
+    for t in range(len(flow)):
+        top, x, side = _square(size, t)
+        if _square(size, t + 1)[1] != x + SQUARE_STEP:
+            continue
+        truth = np.full((size, size, 2), -1.0, np.float32)  # the background moves up-left
+        truth[top : top + side, x : x + side] = (SQUARE_STEP, 0)
+        err = np.linalg.norm(flow[t] - truth, axis=-1)
+        errors.append(err[EPE_MARGIN:-EPE_MARGIN, EPE_MARGIN:-EPE_MARGIN].mean())
+    return float(np.mean(errors))
 
 
 def ms_per_pair(frames: np.ndarray, method: FlowMethod, repeats: int) -> float:
@@ -92,11 +124,13 @@ def main() -> None:
         methods.append(("TV-L1 OpenCV defaults", FlowMethod("tvl1", {})))
     print(f"OpenCV {cv2.__version__}, {cv2.getNumThreads()} threads, cv2.optflow: {has_tvl1()}")
     print(f"{args.pairs} pairs per timing, median of {args.repeats}\n")
-    print("| method | " + " | ".join(f"{s}² ms/pair" for s in sizes) + " |")
-    print("|---|" + "---|" * len(sizes))
+    header = [f"{s}² ms/pair" for s in sizes] + [f"{s}² EPE px" for s in sizes]
+    print("| method | " + " | ".join(header) + " |")
+    print("|---|" + "---|" * len(header))
     clips = {s: synthetic_clip(args.pairs + 1, s) for s in sizes}
     for name, method in methods:
         cells = [f"{ms_per_pair(clips[s], method, args.repeats):.2f}" for s in sizes]
+        cells += [f"{end_point_error(clips[s], method):.2f}" for s in sizes]
         print(f"| {name} | " + " | ".join(cells) + " |")
     if not has_tvl1():
         print("| TV-L1 | not available (needs opencv-contrib-python-headless) |")

@@ -67,6 +67,9 @@ class FlowMethod:
         if self.name == "tvl1" and not has_tvl1():
             raise ValueError("TV-L1 needs cv2.optflow (opencv-contrib-python-headless)")
 
+    def __hash__(self) -> int:
+        return hash(self.describe())
+
     @property
     def tag(self) -> str:
         """A short, file-name-safe name for the method and its exact parameters."""

@@ -58,6 +58,10 @@ def test_flow_needs_two_uint8_frames():
 
 def test_default_method_matches_what_opencv_has():
     assert default_method().name == ("tvl1" if has_tvl1() else "dis")
+    assert {dis_method("fast"), dis_method("fast"), dis_method("medium")} == {
+        dis_method("fast"),
+        dis_method("medium"),
+    }
     with pytest.raises(ValueError, match="preset"):
         dis_method("slowest")
     with pytest.raises(ValueError, match="'dis' or 'tvl1'"):
