@@ -5,9 +5,9 @@ Each component has a small pure function ``measure_<component>(traj) -> (class i
 so a disagreement with a scripted motion's declared code can be traced to a number:
 
 - interaction: contact on at least MIN_CONTACT_STEPS samples, else ``000``. Soft when the deepest
-  penetration or the largest deformation passes its threshold, or the passive object's pieces
-  increase (a cut). Continuous when, from the first contact to the end, the samples in contact
-  and the longest unbroken contact run are both most of that span.
+  penetration or the largest deformation held for SOFT_HOLD_STEPS samples passes its threshold,
+  or the passive object's pieces increase (a cut). Continuous when, from the first contact to
+  the end, the samples in contact and the longest unbroken contact run are both most of that span.
 - recurrence: on the smoothed translation path and on the rotation path, the projection on each
   principal axis is cut into swings at its reversals, at swing sizes from the minimum up; a
   chain of swings that keeps returning to the same places, two full cycles long, is cyclical.
@@ -49,6 +49,12 @@ between, well over rigid depth: deeper means the active unit is admitted into th
 SOFT_DEFORMATION = 0.05
 """Fraction of the object's size. A flex at rest settles within ~0.2% of its rest shape and a hand
 press compresses it ~40% (mujoco-notes.md), so 5% is a real shape change; rigid bodies report 0."""
+
+SOFT_HOLD_STEPS = 2
+"""Penetration and deformation count at the level they hold for this many consecutive samples:
+fingers closing on the door handle spiked a rigid contact to 5.6 mm for one sample (measured; each
+sample is the deepest of its physics steps), while a tool admitted into a soft body stays in
+(a knife in the patty held 8 mm for 20 samples)."""
 
 CONTINUOUS_MIN_FRACTION = 0.6
 """Contact, once made, must hold on at least 60% of the remaining samples ("most of the
@@ -286,6 +292,14 @@ def _longest_run(mask: np.ndarray, gap: int) -> int:
     return best
 
 
+def _held_max(signal: np.ndarray, steps: int) -> float:
+    """The largest level the signal stays at or above for ``steps`` consecutive samples."""
+    if len(signal) < steps:
+        return float(signal.min())
+    windows = np.lib.stride_tricks.sliding_window_view(signal, steps)
+    return float(windows.min(axis=1).max())
+
+
 def _first_contact(contact: np.ndarray) -> int:
     """Start of the first run of MIN_CONTACT_STEPS contact samples (a glance before it does not
     start the manipulation), else the first contact sample, else len(contact)."""
@@ -311,8 +325,8 @@ def measure_interaction(traj: Trajectory) -> tuple[int, dict[str, Any]]:
     after_fraction = float(after.sum() / span) if after.size else 0.0
     run = _longest_run(after, CONTACT_GAP_STEPS)
     run_fraction = float(run / span) if after.size else 0.0
-    max_pen = float(np.max(traj.penetration))
-    max_def = float(np.max(traj.deformation))
+    max_pen = _held_max(np.asarray(traj.penetration, dtype=np.float64), SOFT_HOLD_STEPS)
+    max_def = _held_max(np.asarray(traj.deformation, dtype=np.float64), SOFT_HOLD_STEPS)
     pieces = np.asarray(traj.pieces)
     pieces_start, pieces_max = int(pieces[0]), int(pieces.max())
     soft_by = [
@@ -340,6 +354,7 @@ def measure_interaction(traj: Trajectory) -> tuple[int, dict[str, Any]]:
         "continuous": bool(touched and continuous),
         "max_penetration_m": max_pen,
         "max_deformation": max_def,
+        "peak_penetration_m": float(np.max(traj.penetration)),
         "pieces_start": pieces_start,
         "pieces_max": pieces_max,
         "soft": bool(touched and soft),
@@ -640,9 +655,10 @@ def format_evidence(evidence: dict[str, Any]) -> str:
         f"code         {evidence['code']}",
         f"interaction  {i['value']:<4} contact on {i['contact_steps']}/{i['samples']} samples "
         f"(need {MIN_CONTACT_STEPS}); after first contact {i['contact_fraction_after_first']:.2f} "
-        f"in contact, longest run {i['longest_run_fraction']:.2f}; max penetration "
-        f"{1000 * i['max_penetration_m']:.1f} mm, max deformation {i['max_deformation']:.3f}, "
-        f"pieces {i['pieces_start']} -> {i['pieces_max']}"
+        f"in contact, longest run {i['longest_run_fraction']:.2f}; penetration held "
+        f"{1000 * i['max_penetration_m']:.1f} mm (peak {1000 * i['peak_penetration_m']:.1f}; "
+        f"soft above {1000 * SOFT_PENETRATION:.0f}), deformation held {i['max_deformation']:.3f} "
+        f"(soft above {SOFT_DEFORMATION}), pieces {i['pieces_start']} -> {i['pieces_max']}"
         + (f"; soft by {', '.join(i['soft_by'])}" if i["soft_by"] else ""),
         f"recurrence   {r['value']:<4} translation {r['translation_cycles']:.2f} cycles "
         f"({r['translation_reversals']} reversals), rotation {r['rotation_cycles']:.2f} cycles "

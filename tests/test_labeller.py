@@ -407,6 +407,13 @@ def test_one_millimetre_penetration_is_rigid():
     assert measure_interaction(make(contact=contact_window(30, N), penetration=pen))[0] == 2
 
 
+def test_a_one_sample_penetration_spike_is_rigid():
+    pen = np.where(contact_window(30, N), 0.0005, 0.0)
+    pen[31] = 0.009
+    index, ev = measure_interaction(make(contact=contact_window(30, N), penetration=pen))
+    assert index == 2 and ev["peak_penetration_m"] == 0.009
+
+
 def test_pieces_going_from_one_to_two_is_soft():
     pieces = np.where(np.arange(N) < 120, 1, 2).astype(np.int32)
     index, ev = measure_interaction(make(contact=contact_window(60, 190), pieces=pieces))
