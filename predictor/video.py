@@ -96,8 +96,13 @@ def write_video(path: str | os.PathLike, frames: np.ndarray, fps: float) -> Path
         raise ValueError(f"video {path}: write_video writes .mp4 files only")
     if not math.isfinite(fps) or fps <= 0:
         raise ValueError(f"video {path}: fps must be positive, got {fps}")
-    path.parent.mkdir(parents=True, exist_ok=True)
     height, width = frames.shape[1:3]
+    if height % 2 or width % 2:
+        raise ValueError(
+            f"video {path}: {VIDEO_CODEC} needs even frame sizes, got {width}x{height} "
+            "(it would drop the odd row or column silently)"
+        )
+    path.parent.mkdir(parents=True, exist_ok=True)
     handle, tmp_name = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=".mp4", dir=path.parent)
     os.close(handle)
     try:

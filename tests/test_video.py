@@ -44,6 +44,9 @@ def test_write_refuses_bad_input(tmp_path):
         write_video(tmp_path / "a.avi", moving_square(), 6.0)
     with pytest.raises(ValueError, match="fps"):
         write_video(tmp_path / "a.mp4", moving_square(), 0.0)
+    with pytest.raises(ValueError, match="even frame sizes, got 47x33"):
+        write_video(tmp_path / "a.mp4", np.zeros((2, 33, 47, 3), np.uint8), 6.0)
+    assert not list(tmp_path.iterdir())
 
 
 def test_missing_corrupt_and_short_videos_name_the_file(tmp_path):
