@@ -19,16 +19,20 @@ from __future__ import annotations
 import importlib.util
 from typing import Any
 
-import gymnasium as gym
-import mujoco
-import numpy as np
-from gymnasium import spaces
+from mcenv import gl
 
-from mcenv import gl, scene
-from mcenv.physics import KitchenSim
-from mcenv.tasks import TASKS, NoTaskForCode, Task, get_task, tasks_for_code
-from mcenv.taxonomy import MotionCode
-from mcenv.trajectory import Trajectory, TrajectoryRecorder
+gl.check_variable()  # before mujoco's import, which fails on an invalid MUJOCO_GL
+
+import gymnasium as gym  # noqa: E402
+import mujoco  # noqa: E402
+import numpy as np  # noqa: E402
+from gymnasium import spaces  # noqa: E402
+
+from mcenv import scene  # noqa: E402
+from mcenv.physics import KitchenSim  # noqa: E402
+from mcenv.tasks import TASKS, NoTaskForCode, Task, get_task, tasks_for_code  # noqa: E402
+from mcenv.taxonomy import MotionCode  # noqa: E402
+from mcenv.trajectory import Trajectory, TrajectoryRecorder  # noqa: E402
 
 OBS_MODES: tuple[str, ...] = ("state", "rgb")
 QUALITIES: tuple[str, ...] = ("fast", "high")

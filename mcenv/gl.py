@@ -6,8 +6,11 @@ import os
 from collections.abc import Callable
 from typing import TypeVar
 
-BACKENDS: tuple[str, ...] = ("egl", "glfw", "osmesa")
-"""Values MuJoCo accepts in ``MUJOCO_GL``."""
+BACKENDS: tuple[str, ...] = ("egl", "glfw", "glx", "osmesa")
+"""Backends MuJoCo can render with on Linux (``MUJOCO_GL``)."""
+
+OFF_VALUES: tuple[str, ...] = ("disable", "disabled", "off", "false", "0")
+"""Values with which MuJoCo imports without any GL backend (rendering then fails)."""
 
 _T = TypeVar("_T")
 
@@ -27,7 +30,7 @@ def explain(err: BaseException | None = None) -> str:
     cause = f": {type(err).__name__}: {err}" if err is not None else ""
     lines = [f"MuJoCo could not start an OpenGL context with MUJOCO_GL={name!r}{cause}."]
     if name not in BACKENDS:
-        lines.append(f"MUJOCO_GL must be one of {', '.join(BACKENDS)}.")
+        lines.append(f"MUJOCO_GL must be one of {', '.join(BACKENDS)} to render.")
     lines.append(
         "Headless (no display): install an EGL driver, on Debian/Ubuntu "
         "`apt-get install libegl1 libgl1-mesa-dri` (software rendering through Mesa llvmpipe), "
@@ -41,10 +44,18 @@ def explain(err: BaseException | None = None) -> str:
     return " ".join(lines)
 
 
+def check_variable() -> None:
+    """Raise RenderBackendError for a ``MUJOCO_GL`` that MuJoCo would refuse at import.
+
+    Call it before ``import mujoco``: with an invalid value that import itself fails.
+    """
+    if backend() not in (*BACKENDS, *OFF_VALUES, ""):
+        raise RenderBackendError(explain())
+
+
 def guarded(make: Callable[[], _T]) -> _T:
     """Call ``make`` (which opens a GL context) and turn any GL failure into RenderBackendError."""
-    if backend() not in BACKENDS:
-        raise RenderBackendError(explain())
+    check_variable()
     try:
         return make()
     except RenderBackendError:
