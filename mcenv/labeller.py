@@ -160,6 +160,10 @@ _TINY_ANGLE = 1e-9
 """Radians below which a rotation has no defined axis (float64 round-off of a unit quaternion)."""
 
 
+_TINY_LENGTH = 1e-12
+"""Metres: a step shorter than this is no motion (guards a division)."""
+
+
 def _qmul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Hamilton product of quaternion arrays (..., 4)."""
     aw, ax, ay, az = np.moveaxis(a, -1, 0)
@@ -186,13 +190,8 @@ def _qlog(q: np.ndarray) -> np.ndarray:
     v = q[..., 1:]
     s = np.linalg.norm(v, axis=-1, keepdims=True)
     angle = 2.0 * np.arctan2(s, q[..., :1])
-    scale = np.where(s > 1e-12, angle / np.maximum(s, 1e-12), 2.0)
+    scale = np.where(s > _TINY_ANGLE, angle / np.maximum(s, _TINY_ANGLE), 2.0)
     return v * scale
-
-
-def _qangle(q: np.ndarray) -> np.ndarray:
-    """Rotation angle in [0, pi] of unit quaternions (..., 4)."""
-    return 2.0 * np.arctan2(np.linalg.norm(q[..., 1:], axis=-1), np.abs(q[..., 0]))
 
 
 def _qrotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -590,7 +589,7 @@ def measure_passive(traj: Trajectory) -> tuple[int, dict[str, Any]]:
         own = np.where((w_norm <= r_norm)[:, None], world, relative)
         own_norm = np.minimum(w_norm, r_norm)
         shape = PASSIVE_SHAPE_LENGTH * np.abs(np.diff(np.asarray(traj.deformation, float)))
-        keep = np.clip(1.0 - shape / np.maximum(own_norm, 1e-12), 0.0, 1.0)
+        keep = np.clip(1.0 - shape / np.maximum(own_norm, _TINY_LENGTH), 0.0, 1.0)
         start = np.zeros((1, 6))
         world_sum = _path_length(np.concatenate([start, np.cumsum(world, axis=0)]), PASSIVE_STEP)
         own_path = np.concatenate([start, np.cumsum(own * keep[:, None], axis=0)])
