@@ -115,22 +115,22 @@ def main() -> None:
     print(
         f"torch {torch.__version__}, {torch.get_num_threads()} CPU threads, GPU: {gpu}; "
         f"clips (3, {args.frames}, {args.size}, {args.size}), {NUM_CLASSES} classes, "
-        f"median of {args.repeats}; load average {os.getloadavg()[0]:.1f} at start\n"
+        f"median of {args.repeats}; load = 1-minute load average after the row (2 cores: above"
+        " ~2.5 others share them)\n"
     )
     print(
         f"| variant | params | device | precision | infer clips/s (batch {INFER_BATCH}) "
-        f"| train clips/s (batch {TRAIN_BATCH}) |"
+        f"| train clips/s (batch {TRAIN_BATCH}) | load |"
     )
-    print("|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|")
     for variant in args.variants:
         params = sum(p.numel() for p in build_i3d(variant, num_classes=NUM_CLASSES).parameters())
         for mode in modes():
-            shape = (args.frames, args.size, args.repeats)
-            infer = inference_rate(variant, mode, *shape)
-            train = training_rate(variant, mode, *shape)
+            infer = inference_rate(variant, mode, args.frames, args.size, args.repeats)
+            train = training_rate(variant, mode, args.frames, args.size, args.repeats)
             print(
                 f"| {variant} | {params / 1e6:.2f} M | {mode.device} | {mode.label} "
-                f"| {infer:.1f} | {train:.1f} |",
+                f"| {infer:.1f} | {train:.1f} | {os.getloadavg()[0]:.1f} |",
                 flush=True,
             )
 
