@@ -325,13 +325,25 @@ I3D_VARIANTS: dict[str, I3DVariant] = {
 
 
 def build_i3d(
-    variant: str = "full", in_channels: int = 3, num_classes: int = 400, dropout: float = 0.5
+    variant: str = "full",
+    in_channels: int = 3,
+    num_classes: int = 400,
+    dropout: float = 0.5,
+    final_endpoint: str = "Logits",
 ) -> InceptionI3d:
-    """An InceptionI3d of a named I3D_VARIANTS entry; 3 input channels for RGB, 2 for flow."""
+    """An InceptionI3d of a named I3D_VARIANTS entry; 3 input channels for RGB, 2 for flow.
+
+    ``final_endpoint="Mixed_5c"`` gives a headless backbone for extract_features alone.
+    """
     if variant not in I3D_VARIANTS:
         raise ValueError(f"unknown I3D variant {variant!r}; one of {sorted(I3D_VARIANTS)}")
-    width = I3D_VARIANTS[variant].width
-    return InceptionI3d(num_classes, in_channels=in_channels, dropout=dropout, width=width)
+    return InceptionI3d(
+        num_classes,
+        final_endpoint=final_endpoint,
+        in_channels=in_channels,
+        dropout=dropout,
+        width=I3D_VARIANTS[variant].width,
+    )
 
 
 Model = TypeVar("Model", bound=nn.Module)

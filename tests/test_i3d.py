@@ -282,6 +282,12 @@ def test_replace_logits_and_truncated_models():
         assert trunk.eval()(clip()).shape == (2, trunk.num_features, 2, 2, 2)
     with pytest.raises(ValueError, match="no logits"):
         trunk.replace_logits(3)
+    headless = build_i3d("tiny", final_endpoint="Mixed_5c")
+    assert headless.logits is None and headless.num_features == build_i3d("tiny").num_features
+    with torch.no_grad():
+        assert headless.eval().extract_features(clip()).shape == (2, headless.num_features)
+    with pytest.raises(ValueError, match="no logits"):
+        headless.clip_logits(clip())
 
 
 @pytest.mark.parametrize(
