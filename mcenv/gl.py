@@ -40,7 +40,10 @@ def explain(err: BaseException | None = None) -> str:
         "With a display: set MUJOCO_GL=glfw (needs DISPLAY and `pip install glfw`). "
         "MUJOCO_GL=osmesa needs libosmesa6 and is not known to work here."
     )
-    lines.append("Set the variable before Python imports mujoco.")
+    lines.append(
+        "Set the variable before Python imports mujoco: MuJoCo reads it once, at import "
+        "(``import mcenv`` sets MUJOCO_GL=egl when unset, so import it before mujoco)."
+    )
     return " ".join(lines)
 
 

@@ -244,10 +244,14 @@ class KitchenSim:
         if task.tool is not None:
             geoms += list(_geoms_of(m, m.body(task.tool).id))
         self.active_geoms = geoms
-        self.active_mask = np.zeros(m.ngeom + 1, bool)
-        self.active_mask[geoms] = True
-        self.passive_mask = np.zeros(m.ngeom + 1, bool)
-        self.passive_mask[self.passive_geoms] = True
+        # pair_mask[g1, g2]: an active-passive pair; index -1 (the last row) is a flex side.
+        active = np.zeros(m.ngeom + 1, bool)
+        active[geoms] = True
+        passive = np.zeros(m.ngeom + 1, bool)
+        passive[self.passive_geoms] = True
+        if self.passive_flex >= 0:
+            passive[-1] = True  # the dough is the model's only flex
+        self.pair_mask = np.outer(active, passive) | np.outer(passive, active)
         soft = [m.geom(n).id for n in SOFT_REGIONS]
         self.overlap_pairs = [
             (a, p)
@@ -436,20 +440,13 @@ class KitchenSim:
     def _touching(self) -> tuple[bool, float]:
         """Whether the contact list has an active-passive contact now, and its deepest depth."""
         d = self.data
-        n = d.ncon
-        if not n:
+        if not d.ncon:
             return False, 0.0
-        geom = d.contact.geom[:n]
-        a, p = self.active_mask, self.passive_mask
-        hit = (a[geom[:, 0]] & p[geom[:, 1]]) | (a[geom[:, 1]] & p[geom[:, 0]])
-        if self.passive_flex >= 0:
-            flex = d.contact.flex[:n]
-            hit |= ((flex[:, 0] == self.passive_flex) & a[geom[:, 1]]) | (
-                (flex[:, 1] == self.passive_flex) & a[geom[:, 0]]
-            )
+        geom = d.contact.geom
+        hit = self.pair_mask[geom[:, 0], geom[:, 1]]
         if not hit.any():
             return False, 0.0
-        return True, max(0.0, float(-d.contact.dist[:n][hit].min()))
+        return True, max(0.0, float(-d.contact.dist[hit].min()))
 
     def sample(self) -> dict[str, np.ndarray | float | bool | int]:
         """One trajectory sample, every field measured from the physics state.

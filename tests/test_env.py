@@ -239,12 +239,13 @@ def test_vector_envs(mode: str) -> None:
 def test_record_video_writes_a_file(tmp_path) -> None:
     pytest.importorskip("moviepy")
     env = gym.make(mcenv.ENV_ID, render_mode="rgb_array", task="stir", max_steps=8, **SMALL)
-    env = gym.wrappers.RecordVideo(env, str(tmp_path), episode_trigger=lambda e: True)
+    folder = tmp_path / "videos"
+    env = gym.wrappers.RecordVideo(env, str(folder), episode_trigger=lambda e: True)
     env.reset(seed=0)
     for _ in range(8):
         env.step(env.action_space.sample())
     env.close()
-    assert list(tmp_path.glob("*.mp4"))
+    assert list(folder.glob("*.mp4"))
 
 
 def _rss_mb() -> float:
