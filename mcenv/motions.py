@@ -1,0 +1,574 @@
+"""Scripted motions: one small policy interface, built from shared primitives.
+
+A :class:`Motion` is reset with a random generator (its per-seed variation: speed, amplitude,
+cycles, direction, pauses) and then maps each observation to a 7-d action of
+``MotionCodeKitchen-v0`` (hand linear velocity, angular velocity, grip). It reads the observation
+by name through the env's state layout and acts only through the action interface: it never sets
+an object's pose. A script is a list of segments (hold, move along an axis, rotate about an axis,
+oscillate, circle, reach a point, grip); :func:`motion_for` gives the script of each task in
+``mcenv.tasks.TASKS`` and :func:`compose_motion` builds one for a target code.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import numpy as np
+
+from mcenv import scene
+from mcenv.env import STATE_FIELDS
+from mcenv.physics import ANGULAR_SPEED, LINEAR_SPEED
+from mcenv.tasks import TASKS, get_task
+
+DEFAULT_DT = 0.04
+"""Seconds per control step of the env's defaults (20 physics steps of 2 ms)."""
+
+GRIP_CLOSED = 1.0
+GRIP_OPEN = -1.0
+
+
+def default_layout() -> dict[str, slice]:
+    """The env's state layout (name -> slice), built from its field list."""
+    layout, start = {}, 0
+    for name, size in STATE_FIELDS:
+        layout[name] = slice(start, start + size)
+        start += size
+    return layout
+
+
+class View:
+    """Named access to one observation's state vector, and to the episode's first one."""
+
+    def __init__(
+        self, state: np.ndarray, layout: dict[str, slice], first: np.ndarray | None = None
+    ) -> None:
+        self.state = np.asarray(state, dtype=np.float64)
+        self.layout = layout
+        self._first = self.state if first is None else np.asarray(first, dtype=np.float64)
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self.state[self.layout[name]].copy()
+
+    def first(self, name: str) -> np.ndarray:
+        """The field's value in the episode's first observation (the start pose)."""
+        return self._first[self.layout[name]].copy()
+
+
+class Motion(Protocol):
+    """A scripted policy: reset per episode, then one 7-d action per observation."""
+
+    steps: int
+
+    def reset(self, rng: np.random.Generator, info: dict[str, Any]) -> None:
+        """Draw this episode's variation (speed, amplitude, cycles, direction, pauses)."""
+
+    def act(self, obs: dict[str, np.ndarray]) -> np.ndarray:
+        """The action for this observation: linear velocity, angular velocity, grip."""
+
+
+# ----- segments -------------------------------------------------------------------------------
+
+
+def _bump(t: np.ndarray | float) -> np.ndarray | float:
+    """Velocity profile on [0, 1] with unit integral that starts and ends at rest."""
+    return 1.0 - np.cos(2.0 * np.pi * t)
+
+
+@dataclass
+class Segment:
+    """A piece of a script lasting ``steps`` control steps; ``grip`` None keeps the grip."""
+
+    steps: int
+    grip: float | None = None
+
+    def start(self, view: View) -> None:
+        """Called at the segment's first step, with the observation then."""
+
+    def velocity(self, k: int, view: View, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        """World-frame (linear m/s, angular rad/s) at step ``k`` of the segment."""
+        return np.zeros(3), np.zeros(3)
+
+
+def hold(steps: int, grip: float | None = None) -> Segment:
+    """Keep the hand still (the grip may change at the first step)."""
+    return Segment(steps, grip)
+
+
+def grip(closed: bool, steps: int = 2) -> Segment:
+    """Close (grasping the nearest graspable) or open the hand, holding still."""
+    return Segment(steps, GRIP_CLOSED if closed else GRIP_OPEN)
+
+
+@dataclass
+class Move(Segment):
+    """Translate by ``delta`` (m, world) with a smooth velocity profile; optionally rotate by
+    ``turn`` (rotation vector, rad, world) over the same steps."""
+
+    delta: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    turn: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    height: Callable[[View], float] | None = None
+    keep_height: bool = False
+    _level: float | None = None
+
+    def start(self, view: View) -> None:
+        self._level = float(view["tip_pos"][2]) if self.keep_height else None
+
+    def velocity(self, k: int, view: View, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        total = self.steps * dt
+        scale = float(_bump((k + 0.5) / self.steps)) / total
+        lin = np.asarray(self.delta) * scale
+        level = self.height(view) if self.height is not None else self._level
+        if level is not None:
+            lin[2] = (level - view["tip_pos"][2]) / (HEIGHT_TIME_STEPS * dt)
+        return lin, np.asarray(self.turn) * scale
+
+
+HEIGHT_TIME_STEPS = 3
+"""Control steps over which a held height is restored: fast enough to follow a 2 mm press into
+a surface, slow enough not to bounce on it."""
+
+
+def move(
+    delta: Sequence[float],
+    steps: int,
+    turn: Sequence[float] = (0, 0, 0),
+    height: Callable[[View], float] | None = None,
+    keep_height: bool = False,
+) -> Move:
+    """Translate by ``delta`` (and rotate by ``turn``) in ``steps`` control steps; with
+    ``height`` the tip's height follows ``height(view)`` instead of ``delta[2]``, with
+    ``keep_height`` it stays at its height when the segment starts."""
+    return Move(steps, None, np.asarray(delta, float), np.asarray(turn, float), height, keep_height)
+
+
+def rotate(turn: Sequence[float], steps: int) -> Move:
+    """Rotate by the rotation vector ``turn`` (rad, world frame) about the hand's origin."""
+    return Move(steps, None, np.zeros(3), np.asarray(turn, float))
+
+
+@dataclass
+class Oscillate(Segment):
+    """Go out and back along ``axis`` (m) and/or about ``turn_axis`` (rad), ``cycles`` times:
+    offset(t) = amplitude * (1 - cos(2 pi cycles t)) / 2, so it starts and ends at rest."""
+
+    axis: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    turn_axis: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    cycles: float = 2.0
+
+    def velocity(self, k: int, view: View, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        total = self.steps * dt
+        w = 2.0 * np.pi * self.cycles / total
+        s = 0.5 * w * np.sin(w * (k + 0.5) * dt)
+        return np.asarray(self.axis) * s, np.asarray(self.turn_axis) * s
+
+
+def oscillate(
+    axis: Sequence[float], cycles: float, steps: int, turn: Sequence[float] = (0, 0, 0)
+) -> Oscillate:
+    """``cycles`` out-and-back swings of peak-to-peak ``axis`` (m) and ``turn`` (rad)."""
+    return Oscillate(steps, None, np.asarray(axis, float), np.asarray(turn, float), cycles)
+
+
+@dataclass
+class Circle(Segment):
+    """Circles of ``radius`` in the plane of unit vectors ``u``, ``v``, starting at rest: the
+    centre is ``radius`` along -u from the start; optional ``turn_axis`` oscillation with it."""
+
+    u: np.ndarray = field(default_factory=lambda: np.array([1.0, 0.0, 0.0]))
+    v: np.ndarray = field(default_factory=lambda: np.array([0.0, 1.0, 0.0]))
+    radius: float = 0.02
+    cycles: float = 2.0
+    turn_axis: np.ndarray = field(default_factory=lambda: np.zeros(3))
+
+    def velocity(self, k: int, view: View, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        total = self.steps * dt
+        w = 2.0 * np.pi * self.cycles / total
+        theta = w * (k + 0.5) * dt
+        lin = self.radius * w * (-np.sin(theta) * self.u + np.cos(theta) * self.v)
+        ang = 0.5 * w * np.sin(theta) * np.asarray(self.turn_axis)
+        return lin, ang
+
+
+def circle(
+    u: Sequence[float],
+    v: Sequence[float],
+    radius: float,
+    cycles: float,
+    steps: int,
+    turn: Sequence[float] = (0, 0, 0),
+) -> Circle:
+    """``cycles`` circles of ``radius`` (m) in the u-v plane, optionally swinging ``turn``."""
+    return Circle(
+        steps,
+        None,
+        np.asarray(u, float),
+        np.asarray(v, float),
+        radius,
+        cycles,
+        np.asarray(turn, float),
+    )
+
+
+REACH_TIME_STEPS = 3
+"""Time constant (control steps) of the reach controller near its goal: the hand closes most of
+a remaining error within a few steps without overshooting on its drive's lag."""
+
+
+@dataclass
+class Reach(Segment):
+    """Bring the observed point ``field_name`` to the target ``target(view0)`` (fixed at the
+    segment's start), with a proportional controller capped at ``speed`` m/s."""
+
+    target: Callable[[View], np.ndarray] = field(default=lambda v: v["tip_pos"])
+    field_name: str = "tip_pos"
+    speed: float = 0.15
+    goal: np.ndarray = field(default_factory=lambda: np.zeros(3))
+
+    def start(self, view: View) -> None:
+        self.goal = np.asarray(self.target(view), float)
+
+    def velocity(self, k: int, view: View, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        error = self.goal - view[self.field_name]
+        lin = error / (REACH_TIME_STEPS * dt)
+        norm = float(np.linalg.norm(lin))
+        if norm > self.speed:
+            lin *= self.speed / norm
+        return lin, np.zeros(3)
+
+
+# ----- scripts --------------------------------------------------------------------------------
+
+Plan = Callable[[np.random.Generator], list[Segment]]
+
+
+class Script:
+    """A :class:`Motion` that plays the segments a plan draws from the episode's generator."""
+
+    def __init__(
+        self, plan: Plan, layout: dict[str, slice] | None = None, dt: float = DEFAULT_DT
+    ) -> None:
+        self.plan = plan
+        self.layout = layout or default_layout()
+        self.dt = dt
+        self.segments: list[Segment] = []
+        self.steps = 0
+        self._index = 0
+        self._k = 0
+        self._grip = GRIP_OPEN
+        self._first: np.ndarray | None = None
+
+    def reset(self, rng: np.random.Generator, info: dict[str, Any]) -> None:
+        """Draw the segments; the grip starts as the task starts (closed when holding)."""
+        self.segments = self.plan(rng)
+        self.steps = sum(s.steps for s in self.segments)
+        self._index = self._k = 0
+        self._first = None
+        task = get_task(info["task"]) if "task" in info else None
+        closed = bool(task and (task.start.held is not None or task.start.closed))
+        self._grip = GRIP_CLOSED if closed else GRIP_OPEN
+
+    def act(self, obs: dict[str, np.ndarray]) -> np.ndarray:
+        """The current segment's velocity as an action, then advance one step."""
+        action = np.zeros(7)
+        action[6] = self._grip
+        while self._index < len(self.segments) and self._k >= self.segments[self._index].steps:
+            self._index += 1
+            self._k = 0
+        if self._index >= len(self.segments):
+            return action
+        seg = self.segments[self._index]
+        if self._first is None:
+            self._first = np.asarray(obs["state"], dtype=np.float64).copy()
+        view = View(obs["state"], self.layout, self._first)
+        if self._k == 0:
+            seg.start(view)
+            if seg.grip is not None:
+                self._grip = seg.grip
+        lin, ang = seg.velocity(self._k, view, self.dt)
+        self._k += 1
+        action[:3] = lin / LINEAR_SPEED
+        action[3:6] = ang / ANGULAR_SPEED
+        action[6] = self._grip
+        return np.clip(action, -1.0, 1.0)
+
+
+# ----- per-task plans -----------------------------------------------------------------------
+
+
+def _sign(rng: np.random.Generator) -> float:
+    return float(rng.choice((-1.0, 1.0)))
+
+
+def _steps(rng: np.random.Generator, low: int, high: int) -> int:
+    return int(rng.integers(low, high + 1))
+
+
+def _axis(index: int, sign: float = 1.0) -> np.ndarray:
+    out = np.zeros(3)
+    out[index] = sign
+    return out
+
+
+def _pour(rng: np.random.Generator) -> list[Segment]:
+    """Tilt the held cup about one horizontal axis over the bowl, hold, tilt back."""
+    angle = rng.uniform(1.1, 1.7) * _sign(rng)
+    turn = _axis(int(rng.integers(2)), angle)
+    return [
+        hold(_steps(rng, 4, 10)),
+        rotate(turn, _steps(rng, 22, 34)),
+        hold(_steps(rng, 8, 20)),
+        rotate(-turn, _steps(rng, 22, 34)),
+        hold(_steps(rng, 4, 10)),
+    ]
+
+
+def _sprinkle(rng: np.random.Generator) -> list[Segment]:
+    """Carry the upturned shaker across the bowl in one straight stroke."""
+    delta = _axis(int(rng.integers(2)), rng.uniform(0.06, 0.11) * _sign(rng))
+    return [
+        hold(_steps(rng, 4, 10)),
+        move(-delta / 2, _steps(rng, 12, 20)),
+        move(delta, _steps(rng, 30, 50)),
+        hold(_steps(rng, 4, 10)),
+    ]
+
+
+def _press(rng: np.random.Generator) -> list[Segment]:
+    """Push the button in with the fist along +x, slide up off it so it springs back on its own,
+    and wait away from it (the brief contact of a press)."""
+    depth = rng.uniform(0.05, 0.056)
+    clear = rng.uniform(0.002, 0.004)
+
+    def above(v: View) -> np.ndarray:
+        tip = v["tip_pos"]
+        tip[2] = v["passive_pos"][2] + BUTTON_RADIUS + FINGER_BELOW_GRASP + clear
+        return tip
+
+    return [
+        hold(_steps(rng, 2, 6)),
+        move((depth, 0, 0), _steps(rng, 12, 18)),
+        hold(_steps(rng, 1, 3)),
+        Reach(_steps(rng, 4, 6), None, above, speed=0.3),
+        Reach(_steps(rng, 10, 14), None, lambda v: v.first("tip_pos"), speed=0.12),
+        hold(_steps(rng, 30, 45)),
+    ]
+
+
+BUTTON_RADIUS = 0.016
+"""Radius (m) of the button's cap, from assets/stove.xml."""
+
+FINGER_BELOW_GRASP = 0.01
+"""How far (m) the finger pads reach below the hand's grasp point, from assets/hand.xml."""
+
+
+def _push(sign: float) -> Plan:
+    """Push (sign +1) or pull (-1) the plate along x with the fist, one stroke."""
+
+    def plan(rng: np.random.Generator) -> list[Segment]:
+        dist = rng.uniform(0.08, 0.16)
+        return [
+            hold(_steps(rng, 2, 6)),
+            move((sign * dist, 0, 0), _steps(rng, 35, 60), keep_height=True),
+            hold(_steps(rng, 3, 8)),
+        ]
+
+    return plan
+
+
+def _plate_top(press: float) -> Callable[[View], float]:
+    """Tip height ``press`` (m) into the plate's top face: contact without dragging it."""
+    return lambda v: float(v["passive_pos"][2]) + PLATE_HALF_THICKNESS - press
+
+
+PLATE_HALF_THICKNESS = 0.004
+"""Half the plate's thickness (m), from assets/plate.xml."""
+
+
+def _stroke(start: tuple[float, float], reach: float) -> Plan:
+    """Wipe or spread: one straight stroke of the held tool across the plate, pressed lightly,
+    from the start tip offset ``start`` (m, from the plate's centre) to at most ``reach`` from
+    the centre, in a direction drawn per seed."""
+    origin = np.asarray(start, float)
+
+    def plan(rng: np.random.Generator) -> list[Segment]:
+        while True:
+            angle = rng.uniform(0, 2 * np.pi)
+            axis = np.array([np.cos(angle), np.sin(angle)])
+            along = float(origin @ axis)
+            room = -along + np.sqrt(max(along**2 - origin @ origin + reach**2, 0.0))
+            if room >= MIN_STROKE + 0.01:
+                break
+        dist = rng.uniform(MIN_STROKE, room)
+        press = rng.uniform(0.0002, 0.0008)
+        return [
+            move((0, 0, 0), _steps(rng, 5, 8), height=_plate_top(press)),
+            move((*(axis * dist), 0.0), _steps(rng, 30, 50), height=_plate_top(press)),
+            hold(_steps(rng, 3, 8)),
+        ]
+
+    return plan
+
+
+MIN_STROKE = 0.04
+"""Shortest straight stroke (m): twice the labeller's smallest significant translation."""
+
+
+def _shake_turn(rng: np.random.Generator) -> list[Segment]:
+    """Shake the held cup by rocking it about one axis, several cycles."""
+    cycles = int(rng.integers(3, 6))
+    turn = _axis(int(rng.integers(3)), rng.uniform(0.5, 0.9))
+    return [
+        hold(_steps(rng, 2, 6)),
+        oscillate((0, 0, 0), cycles, cycles * _steps(rng, 12, 18), turn),
+        hold(3),
+    ]
+
+
+def _shake_slide(rng: np.random.Generator) -> list[Segment]:
+    """Shake the held shaker along one axis, several cycles."""
+    cycles = int(rng.integers(3, 6))
+    axis = _axis(int(rng.integers(3)), rng.uniform(0.04, 0.07))
+    return [hold(_steps(rng, 2, 6)), oscillate(axis, cycles, cycles * _steps(rng, 10, 16)), hold(3)]
+
+
+def _pick(carry: Callable[[np.random.Generator], np.ndarray], drop: float = 0.0) -> Plan:
+    """Reach down, grasp, lift, carry by ``carry(rng)``, lower, release, lift away."""
+
+    def plan(rng: np.random.Generator) -> list[Segment]:
+        lift = rng.uniform(0.1, 0.14)
+        offset = carry(rng)
+        return [
+            Reach(_steps(rng, 12, 18), None, lambda v: v["passive_pos"]),
+            grip(True, 3),
+            move((0, 0, lift), _steps(rng, 12, 18)),
+            move(offset, _steps(rng, 25, 35)),
+            move((0, 0, -lift + drop), _steps(rng, 12, 18)),
+            grip(False, 3),
+            move((0, 0, 0.03), 6),
+        ]
+
+    return plan
+
+
+def _carry_counter(rng: np.random.Generator) -> np.ndarray:
+    """A carry on the counter towards -y, where nothing stands in the way of a lifted cup."""
+    angle = rng.uniform(-0.75 * np.pi, -0.35 * np.pi)
+    return np.array([np.cos(angle), np.sin(angle), 0.0]) * rng.uniform(0.1, 0.15)
+
+
+BLADE_INSET = 0.003
+"""How far (m) the blade's edge goes into the severed piece from the cut plane: more than its
+half thickness (1.2 mm), so it meets the piece, well within the 1 cm the cut release allows."""
+
+BOARD_CLEARANCE = 0.001
+"""The blade's edge stops this far (m) above the loaf's bottom (the board)."""
+
+
+def _plane_offset(k: int) -> float:
+    """y (m) of cut plane ``k`` from the mass centre of the slices before it (the piece)."""
+    t = np.asarray(scene.LOAF_SLICES[: k + 1])
+    starts = np.concatenate([[0.0], np.cumsum(t[:-1] + scene.LOAF_GAP)])
+    centre = float(np.sum((starts + t / 2) * t) / t.sum())
+    plane = float(starts[-1] + t[-1] + scene.LOAF_GAP / 2)
+    return plane - centre
+
+
+def _knife_down(
+    task_name: str, depth: float, steps: tuple[int, int], speed: tuple[float, float] = (0.06, 0.12)
+) -> Plan:
+    """Bring the held knife's edge down by ``depth`` into the passive object; for a cut, at the
+    task's cut plane (just inside the piece) and down to the board, then hold."""
+    plane = get_task(task_name).start.cut_plane
+
+    def target(view: View) -> np.ndarray:
+        tip, centre = view["tip_pos"].copy(), view["passive_pos"]
+        if plane is None:
+            return tip - (0.0, 0.0, depth)
+        tip[1] = centre[1] + _plane_offset(plane) - BLADE_INSET
+        tip[2] = centre[2] - scene.LOAF_HALF_HEIGHT + BOARD_CLEARANCE
+        return tip
+
+    def plan(rng: np.random.Generator) -> list[Segment]:
+        return [
+            hold(_steps(rng, 2, 5)),
+            Reach(_steps(rng, *steps), None, target, speed=rng.uniform(*speed)),
+            hold(_steps(rng, 4, 8)),
+        ]
+
+    return plan
+
+
+def _dip(rng: np.random.Generator) -> list[Segment]:
+    """Lower the spoon into the bowl's contents, hold, and lift it most of the way."""
+    depth = rng.uniform(0.035, 0.05)
+    return [
+        hold(_steps(rng, 2, 5)),
+        move((0, 0, -depth), _steps(rng, 15, 25)),
+        hold(_steps(rng, 10, 20)),
+        move((0, 0, depth * 0.6), _steps(rng, 10, 15)),
+    ]
+
+
+def _stir(rng: np.random.Generator) -> list[Segment]:
+    """Circle the tool in the bowl's contents, several cycles."""
+    cycles = int(rng.integers(3, 5))
+    radius = rng.uniform(0.018, 0.028)
+    v = (0.0, _sign(rng), 0.0)
+    return [
+        move((0, 0, -0.01), 6),
+        circle((1, 0, 0), v, radius, cycles, cycles * _steps(rng, 18, 26)),
+        hold(3),
+    ]
+
+
+_PLANS: dict[str, Plan] = {
+    "pour": _pour,
+    "sprinkle": _sprinkle,
+    "press": _press,
+    "push": _push(1.0),
+    "pull": _push(-1.0),
+    "wipe": _stroke((0.0, 0.0), 0.055),
+    "spread": _stroke((-0.03, 0.0), 0.07),
+    "shake_revolute": _shake_turn,
+    "shake_prismatic": _shake_slide,
+    "pick_place": _pick(_carry_counter),
+    "insert": _knife_down("insert", 0.05, (25, 40)),
+    "pierce": _knife_down("pierce", 0.03, (15, 25)),
+    "cut": _knife_down("cut", 0.0, (35, 55)),
+    "slice": _knife_down("slice", 0.0, (35, 55)),
+    "chop": _knife_down("chop", 0.0, (25, 35), (0.16, 0.25)),
+    "peel": _knife_down("peel", 0.0, (35, 55)),
+    "scrape": _knife_down("scrape", 0.0, (35, 55)),
+    "dip": _dip,
+    "mix": _stir,
+    "stir": _stir,
+    "beat": _stir,
+    "whisk": _stir,
+}
+
+
+def motion_for(
+    task_name: str, layout: dict[str, slice] | None = None, dt: float = DEFAULT_DT
+) -> Script:
+    """The scripted motion of a registered task (UnknownTask for an unknown name)."""
+    task = get_task(task_name)
+    if task.name not in _PLANS:
+        raise NotImplementedError(f"no scripted motion for task {task.name!r} yet")
+    return Script(_PLANS[task.name], layout, dt)
+
+
+__all__ = [
+    "TASKS",
+    "Motion",
+    "Script",
+    "Segment",
+    "View",
+    "circle",
+    "grip",
+    "hold",
+    "move",
+    "oscillate",
+    "rotate",
+]
