@@ -21,9 +21,9 @@
               material="wood" mass="0.1"/>
         <geom name="drawer_right" type="box" pos="0 -0.18 0.04" size="0.11 0.005 0.04"
               material="wood" mass="0.1"/>
-        <geom name="drawer_handle" type="capsule" fromto="-0.135 -0.06 0.06 -0.135 0.06 0.06"
+        <geom name="drawer_handle" type="capsule" fromto="-0.15 -0.06 0.06 -0.15 0.06 0.06"
               size="0.008" material="metal" mass="0.05"/>
-        <site name="drawer_grip" pos="-0.135 0 0.06" size="0.005"/>
+        <site name="drawer_grip" pos="-0.15 0 0.06" size="0.005"/>
       </body>
       <body name="door" pos="-0.128 -0.19 0.268">
         <joint name="door_hinge" type="hinge" axis="0 0 1" range="0 1.9" damping="0.6"

@@ -37,8 +37,8 @@ CYCLES = 200
 """make/render/close cycles for the memory figure (the issue asks for 200)."""
 
 FRANKA_VENV = Path("/tmp/franka-venv")
-FRANKA_PACKAGES = ("mujoco==3.1.6", "gymnasium-robotics==1.2.4", "gymnasium==1.0.0")
-"""FrankaKitchen-v1 breaks on mujoco >= 3.12; these pins are the last set known to install."""
+FRANKA_PACKAGES = ("mujoco==3.10.0", "gymnasium-robotics==1.4.2")
+"""FrankaKitchen-v1 breaks on mujoco >= 3.12 (issue 3): the last gymnasium-robotics, on 3.10."""
 
 
 def _rss_mb() -> float:
