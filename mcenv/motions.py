@@ -19,7 +19,7 @@ import numpy as np
 
 from mcenv import scene
 from mcenv.env import STATE_FIELDS
-from mcenv.physics import ANGULAR_SPEED, LINEAR_SPEED
+from mcenv.physics import ANGULAR_SPEED, LINEAR_SPEED, START_JITTER
 from mcenv.tasks import TASKS, get_task
 
 DEFAULT_DT = 0.04
@@ -363,14 +363,19 @@ FINGER_BELOW_GRASP = 0.01
 """How far (m) the finger pads reach below the hand's grasp point, from assets/hand.xml."""
 
 
-def _push(sign: float) -> Plan:
-    """Push (sign +1) or pull (-1) the plate along x with the fist, one stroke."""
+def _push(direction: tuple[float, float, float], gap: float, seconds_per_metre: float) -> Plan:
+    """Push the passive object with the fist along ``direction``: close the ``gap`` (m) slowly,
+    so the first touch does not knock it ahead, then one stroke at its height, at most as fast
+    as ``seconds_per_metre`` allows (a light patty slides ahead of a fast fist)."""
+    unit = np.asarray(direction, float)
 
     def plan(rng: np.random.Generator) -> list[Segment]:
-        dist = rng.uniform(0.08, 0.16)
+        dist = rng.uniform(0.08, 0.15)
+        low = int(np.ceil(dist * seconds_per_metre / DEFAULT_DT))
         return [
             hold(_steps(rng, 2, 6)),
-            move((sign * dist, 0, 0), _steps(rng, 35, 60), keep_height=True),
+            move(unit * (gap + START_JITTER), _steps(rng, 10, 14), keep_height=True),
+            move(unit * dist, _steps(rng, low, low + 20), keep_height=True),
             hold(_steps(rng, 3, 8)),
         ]
 
@@ -511,24 +516,34 @@ def _dip(rng: np.random.Generator) -> list[Segment]:
     ]
 
 
-def _stir(rng: np.random.Generator) -> list[Segment]:
-    """Circle the tool in the bowl's contents, several cycles."""
-    cycles = int(rng.integers(3, 5))
-    radius = rng.uniform(0.018, 0.028)
-    v = (0.0, _sign(rng), 0.0)
-    return [
-        move((0, 0, -0.01), 6),
-        circle((1, 0, 0), v, radius, cycles, cycles * _steps(rng, 18, 26)),
-        hold(3),
-    ]
+def _stir(radius: tuple[float, float], lead: float) -> Plan:
+    """Circle the tool in the bowl's contents, several cycles, about the point ``lead`` (m) ahead
+    of the tip along x (where the tool's head is centred in the bowl)."""
+
+    def plan(rng: np.random.Generator) -> list[Segment]:
+        cycles = int(rng.integers(3, 5))
+        r = rng.uniform(*radius)
+        v = (0.0, _sign(rng), 0.0)
+        return [
+            move((lead + r, 0, -0.01), _steps(rng, 8, 12)),
+            circle((1, 0, 0), v, r, cycles, cycles * _steps(rng, 18, 26)),
+            hold(3),
+        ]
+
+    return plan
+
+
+WHISK_HEAD_BEHIND_TIP = 0.023
+"""How far (m, along x) the whisk's head centre lies behind its tip site at the tasks' 40 degree
+pitch (3 cm along the tool, from assets/whisk.xml): the tip leads by this to centre the head."""
 
 
 _PLANS: dict[str, Plan] = {
     "pour": _pour,
     "sprinkle": _sprinkle,
     "press": _press,
-    "push": _push(1.0),
-    "pull": _push(-1.0),
+    "push": _push((1.0, 0.0, 0.0), 0.008, 12.0),
+    "pull": _push((-1.0, 0.0, 0.0), 0.013, 16.0),
     "wipe": _stroke((0.0, 0.0), 0.055),
     "spread": _stroke((-0.03, 0.0), 0.07),
     "shake_revolute": _shake_turn,
@@ -542,10 +557,10 @@ _PLANS: dict[str, Plan] = {
     "peel": _knife_down("peel", 0.0, (35, 55)),
     "scrape": _knife_down("scrape", 0.0, (35, 55)),
     "dip": _dip,
-    "mix": _stir,
-    "stir": _stir,
-    "beat": _stir,
-    "whisk": _stir,
+    "mix": _stir((0.018, 0.028), 0.0),
+    "stir": _stir((0.018, 0.028), 0.0),
+    "beat": _stir((0.012, 0.016), WHISK_HEAD_BEHIND_TIP),
+    "whisk": _stir((0.012, 0.016), WHISK_HEAD_BEHIND_TIP),
 }
 
 
