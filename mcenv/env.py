@@ -3,10 +3,18 @@
 A thin env in the style of gymnasium's ``mujoco_env``: :class:`mcenv.physics.KitchenSim` owns the
 model and its physics; this class adds the spaces, reset/step/render and the trajectory record.
 
-Action: Box [-1, 1]^7, clipped: hand linear velocity (3; 1 = ``LINEAR_SPEED`` m/s), angular
-velocity (3, world frame; 1 = ``ANGULAR_SPEED`` rad/s), grip (1; > 0 closes the fingers and, on
-the step it turns positive, grasps the nearest graspable object within ``GRASP_REACH``; <= 0
-opens and releases). A NaN action raises ValueError.
+Action: Box [-1, 1]^7, clipped: hand linear velocity (3, world frame; 1 = 0.3 m/s,
+``physics.LINEAR_SPEED``), angular velocity (3, world frame; 1 = 2.5 rad/s,
+``physics.ANGULAR_SPEED``), grip (1; > 0 closes the fingers and, on the step it turns positive,
+grasps the nearest graspable object within 5 cm of the hand's grasp point, ``GRASP_REACH``: a
+weld for free tools and items, a point connect for the door and drawer handles; <= 0 opens and
+releases). The velocities move the hand's mocap target, which the hand follows through a weld,
+so a blocked hand stops (the target runs at most 3 cm ahead). A NaN action raises ValueError.
+
+Episode: reset() puts the hand at the task's start pose next to the passive object, with the
+task's tool already held; the episode truncates after ``max_steps`` control steps, and the last
+step's info holds ``executed_code``, ``code_hamming`` and ``evidence`` from
+``mcenv.labeller.measure_code`` and the reward ``code_reward(target, executed)`` (0 before).
 
 Observation: Dict with ``"state"`` (see :attr:`MotionCodeKitchenEnv.state_layout`),
 ``"target_code"`` (MultiBinary(9)) and, with ``obs_mode="rgb"``, ``"image"`` (uint8 HxWx3).
