@@ -25,6 +25,8 @@ class TrainConfig:
     word_vectors: str = _f(
         "", "word vectors file (word2vec .bin/.txt, gensim .kv); '' = GloVe 50-d"
     )
+    rgb_init: str = _f("", "pytorch-i3d checkpoint for the RGB I3D (e.g. rgb_imagenet.pt; full)")
+    flow_init: str = _f("", "pytorch-i3d checkpoint for the flow I3D (flow_imagenet.pt; full)")
     epochs: int = _f(50, "epochs")
     batch_size: int = _f(8, "clips per batch (per process under torchrun)")
     lr: float = _f(3e-4, "Adam learning rate")

@@ -10,7 +10,7 @@ import torch
 from torch import nn
 
 from mcenv.taxonomy import NUM_CLASSES, MotionCode
-from predictor.i3d import build_i3d
+from predictor.i3d import build_i3d, load_i3d_checkpoint
 
 IN_CHANNELS: dict[str, int] = {"rgb": 3, "flow": 2}
 """Input channels per visual stream: RGB frames, and (u, v) optical flow."""
@@ -92,6 +92,24 @@ class MotionCodeNet(nn.Module):
             }
         )
         self.nouns_only = CodeHeads(spec.noun_dim) if spec.noun_dim else None
+
+    def load_backbone(self, stream: str, path: str) -> None:
+        """Initialise a stream's I3D from a pytorch-i3d checkpoint (rgb_imagenet.pt,
+        flow_imagenet.pt, rgb_charades.pt, ...): strict, so only the "full" variant takes one.
+        The Kinetics/Charades logits are not used by the heads and are set aside."""
+        if stream not in self.streams:
+            raise ValueError(f"no {stream} stream in this model (streams: {self.spec.streams})")
+        state = torch.load(path, map_location="cpu", weights_only=True)
+        backbone = self.streams[stream].backbone
+        logits = {k.removeprefix("module."): v for k, v in state.items()}.get(
+            "logits.conv3d.weight"
+        )
+        own_classes = backbone.num_classes
+        if logits is not None and logits.shape[0] != own_classes:
+            backbone.replace_logits(int(logits.shape[0]))
+        load_i3d_checkpoint(backbone, state)
+        if backbone.num_classes != own_classes:
+            backbone.replace_logits(own_classes)
 
     def set_backbone_frozen(self, frozen: bool) -> None:
         """Freeze the I3D backbones (no gradients: the recipe's first epochs train heads only)."""

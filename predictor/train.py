@@ -121,7 +121,11 @@ def train_model(cfg: TrainConfig, use_nouns: bool) -> Path:
     spec = ModelSpec(
         variant=cfg.variant, streams=cfg.stream_list, noun_dim=encoder.dim if encoder else 0
     )
-    model = MotionCodeNet(spec).to(device)
+    model = MotionCodeNet(spec)
+    for stream, path in (("rgb", cfg.rgb_init), ("flow", cfg.flow_init)):
+        if path:
+            model.load_backbone(stream, path)
+    model = model.to(device)
     if cfg.bf16:
         model = model.to(memory_format=torch.channels_last_3d)
     optimizer = torch.optim.Adam(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)

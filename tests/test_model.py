@@ -1,0 +1,78 @@
+"""The motion-code model: heads, fusion, decoding, and initialising from pytorch-i3d weights."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+
+from mcenv import MotionCode
+from predictor.i3d import CheckpointError, InceptionI3d
+from predictor.model import (
+    ModelSpec,
+    MotionCodeNet,
+    code_loss,
+    decode,
+    decode_codes,
+    probabilities,
+)
+
+
+def _batch(b: int = 2, t: int = 8, s: int = 32, nouns: int = 0) -> dict[str, torch.Tensor]:
+    g = torch.Generator().manual_seed(0)
+    out = {
+        "rgb": torch.rand(b, 3, t, s, s, generator=g) * 2 - 1,
+        "flow": torch.rand(b, 2, t, s, s, generator=g) * 2 - 1,
+    }
+    if nouns:
+        out["nouns"] = torch.rand(b, nouns, generator=g)
+    return out
+
+
+def test_five_heads_per_stream_fusion_and_valid_decoding():
+    net = MotionCodeNet(ModelSpec(variant="tiny", noun_dim=6)).eval()
+    with torch.no_grad():
+        out = net(_batch(nouns=6))
+    assert set(out) == {"rgb", "flow", "nouns"}
+    assert [h.shape[1] for h in out["rgb"]] == [5, 2, 3, 3, 2]
+    probs = probabilities(out)
+    for i in range(5):
+        mean = (probs["rgb"][i] + probs["flow"][i]) / 2
+        torch.testing.assert_close(probs["fused"][i], mean)
+    assert decode(probs["fused"]).shape == (2, 5)
+    assert all(isinstance(c, MotionCode) for c in decode_codes(probs["fused"]))
+    with pytest.raises(ValueError, match="nouns"):
+        net({k: v for k, v in _batch().items()})
+
+
+def test_loss_is_the_weighted_sum_of_head_cross_entropies():
+    logits = [torch.zeros(3, n) for n in (5, 2, 3, 3, 2)]
+    target = torch.zeros(3, 5, dtype=torch.long)
+    expected = sum(torch.log(torch.tensor(float(n))) for n in (5, 2, 3, 3, 2))
+    torch.testing.assert_close(code_loss(logits, target), expected)
+    weighted = code_loss(logits, target, (2, 0, 0, 0, 0))
+    torch.testing.assert_close(weighted, 2 * torch.log(torch.tensor(5.0)))
+
+
+def test_frozen_backbone_gets_no_gradient():
+    net = MotionCodeNet(ModelSpec(variant="tiny", streams=("rgb",)))
+    net.set_backbone_frozen(True)
+    loss = code_loss(net(_batch())["rgb"], torch.zeros(2, 5, dtype=torch.long))
+    loss.backward()
+    backbone = net.streams["rgb"].backbone
+    assert all(p.grad is None for p in backbone.parameters())
+    assert all(p.grad is not None for p in net.streams["rgb"].heads.parameters())
+
+
+def test_backbone_initialises_from_a_pytorch_i3d_state_dict(tmp_path):
+    ref = InceptionI3d(num_classes=157, in_channels=2)
+    path = tmp_path / "flow_charades.pt"
+    torch.save({f"module.{k}": v for k, v in ref.state_dict().items()}, path)
+    net = MotionCodeNet(ModelSpec(variant="full", streams=("flow",)))
+    net.load_backbone("flow", str(path))
+    got = net.streams["flow"].backbone.state_dict()
+    key = "Mixed_5c.b3b.conv3d.weight"
+    torch.testing.assert_close(got[key], ref.state_dict()[key])
+    assert got["logits.conv3d.weight"].shape[0] == 400
+    rgb = MotionCodeNet(ModelSpec(variant="full", streams=("rgb",)))
+    with pytest.raises(CheckpointError, match="Conv3d_1a_7x7"):
+        rgb.load_backbone("rgb", str(path))
