@@ -335,6 +335,38 @@ def _sprinkle(rng: np.random.Generator) -> list[Segment]:
     ]
 
 
+CUP_HALF_HEIGHT = 0.045
+"""Half the cup's height (m), from assets/cup.xml."""
+
+PAD_INNER = 0.044
+"""Distance (m) from the hand's grasp point to the inner face of an open finger pad."""
+
+
+def _roll_to_dip(height: float, dip: float) -> float:
+    """Roll angle (rad) about x at which the inner bottom edge of an open finger pad, with the
+    grasp point ``height`` above the cup's top, comes ``dip`` below that top (within its rim)."""
+    angles = np.linspace(0.0, 1.2, 1201)
+    low = PAD_INNER * np.sin(angles) + FINGER_BELOW_GRASP * np.cos(angles)
+    return float(angles[np.argmax(low >= height + dip)])
+
+
+def _rotate(rng: np.random.Generator) -> list[Segment]:
+    """Hold the open hand over the cup and roll it about x until one fingertip taps the cup's
+    top, then roll back and wait: a rotation with one brief touch that leaves the cup still."""
+    height = rng.uniform(0.028, 0.034)
+    angle = _roll_to_dip(height, rng.uniform(0.0008, 0.0018)) * _sign(rng)
+
+    def over(v: View) -> np.ndarray:
+        return v["passive_pos"] + (0.0, 0.0, CUP_HALF_HEIGHT + height)
+
+    return [
+        Reach(_steps(rng, 8, 12), None, over, speed=0.05),
+        rotate((angle, 0, 0), _steps(rng, 14, 20)),
+        rotate((-angle, 0, 0), _steps(rng, 14, 20)),
+        hold(_steps(rng, 30, 45)),
+    ]
+
+
 def _press(rng: np.random.Generator) -> list[Segment]:
     """Push the button in with the fist along +x, slide up off it so it springs back on its own,
     and wait away from it (the brief contact of a press)."""
@@ -361,6 +393,17 @@ BUTTON_RADIUS = 0.016
 
 FINGER_BELOW_GRASP = 0.01
 """How far (m) the finger pads reach below the hand's grasp point, from assets/hand.xml."""
+
+
+def _turn_knob(rng: np.random.Generator) -> list[Segment]:
+    """Sweep a fingertip across the knob's pointer (+y) while turning the wrist about x, so the
+    knob spins on its own hinge, then draw back up and away and wait."""
+    return [
+        hold(_steps(rng, 2, 5)),
+        move((0, rng.uniform(0.03, 0.04), 0), _steps(rng, 14, 20), (rng.uniform(0.3, 0.45), 0, 0)),
+        move((-rng.uniform(0.025, 0.035), 0, rng.uniform(0.02, 0.03)), _steps(rng, 8, 12)),
+        hold(_steps(rng, 30, 45)),
+    ]
 
 
 def _push(direction: tuple[float, float, float], gap: float, seconds_per_metre: float) -> Plan:
@@ -533,6 +576,35 @@ def _stir(radius: tuple[float, float], lead: float) -> Plan:
     return plan
 
 
+def _squeeze_in_hand(rng: np.random.Generator) -> list[Segment]:
+    """Close the open hand on the dough and keep squeezing it, the hand still."""
+    return [hold(_steps(rng, 3, 8)), grip(True, _steps(rng, 50, 80))]
+
+
+def _squeeze_twist(rng: np.random.Generator) -> list[Segment]:
+    """Come down onto the dough, close the hand on it and wring it about the vertical."""
+    depth = rng.uniform(0.055, 0.06)
+    turn = (0.0, 0.0, rng.uniform(0.35, 0.6) * _sign(rng))
+    return [
+        move((0, 0, -depth), _steps(rng, 18, 26)),
+        grip(True, _steps(rng, 8, 12)),
+        rotate(turn, _steps(rng, 20, 30)),
+        hold(_steps(rng, 4, 8)),
+    ]
+
+
+def _squeeze_fold(rng: np.random.Generator) -> list[Segment]:
+    """Close the hand on the dough's top and fold it over: across, then down onto itself."""
+    angle = rng.uniform(0, 2 * np.pi)
+    across = np.array([np.cos(angle), np.sin(angle), 0.0]) * rng.uniform(0.03, 0.036)
+    return [
+        grip(True, _steps(rng, 8, 12)),
+        move(across, _steps(rng, 20, 28)),
+        move((0, 0, -rng.uniform(0.024, 0.03)), _steps(rng, 15, 22)),
+        hold(_steps(rng, 4, 8)),
+    ]
+
+
 WHISK_HEAD_BEHIND_TIP = 0.023
 """How far (m, along x) the whisk's head centre lies behind its tip site at the tasks' 40 degree
 pitch (3 cm along the tool, from assets/whisk.xml): the tip leads by this to centre the head."""
@@ -541,7 +613,9 @@ pitch (3 cm along the tool, from assets/whisk.xml): the tip leads by this to cen
 _PLANS: dict[str, Plan] = {
     "pour": _pour,
     "sprinkle": _sprinkle,
+    "rotate": _rotate,
     "press": _press,
+    "turn_knob": _turn_knob,
     "push": _push((1.0, 0.0, 0.0), 0.008, 12.0),
     "pull": _push((-1.0, 0.0, 0.0), 0.013, 16.0),
     "wipe": _stroke((0.0, 0.0), 0.055),
@@ -557,6 +631,9 @@ _PLANS: dict[str, Plan] = {
     "peel": _knife_down("peel", 0.0, (35, 55)),
     "scrape": _knife_down("scrape", 0.0, (35, 55)),
     "dip": _dip,
+    "squeeze_in_hand": _squeeze_in_hand,
+    "squeeze": _squeeze_twist,
+    "squeeze_fold": _squeeze_fold,
     "mix": _stir((0.018, 0.028), 0.0),
     "stir": _stir((0.018, 0.028), 0.0),
     "beat": _stir((0.012, 0.016), WHISK_HEAD_BEHIND_TIP),
