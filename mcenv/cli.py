@@ -8,6 +8,7 @@ from __future__ import annotations
 import argparse
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 
 from mcenv.taxonomy import InvalidMotionCode, MotionCode
 from mcenv.verbs import VERB_TABLE, rows_for
@@ -76,14 +77,73 @@ def _cmd_validate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_main(args: argparse.Namespace) -> int:
+    from mcenv.mainjob import MainConfig, run_main
+
+    cfg = MainConfig(
+        out=args.out,
+        clips=args.clips,
+        score_clips=args.score_clips,
+        seed=args.seed,
+        workers=args.workers,
+        epochs=args.epochs,
+    )
+    run_main(cfg)
+    return 0
+
+
+def _cmd_score(args: argparse.Namespace) -> int:
+    from mcenv.dataset import GenerateConfig, generate
+    from predictor.evaluate import evaluate
+    from predictor.metrics import table_markdown
+
+    out = Path(args.out or f"{args.checkpoint.rstrip('/')}/score-seed{args.seed}")
+    if args.data is None:
+        data, split = out / "demos", None
+        generate(
+            GenerateConfig(
+                out=str(data),
+                clips=args.clips,
+                seed=args.seed,
+                size=args.size,
+                cameras=(args.camera,),
+                tasks=_csv_list(args.tasks),
+                flow=True,
+                heldout_appearance=args.split == "appearance",
+            ),
+            workers=args.workers,
+        )
+    else:
+        data, split = args.data, None if args.split == "all" else args.split
+    result = evaluate(args.checkpoint, data, split=split, out=out)
+    print(table_markdown(result["table"], result["n_clips"]))
+    print("per task (entire code / within one bit, %):")
+    for task, m in result["per_task"].items():
+        print(
+            f"  {task:<18} {m['clips']:4d} clips  {m['entire_code']:5.1f}  "
+            f"{m['within_one_bit']:5.1f}"
+        )
+    print("most frequent confusions (true -> predicted: clips):")
+    for c in result["top_confusions"]:
+        print(f"  {c['true']} -> {c['predicted']}: {c['count']}")
+    print(f"written under {out}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The command's parser; each subcommand sets ``func``."""
     p = _Parser(prog="mcenv", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
     s = sub.add_parser("codes", help="print the paper's table of motion codes and their motions")
     s.set_defaults(func=_cmd_codes)
-    s = sub.add_parser("main", help="the main job on a small default (for now: the code table)")
-    s.set_defaults(func=_cmd_codes)
+    s = sub.add_parser("main", help="the whole loop on a small default: generate, train, score")
+    s.add_argument("--out", default="out/main", help="folder for every result")
+    s.add_argument("--clips", type=int, default=360, help="clips to generate for training")
+    s.add_argument("--score-clips", type=int, default=72, help="fresh demos to score on")
+    s.add_argument("--epochs", type=int, default=8, help="training epochs")
+    s.add_argument("--workers", type=int, default=2, help="generator worker processes")
+    s.add_argument("--seed", type=int, default=0)
+    s.set_defaults(func=_cmd_main)
     s = sub.add_parser("explain", help="explain a motion code component by component")
     s.add_argument("code", help="a code such as 101-0-01-01-0 or 101001010")
     s.set_defaults(func=_cmd_explain)
@@ -109,6 +169,22 @@ def build_parser() -> argparse.ArgumentParser:
         help="val/test use textures, colours, lighting and camera poses train never sees",
     )
     s.set_defaults(func=_cmd_generate)
+    s = sub.add_parser("score", help="score a trained predictor on simulated demos")
+    s.add_argument("--checkpoint", required=True, help="run folder from 'predictor train'")
+    s.add_argument("--clips", type=int, default=72, help="fresh demos to generate")
+    s.add_argument("--seed", type=int, default=1, help="seed of the fresh demos")
+    s.add_argument(
+        "--split",
+        default="all",
+        help="'appearance': demos in held-out appearances; with --data: a split name",
+    )
+    s.add_argument("--data", default=None, help="score on this generated dataset instead")
+    s.add_argument("--tasks", default="", help="comma-separated task names (default: all)")
+    s.add_argument("--camera", default="ego")
+    s.add_argument("--size", type=int, default=112, help="frame side of the fresh demos")
+    s.add_argument("--workers", type=int, default=2)
+    s.add_argument("--out", default="", help="where to write the tables (default: in the run)")
+    s.set_defaults(func=_cmd_score)
     s = sub.add_parser("validate", help="check a generated dataset and say what is wrong")
     s.add_argument("dir", help="dataset folder")
     s.set_defaults(func=_cmd_validate)

@@ -61,6 +61,7 @@ class GenerateConfig:
     tasks: tuple[str, ...] = ()
     flow: bool = False
     split_appearance: bool = False
+    heldout_appearance: bool = False
 
     def identity(self) -> dict:
         """The parameters that fix the content (``out`` and worker counts do not)."""
@@ -103,7 +104,8 @@ def plan_clips(cfg: GenerateConfig, all_tasks: Sequence[str]) -> list[ClipPlan]:
             order = list(np.random.default_rng([cfg.seed, rnd]).permutation(len(tasks)))
         ep_seed = int(np.random.SeedSequence([cfg.seed, i]).generate_state(1)[0])
         split = split_for_seed(ep_seed)
-        appearance = "heldout" if cfg.split_appearance and split != "train" else "train"
+        heldout = cfg.heldout_appearance or (cfg.split_appearance and split != "train")
+        appearance = "heldout" if heldout else "train"
         task = tasks[order[pos]]
         plans.append(ClipPlan(i, f"sim{cfg.seed}_{i:06d}", task, ep_seed, split, appearance))
     return plans
