@@ -52,6 +52,10 @@ BLADE_HALF_LENGTH = 0.085
 START_JITTER = 0.004
 """Per-seed jitter (m, uniform +-) of the hand's start position."""
 
+TOOL_SEATS: dict[str, tuple[float, float, float]] = {"turner": (0.125, 0.0, -0.010)}
+"""Where an object rests on a held tool (m, tool frame): the top of the turner's blade, from
+assets/turner.xml; used by tasks that start with the passive object on the tool."""
+
 SOFT_REGIONS: tuple[str, ...] = ("bowl_contents",)
 """Geoms with no collision that a tool can enter; depth inside them is penetration."""
 
@@ -157,6 +161,7 @@ class KitchenSim:
             self._set_free(held, hand_pos, hand_quat)
             mujoco.mj_forward(m, d)
             self._weld(held)
+            self._seat_passive(task, held)
         self.grip = 1.0 if closed else -1.0
         d.ctrl[self.finger_acts] = FINGER_CLOSED if closed else 0.0
         mujoco.mj_forward(m, d)
@@ -217,6 +222,17 @@ class KitchenSim:
         height = scene.PLACE_HEIGHT[task.passive]
         floor[2] += scene.PLACE_FLOOR[task.start.place] + height
         self._set_free(body, floor, d.xquat[body].copy())
+
+    def _seat_passive(self, task: Task, tool: int) -> None:
+        """Rest the passive object on the held tool when the task starts it there."""
+        if task.start.place != "tool":
+            return
+        m, d = self.model, self.data
+        seat = TOOL_SEATS[task.tool or ""]
+        rot = d.xmat[tool].reshape(3, 3)
+        pos = d.xpos[tool] + rot @ np.asarray(seat) + (0.0, 0.0, scene.PLACE_HEIGHT[task.passive])
+        self._set_free(m.body(task.passive).id, pos, d.xquat[tool].copy())
+        mujoco.mj_forward(m, d)
 
     def _select_passive(self, task: Task) -> None:
         """Find the passive object's bodies (the severed piece, the moving part) and geoms."""

@@ -74,7 +74,13 @@ DOUGH_SIZE = DOUGH_SPACING * (DOUGH_COUNT - 1)
 PLACE_FLOOR: dict[str, float] = {"sink": 0.006, "drawer": 0.008}
 """Height (m) of the floor of the sink and of the drawer above their body origins."""
 
-PLACE_HEIGHT: dict[str, float] = {"plate": 0.0045, "cup": 0.046, "spoon": 0.012, "knife": 0.013}
+PLACE_HEIGHT: dict[str, float] = {
+    "plate": 0.0045,
+    "cup": 0.046,
+    "spoon": 0.012,
+    "knife": 0.013,
+    "patty": 0.0075,
+}
 """Height (m) of an object's origin above the surface it rests on."""
 
 LIGHTS: tuple[tuple[str, tuple[float, float, float], tuple[float, float, float]], ...] = (

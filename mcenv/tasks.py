@@ -39,7 +39,8 @@ class Start:
     - ``cut_plane``: for the loaf, which slice boundary sits over the board's edge; the piece
       beyond it is the passive object and falls free when the cut releases.
     - ``place``: where the passive object starts when not at its rest spot: ``"sink"``,
-      ``"drawer"`` or ``"hand"`` (with ``held``).
+      ``"drawer"``, ``"hand"`` (with ``held``) or ``"tool"`` (resting on the held tool, as the
+      patty on the turner's blade).
     """
 
     tip: tuple[float, float, float] = (0.0, 0.0, 0.05)
@@ -164,8 +165,9 @@ _REGISTRY: tuple[Task, ...] = (
         "patty",
         ("turner", "patty"),
         _FLIP,
-        tip=(-0.05, 0.0, -0.002),
+        tip=(0.045, 0.0, 0.02),
         held="turner",
+        place="tool",
     ),
     _t("pick_place", "pick", None, "cup", ("cup",), _PICK, tip=(0.0, 0.0, 0.06)),
     _t("put_in", "put in", None, "cup", ("cup", "sink"), _PICK, tip=(0.0, 0.0, 0.06)),
