@@ -481,6 +481,17 @@ def _shake_slide(rng: np.random.Generator) -> list[Segment]:
     return [hold(_steps(rng, 2, 6)), oscillate(axis, cycles, cycles * _steps(rng, 10, 16)), hold(3)]
 
 
+def _flip(rng: np.random.Generator) -> list[Segment]:
+    """Lift the turner with the patty on its blade while turning it over about the blade's
+    length, and hold it there: the patty rides on the blade."""
+    turn = (rng.uniform(0.3, 0.45) * _sign(rng), 0.0, 0.0)
+    return [
+        hold(_steps(rng, 4, 8)),
+        move((0, 0, rng.uniform(0.04, 0.07)), _steps(rng, 25, 35), turn),
+        hold(_steps(rng, 8, 15)),
+    ]
+
+
 def _pick(carry: Callable[[np.random.Generator], np.ndarray], drop: float = 0.0) -> Plan:
     """Reach down, grasp, lift, carry by ``carry(rng)``, lower, release, lift away."""
 
@@ -630,6 +641,7 @@ _PLANS: dict[str, Plan] = {
     "chop": _knife_down("chop", 0.0, (25, 35), (0.16, 0.25)),
     "peel": _knife_down("peel", 0.0, (35, 55)),
     "scrape": _knife_down("scrape", 0.0, (35, 55)),
+    "flip": _flip,
     "dip": _dip,
     "squeeze_in_hand": _squeeze_in_hand,
     "squeeze": _squeeze_twist,
