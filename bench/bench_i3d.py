@@ -43,8 +43,8 @@ def modes() -> list[Mode]:
     return [Mode(device, fast) for device in devices for fast in (False, True)]
 
 
-def median_seconds(step: Callable[[], None], repeats: int, device: str) -> float:
-    """Median wall time of step() after warm-up, synchronising CUDA around each call."""
+def call_seconds(step: Callable[[], None], repeats: int, device: str) -> list[float]:
+    """Wall time of each timed step() after warm-up, synchronising CUDA around each call."""
     times = []
     for i in range(WARMUP + repeats):
         if device == "cuda":
@@ -55,7 +55,7 @@ def median_seconds(step: Callable[[], None], repeats: int, device: str) -> float
             torch.cuda.synchronize()
         if i >= WARMUP:
             times.append(time.perf_counter() - start)
-    return statistics.median(times)
+    return times
 
 
 def prepare(
@@ -74,7 +74,12 @@ def autocast(mode: Mode) -> torch.autocast:
     return torch.autocast(mode.device, dtype=torch.bfloat16, enabled=mode.fast)
 
 
-def inference_rate(variant: str, mode: Mode, frames: int, size: int, repeats: int) -> float:
+def rates(batch: int, times: list[float]) -> str:
+    """Clips/s as 'median / best': the best call is the one least disturbed by other jobs."""
+    return f"{batch / statistics.median(times):.1f} / {batch / min(times):.1f}"
+
+
+def inference_rate(variant: str, mode: Mode, frames: int, size: int, repeats: int) -> str:
     """Clips/s of eval-mode clip_logits under no_grad at batch INFER_BATCH."""
     model, clip = prepare(variant, mode, (INFER_BATCH, 3, frames, size, size))
     model.eval()
@@ -83,10 +88,10 @@ def inference_rate(variant: str, mode: Mode, frames: int, size: int, repeats: in
         with torch.no_grad(), autocast(mode):
             model.clip_logits(clip)
 
-    return INFER_BATCH / median_seconds(step, repeats, mode.device)
+    return rates(INFER_BATCH, call_seconds(step, repeats, mode.device))
 
 
-def training_rate(variant: str, mode: Mode, frames: int, size: int, repeats: int) -> float:
+def training_rate(variant: str, mode: Mode, frames: int, size: int, repeats: int) -> str:
     """Clips/s of forward, cross-entropy, backward and an Adam step at batch TRAIN_BATCH."""
     model, clip = prepare(variant, mode, (TRAIN_BATCH, 3, frames, size, size))
     model.train()
@@ -100,7 +105,7 @@ def training_rate(variant: str, mode: Mode, frames: int, size: int, repeats: int
         loss.backward()
         optimizer.step()
 
-    return TRAIN_BATCH / median_seconds(step, repeats, mode.device)
+    return rates(TRAIN_BATCH, call_seconds(step, repeats, mode.device))
 
 
 def main() -> None:
@@ -109,14 +114,14 @@ def main() -> None:
     parser.add_argument("--variants", nargs="+", default=list(I3D_VARIANTS), choices=I3D_VARIANTS)
     parser.add_argument("--frames", type=int, default=16, help="frames per clip")
     parser.add_argument("--size", type=int, default=112, help="square frame side in pixels")
-    parser.add_argument("--repeats", type=int, default=5, help="timed calls per figure (median)")
+    parser.add_argument("--repeats", type=int, default=5, help="timed calls per figure")
     args = parser.parse_args()
     gpu = torch.cuda.get_device_name() if torch.cuda.is_available() else "none"
     print(
         f"torch {torch.__version__}, {torch.get_num_threads()} CPU threads, GPU: {gpu}; "
         f"clips (3, {args.frames}, {args.size}, {args.size}), {NUM_CLASSES} classes, "
-        f"median of {args.repeats}; load = 1-minute load average after the row (2 cores: above"
-        " ~2.5 others share them)\n"
+        f"clips/s as median / best of {args.repeats} calls; load = 1-minute load average"
+        " after the row (this run alone gives ~2)\n"
     )
     print(
         f"| variant | params | device | precision | infer clips/s (batch {INFER_BATCH}) "
@@ -130,7 +135,7 @@ def main() -> None:
             train = training_rate(variant, mode, args.frames, args.size, args.repeats)
             print(
                 f"| {variant} | {params / 1e6:.2f} M | {mode.device} | {mode.label} "
-                f"| {infer:.1f} | {train:.1f} | {os.getloadavg()[0]:.1f} |",
+                f"| {infer} | {train} | {os.getloadavg()[0]:.1f} |",
                 flush=True,
             )
 

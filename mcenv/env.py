@@ -164,10 +164,10 @@ class MotionCodeKitchenEnv(gym.Env):
     def _choose_task(self, options: dict[str, Any] | None) -> Task:
         """The task from the options, else the env's default, else drawn from the seed."""
         options = dict(options or {})
-        unknown = set(options) - {"task", "target_code"}
+        unknown = set(options) - {"task", "target_code", "appearance"}
         if unknown:
             raise ValueError(
-                f"reset options: unknown keys {sorted(unknown)}; use task or target_code"
+                f"reset options: unknown keys {sorted(unknown)}; use task, target_code, appearance"
             )
         if "task" in options and "target_code" in options:
             raise ValueError("reset options: give either task or target_code, not both")
@@ -183,11 +183,18 @@ class MotionCodeKitchenEnv(gym.Env):
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
-        """Start an episode: the task's start pose, the tool already held when it uses one."""
+        """Start an episode: the task's start pose, the tool already held when it uses one.
+
+        ``options`` may hold ``task`` (a name) or ``target_code`` (a task declaring that code is
+        drawn), and ``appearance``: ``"train"`` (default) or ``"heldout"``, colours, lighting and
+        camera poses from ranges disjoint from train's (``scene.APPEARANCES``).
+        """
         super().reset(seed=seed)
         task = self._choose_task(options)
+        appearance = (options or {}).get("appearance", "train")
+        _check_choice("appearance", appearance, scene.APPEARANCES)
         self.task = task
-        self.sim.reset(task, self.np_random)
+        self.sim.reset(task, self.np_random, appearance)
         self._steps = 0
         self._recorder = TrajectoryRecorder(self.dt, task.active, task.passive)
         self._recorder.append(**self.sim.sample())

@@ -132,11 +132,12 @@ class KitchenSim:
 
     # ----- reset -------------------------------------------------------------------------
 
-    def reset(self, task: Task, rng: np.random.Generator) -> None:
-        """Vary the scene from ``rng``, arrange the task's start pose, and let it settle."""
+    def reset(self, task: Task, rng: np.random.Generator, appearance: str = "train") -> None:
+        """Vary the scene from ``rng`` (colours, lights and cameras from the ``appearance``
+        pool), arrange the task's start pose, and let it settle."""
         m, d = self.model, self.data
         mujoco.mj_resetData(m, d)
-        var = scene.draw_variation(m, rng)
+        var = scene.draw_variation(m, rng, appearance)
         scene.apply_variation(m, self.base, var)
         self.task = task
         self._place_rest(var)

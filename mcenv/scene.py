@@ -118,7 +118,7 @@ LIGHT_POS_JITTER = 0.3
 """Per-seed light position jitter (m, uniform +-)."""
 
 LIGHT_SCALE = (0.8, 1.15)
-"""Per-seed range of the light intensity multiplier."""
+"""Per-seed range of the light intensity multiplier (the ``train`` pool)."""
 
 
 def _asset_text(name: str) -> str:
@@ -262,26 +262,51 @@ class Variation:
     camera_rotvec: np.ndarray
 
 
-def draw_variation(model: mujoco.MjModel, rng: np.random.Generator) -> Variation:
+APPEARANCES: tuple[str, ...] = ("train", "heldout")
+"""Appearance pools. Colours, lights and camera poses are drawn as base + jitter * v, with
+``v`` uniform in [-1, 1] for ``train`` and with |v| uniform in [1, 2] (random sign) for
+``heldout``: disjoint ranges, so held-out clips show colours, lighting and viewpoints that
+training never sees. Placement is drawn the same way for both (the physics does not change)."""
+
+
+def _appearance_draw(
+    rng: np.random.Generator, shape: int | tuple[int, ...], pool: str
+) -> np.ndarray:
+    """Values in [-1, 1] (``train``) or in [-2, -1] U [1, 2] (``heldout``)."""
+    if pool == "train":
+        return rng.uniform(-1.0, 1.0, shape)
+    return rng.choice((-1.0, 1.0), shape) * rng.uniform(1.0, 2.0, shape)
+
+
+def draw_variation(
+    model: mujoco.MjModel, rng: np.random.Generator, appearance: str = "train"
+) -> Variation:
     """Draw placement, colour, lighting and camera jitter; uses only ``rng``."""
+    if appearance not in APPEARANCES:
+        raise ValueError(f"appearance must be one of {', '.join(APPEARANCES)}; got {appearance!r}")
     u = rng.uniform
+
+    def look(shape: int | tuple[int, ...]) -> np.ndarray:
+        return _appearance_draw(rng, shape, appearance)
+
     fixtures = {n: np.array([*u(-1, 1, 2) * POSITION_JITTER, 0.0]) for n in FIXTURES}
     free = (*TOOLS, *ITEMS, "loaf")
     rest = {n: np.array([*u(-1, 1, 2) * POSITION_JITTER, 0.0]) for n in free}
     yaw = {n: float(u(-1, 1) * YAW_JITTER) for n in free}
     materials = {
-        mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_MATERIAL, i): u(-1, 1, 3) * COLOUR_JITTER
+        mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_MATERIAL, i): look(3) * COLOUR_JITTER
         for i in range(model.nmat)
     }
+    centre, half = (LIGHT_SCALE[0] + LIGHT_SCALE[1]) / 2, (LIGHT_SCALE[1] - LIGHT_SCALE[0]) / 2
     return Variation(
         fixture_offset=fixtures,
         rest_offset=rest,
         rest_yaw=yaw,
         material_rgb=materials,
-        light_offset=u(-1, 1, (model.nlight, 3)) * LIGHT_POS_JITTER,
-        light_scale=u(*LIGHT_SCALE, model.nlight),
-        camera_offset=u(-1, 1, (model.ncam, 3)) * CAMERA_POS_JITTER,
-        camera_rotvec=u(-1, 1, (model.ncam, 3)) * CAMERA_ANGLE_JITTER,
+        light_offset=look((model.nlight, 3)) * LIGHT_POS_JITTER,
+        light_scale=centre + half * look(model.nlight),
+        camera_offset=look((model.ncam, 3)) * CAMERA_POS_JITTER,
+        camera_rotvec=look((model.ncam, 3)) * CAMERA_ANGLE_JITTER,
     )
 
 

@@ -128,6 +128,21 @@ def test_same_seed_same_actions_identical_frames() -> None:
     assert any(a.tobytes() != b.tobytes() for a, b in zip(first, other, strict=True))
 
 
+def test_heldout_appearance_changes_the_look_not_the_physics() -> None:
+    env = _make(render_mode="rgb_array", task="cut")
+    obs_train, _ = env.reset(seed=5)
+    train = env.render()
+    obs_held, _ = env.reset(seed=5, options={"appearance": "heldout"})
+    assert env.render().tobytes() != train.tobytes()
+    lay = env.state_layout
+    assert obs_train["state"][lay["passive_pos"]].tolist() == pytest.approx(
+        obs_held["state"][lay["passive_pos"]].tolist(), abs=0.01
+    )
+    with pytest.raises(ValueError, match="appearance must be one of"):
+        env.reset(seed=5, options={"appearance": "test"})
+    env.close()
+
+
 def test_depth_is_metres_and_rgb_observation() -> None:
     env = _make(render_mode="depth_array", obs_mode="rgb", task="pour")
     obs, _ = env.reset(seed=0)

@@ -123,3 +123,26 @@ def test_tasks_for_code() -> None:
     assert {t.name for t in tasks_for_code("111-1-11-00-0")} == {"mix", "stir", "beat", "whisk"}
     with pytest.raises(NoTaskForCode, match="no task declares code 110-0-00-00-0"):
         tasks_for_code("110-0-00-00-0")
+
+
+def test_heldout_appearance_is_disjoint_from_train(model: mujoco.MjModel) -> None:
+    def looks(pool: str, seed: int) -> np.ndarray:
+        var = scene.draw_variation(model, np.random.default_rng(seed), pool)
+        colours = np.concatenate([v / scene.COLOUR_JITTER for v in var.material_rgb.values()])
+        return np.concatenate(
+            [
+                colours,
+                (var.camera_offset / scene.CAMERA_POS_JITTER).ravel(),
+                (var.camera_rotvec / scene.CAMERA_ANGLE_JITTER).ravel(),
+                (var.light_offset / scene.LIGHT_POS_JITTER).ravel(),
+            ]
+        )
+
+    train = np.abs(np.concatenate([looks("train", s) for s in range(5)]))
+    heldout = np.abs(np.concatenate([looks("heldout", s) for s in range(5)]))
+    assert train.max() <= 1.0 and heldout.min() >= 1.0 and heldout.max() <= 2.0
+    lo, hi = scene.LIGHT_SCALE
+    scales = scene.draw_variation(model, np.random.default_rng(0), "heldout").light_scale
+    assert ((scales <= lo) | (scales >= hi)).all()
+    with pytest.raises(ValueError, match="appearance must be one of train, heldout"):
+        scene.draw_variation(model, np.random.default_rng(0), "test")
