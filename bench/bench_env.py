@@ -159,14 +159,16 @@ _FRANKA_SCRIPT = textwrap.dedent(
     env = gym.make("FrankaKitchen-v1", render_mode="rgb_array", width=256, height=256)
     env.reset(seed=0)
     env.render()
-    rates = []
-    for _ in range(3):
-        start = time.perf_counter()
-        for _ in range(10):
-            env.step(env.action_space.sample())
-            env.render()
-        rates.append(10 / (time.perf_counter() - start))
-    print("FRANKA_FPS", statistics.median(rates))
+    def rate(fn, n=10):
+        rates = []
+        for _ in range(3):
+            start = time.perf_counter()
+            for _ in range(n):
+                fn()
+            rates.append(n / (time.perf_counter() - start))
+        return statistics.median(rates)
+    print("FRANKA_RENDER", rate(env.render))
+    print("FRANKA_STEP_RENDER", rate(lambda: (env.step(env.action_space.sample()), env.render())))
     """
 )
 
@@ -188,10 +190,11 @@ def franka_fps() -> str:
         timeout=1200,
         env={**os.environ, "MUJOCO_GL": "egl"},
     )
-    for line in out.stdout.splitlines():
-        if line.startswith("FRANKA_FPS"):
-            return f"{float(line.split()[1]):.2f} fps"
-    return "failed: " + (out.stderr.strip().splitlines() or ["no output"])[-1]
+    figures = dict(line.split() for line in out.stdout.splitlines() if line.startswith("FRANKA"))
+    if len(figures) != 2:
+        return "failed: " + (out.stderr.strip().splitlines() or ["no output"])[-1]
+    render, both = float(figures["FRANKA_RENDER"]), float(figures["FRANKA_STEP_RENDER"])
+    return f"render {render:.2f} fps, step+render {both:.2f} steps/s"
 
 
 def main() -> None:
@@ -216,7 +219,7 @@ def main() -> None:
     if args.franka:
         ours = render_fps(256)["fast"]
         print(f"MotionCodeKitchen-v0 render 256x256 fast   {ours:8.1f} fps")
-        print(f"FrankaKitchen-v1 step+render 256x256       {franka_fps()}")
+        print(f"FrankaKitchen-v1 256x256 rgb_array          {franka_fps()}")
 
 
 if __name__ == "__main__":
