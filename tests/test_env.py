@@ -246,6 +246,10 @@ def test_vector_envs(mode: str) -> None:
     )
     obs, _ = envs.reset(seed=[0, 1])
     assert obs["image"].shape == (2, 32, 32, 3)
+    local = _make(obs_mode="rgb")
+    # the same seed gives the same frame in a worker process as here, bit for bit
+    assert local.reset(seed=1)[0]["image"].tobytes() == obs["image"][1].tobytes()
+    local.close()
     obs, reward, *_ = envs.step(envs.action_space.sample())
     assert obs["state"].shape[0] == 2 and reward.shape == (2,)
     envs.close()
