@@ -71,6 +71,21 @@ class Motion(Protocol):
 # ----- segments -------------------------------------------------------------------------------
 
 
+SPEED_MARGIN = 0.9
+"""Profiles are stretched so their peak stays within this fraction of the action's full scale:
+a clipped action would lose distance (or angle) that the script counts on."""
+
+
+def _fit_steps(steps: int, linear_per_step: float, angular_per_step: float) -> int:
+    """``steps``, or more, so that a profile with peak speeds ``linear_per_step / steps`` (m/s)
+    and ``angular_per_step / steps`` (rad/s) stays within SPEED_MARGIN of the action's range."""
+    need = max(
+        linear_per_step / (SPEED_MARGIN * LINEAR_SPEED),
+        angular_per_step / (SPEED_MARGIN * ANGULAR_SPEED),
+    )
+    return max(int(steps), int(np.ceil(need)), 1)
+
+
 def _bump(t: np.ndarray | float) -> np.ndarray | float:
     """Velocity profile on [0, 1] with unit integral that starts and ends at rest."""
     return 1.0 - np.cos(2.0 * np.pi * t)
@@ -111,6 +126,12 @@ class Move(Segment):
     height: Callable[[View], float] | None = None
     keep_height: bool = False
     _level: float | None = None
+
+    def __post_init__(self) -> None:
+        peak = 2.0 / DEFAULT_DT  # the bump's peak is twice its mean
+        self.steps = _fit_steps(
+            self.steps, peak * np.linalg.norm(self.delta), peak * np.linalg.norm(self.turn)
+        )
 
     def start(self, view: View) -> None:
         self._level = float(view["tip_pos"][2]) if self.keep_height else None
@@ -157,6 +178,12 @@ class Oscillate(Segment):
     turn_axis: np.ndarray = field(default_factory=lambda: np.zeros(3))
     cycles: float = 2.0
 
+    def __post_init__(self) -> None:
+        peak = np.pi * self.cycles / DEFAULT_DT
+        self.steps = _fit_steps(
+            self.steps, peak * np.linalg.norm(self.axis), peak * np.linalg.norm(self.turn_axis)
+        )
+
     def velocity(self, k: int, view: View, dt: float) -> tuple[np.ndarray, np.ndarray]:
         total = self.steps * dt
         w = 2.0 * np.pi * self.cycles / total
@@ -181,6 +208,12 @@ class Circle(Segment):
     radius: float = 0.02
     cycles: float = 2.0
     turn_axis: np.ndarray = field(default_factory=lambda: np.zeros(3))
+
+    def __post_init__(self) -> None:
+        peak = 2.0 * np.pi * self.cycles / DEFAULT_DT
+        self.steps = _fit_steps(
+            self.steps, peak * self.radius, 0.5 * peak * np.linalg.norm(self.turn_axis)
+        )
 
     def velocity(self, k: int, view: View, dt: float) -> tuple[np.ndarray, np.ndarray]:
         total = self.steps * dt
@@ -492,18 +525,43 @@ def _flip(rng: np.random.Generator) -> list[Segment]:
     ]
 
 
-def _pick(carry: Callable[[np.random.Generator], np.ndarray], drop: float = 0.0) -> Plan:
-    """Reach down, grasp, lift, carry by ``carry(rng)``, lower, release, lift away."""
+def _quat_rotate(quat: np.ndarray, vec: np.ndarray) -> np.ndarray:
+    """Rotate ``vec`` by the unit quaternion ``quat`` (w, x, y, z)."""
+    w, u = quat[0], quat[1:]
+    t = 2.0 * np.cross(u, vec)
+    return vec + w * t + np.cross(u, t)
+
+
+GRASP_FROM_CENTRE: dict[str, tuple[float, float, float]] = {
+    "cup": (0.0, 0.0, 0.0),
+    "spoon": (-0.045, 0.0, 0.0),
+}
+"""Where the hand grasps each passive object, from its mass centre (m, object frame): the
+spoon's centre lies 6 cm along it from its handle's origin, beyond the grasp's 5 cm reach."""
+
+
+def _pick(
+    name: str,
+    carry: Callable[[np.random.Generator], list[np.ndarray]],
+    lift: tuple[float, float] = (0.1, 0.14),
+    drop: float = 0.0,
+) -> Plan:
+    """Reach down to the object ``name``, grasp, lift, carry along the legs ``carry(rng)``, lower
+    by the lift less ``drop`` (m; a floor higher than where it was), release, lift the hand."""
+    offset_local = np.asarray(GRASP_FROM_CENTRE[name], float)
+
+    def at_grasp(v: View) -> np.ndarray:
+        return v["passive_pos"] + _quat_rotate(v["passive_quat"], offset_local)
 
     def plan(rng: np.random.Generator) -> list[Segment]:
-        lift = rng.uniform(0.1, 0.14)
+        up = rng.uniform(*lift)
         offset = carry(rng)
         return [
-            Reach(_steps(rng, 12, 18), None, lambda v: v["passive_pos"]),
+            Reach(_steps(rng, 12, 18), None, at_grasp),
             grip(True, 3),
-            move((0, 0, lift), _steps(rng, 12, 18)),
-            move(offset, _steps(rng, 25, 35)),
-            move((0, 0, -lift + drop), _steps(rng, 12, 18)),
+            move((0, 0, up), _steps(rng, 12, 18)),
+            *(move(leg, _steps(rng, 20, 30)) for leg in offset),
+            move((0, 0, -up + drop), _steps(rng, 12, 18)),
             grip(False, 3),
             move((0, 0, 0.03), 6),
         ]
@@ -511,10 +569,25 @@ def _pick(carry: Callable[[np.random.Generator], np.ndarray], drop: float = 0.0)
     return plan
 
 
-def _carry_counter(rng: np.random.Generator) -> np.ndarray:
+SINK_FLOOR_ABOVE_COUNTER = 0.006
+"""Height (m) of the sink's floor above the counter (scene.PLACE_FLOOR)."""
+
+
+def _carry_to_sink(rng: np.random.Generator) -> list[np.ndarray]:
+    """From the cup's rest spot to over the sink's basin, on its near side: the cup and the sink
+    are each jittered by 1.5 cm, so this stays 3 cm inside the walls and clear of the tap."""
+    return [np.array([0.23, 0.2, 0.0]) + rng.uniform(-0.005, 0.005, 3) * (1, 1, 0)]
+
+
+def _carry_out_of_sink(rng: np.random.Generator) -> list[np.ndarray]:
+    """From the sink's basin back towards the cup's rest spot, clear of the shaker and dough."""
+    return [np.array([-0.2, -0.25, 0.0]) + rng.uniform(-0.01, 0.01, 3) * (1, 1, 0)]
+
+
+def _carry_counter(rng: np.random.Generator) -> list[np.ndarray]:
     """A carry on the counter towards -y, where nothing stands in the way of a lifted cup."""
     angle = rng.uniform(-0.75 * np.pi, -0.35 * np.pi)
-    return np.array([np.cos(angle), np.sin(angle), 0.0]) * rng.uniform(0.1, 0.15)
+    return [np.array([np.cos(angle), np.sin(angle), 0.0]) * rng.uniform(0.1, 0.15)]
 
 
 BLADE_INSET = 0.003
@@ -633,7 +706,9 @@ _PLANS: dict[str, Plan] = {
     "spread": _stroke((-0.03, 0.0), 0.07),
     "shake_revolute": _shake_turn,
     "shake_prismatic": _shake_slide,
-    "pick_place": _pick(_carry_counter),
+    "pick_place": _pick("cup", _carry_counter),
+    "put_in": _pick("cup", _carry_to_sink, (0.08, 0.09), SINK_FLOOR_ABOVE_COUNTER + 0.002),
+    "take_out": _pick("cup", _carry_out_of_sink, (0.08, 0.09), -SINK_FLOOR_ABOVE_COUNTER - 0.002),
     "insert": _knife_down("insert", 0.05, (25, 40)),
     "pierce": _knife_down("pierce", 0.03, (15, 25)),
     "cut": _knife_down("cut", 0.0, (35, 55)),
