@@ -11,9 +11,11 @@
             material="metal"/>
       <geom name="sink_wall_w" type="box" pos="0 -0.145 0.03" size="0.11 0.005 0.03"
             material="metal"/>
-      <geom name="tap_pipe" type="capsule" fromto="0.15 0 0 0.15 0 0.22" size="0.012"
+      <!-- The tap stands at the basin's +y end: behind it (+x) it stood in the cupboard door's
+           swing and stopped the door at 0.3-0.4 rad. -->
+      <geom name="tap_pipe" type="capsule" fromto="0 0.17 0 0 0.17 0.22" size="0.012"
             material="metal"/>
-      <geom name="tap_spout" type="capsule" fromto="0.15 0 0.22 0.06 0 0.2" size="0.01"
+      <geom name="tap_spout" type="capsule" fromto="0 0.17 0.22 0 0.08 0.2" size="0.01"
             material="metal"/>
     </body>
   </worldbody>
