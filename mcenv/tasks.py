@@ -8,6 +8,7 @@ is poured, shaken, picked, pushed), so the nouns alone never give the code.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 from mcenv.taxonomy import MotionCode
@@ -107,6 +108,14 @@ _MIX = "111-1-11-00-0"
 _OPEN_DOOR = 1.2
 """Door angle (rad) when a task starts with it open."""
 
+_FINGERS_FORWARD = -90.0
+"""Pitch (degrees) that points the fingers along +x (into the door's handle) with the palm
+behind them: a palm above the grasp point would lie in the door's leaf."""
+
+_ABOVE_HANDLE = 0.12
+"""Height (m) above the door's handle where the hand starts: it comes down to the handle, so its
+path spans a vertical axis as well as the door's arc (whose sagitta is small beside its chord)."""
+
 _OPEN_DRAWER = -0.15
 """Drawer slide (m) when a task starts with it open."""
 
@@ -181,7 +190,16 @@ _REGISTRY: tuple[Task, ...] = (
         tip=(0.0, 0.0, 0.06),
         place="sink",
     ),
-    _t("open_door", "open", None, "door", ("door", "cupboard"), _DOOR, tip=(-0.01, 0.0, 0.0)),
+    _t(
+        "open_door",
+        "open",
+        None,
+        "door",
+        ("door", "cupboard"),
+        _DOOR,
+        tip=(-0.01, 0.0, _ABOVE_HANDLE),
+        euler=(0.0, _FINGERS_FORWARD, 0.0),
+    ),
     _t(
         "close_door",
         "close",
@@ -189,8 +207,9 @@ _REGISTRY: tuple[Task, ...] = (
         "door",
         ("door", "cupboard"),
         _DOOR,
-        tip=(-0.01, 0.0, 0.0),
+        tip=(-0.01, 0.0, _ABOVE_HANDLE),
         frame="passive",
+        euler=(math.degrees(_OPEN_DOOR), _FINGERS_FORWARD, 0.0),
         joints=(("door_hinge", _OPEN_DOOR),),
     ),
     _t(
