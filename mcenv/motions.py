@@ -271,6 +271,55 @@ class Reach(Segment):
         return lin, np.zeros(3)
 
 
+@dataclass
+class Glide(Segment):
+    """Speed up to ``speed`` (m/s, world vector) over the first ``ramp`` fraction of the steps and
+    keep going: it ends moving, so what the hand lets go of at its end coasts on."""
+
+    speed: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    ramp: float = 0.4
+
+    def velocity(self, k: int, view: View, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        fraction = min((k + 0.5) / max(self.ramp * self.steps, 1.0), 1.0)
+        return self.speed * 0.5 * (1.0 - np.cos(np.pi * fraction)), np.zeros(3)
+
+
+@dataclass
+class Orbit(Segment):
+    """Carry the tip round a vertical axis through ``centre(view)`` (fixed at the start) by
+    ``angle`` (rad), with the bump profile, correcting towards the arc: a door's handle path."""
+
+    centre: Callable[[View], np.ndarray] = field(default=lambda v: v["tip_pos"])
+    angle: float = 1.0
+    _pivot: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    _arm: np.ndarray = field(default_factory=lambda: np.zeros(3))
+
+    def __post_init__(self) -> None:
+        self.steps = _fit_steps(self.steps, 2.0 / DEFAULT_DT * abs(self.angle) * MAX_ARM, 0.0)
+
+    def start(self, view: View) -> None:
+        self._pivot = np.asarray(self.centre(view), float)
+        self._arm = view["tip_pos"] - self._pivot
+        self._arm[2] = 0.0
+
+    def _point(self, fraction: float) -> np.ndarray:
+        phi = self.angle * (fraction - np.sin(2 * np.pi * fraction) / (2 * np.pi))
+        c, s = np.cos(phi), np.sin(phi)
+        x, y = self._arm[0], self._arm[1]
+        return self._pivot + np.array([c * x - s * y, s * x + c * y, 0.0])
+
+    def velocity(self, k: int, view: View, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        here, ahead = self._point(k / self.steps), self._point((k + 1) / self.steps)
+        lin = (ahead - here) / dt + (here - view["tip_pos"]) / (REACH_TIME_STEPS * dt)
+        lin[2] = 0.0
+        return lin, np.zeros(3)
+
+
+MAX_ARM = 0.4
+"""Longest orbit radius (m) a script uses (a door's handle is 34 cm from its hinge): orbits are
+stretched so the handle's peak speed on it stays within the action's range."""
+
+
 # ----- scripts --------------------------------------------------------------------------------
 
 Plan = Callable[[np.random.Generator], list[Segment]]
@@ -689,6 +738,58 @@ def _squeeze_fold(rng: np.random.Generator) -> list[Segment]:
     ]
 
 
+DOOR_CENTRE_FROM_HINGE = np.array([-0.00147, 0.1988, 0.0])
+"""The door's mass centre from its hinge (m, door frame): leaf (0.8 kg, 19 cm out) and handle
+(0.05 kg, 34 cm out), from assets/unit.xml; the hinge is found from the observed door pose."""
+
+
+def _hinge(view: View) -> np.ndarray:
+    return view["passive_pos"] - _quat_rotate(view["passive_quat"], DOOR_CENTRE_FROM_HINGE)
+
+
+ABOVE_HANDLE = get_task("open_door").start.tip[2]
+"""Height (m) above the door's handle the door tasks start at."""
+
+
+def _door(sign: float) -> Plan:
+    """Come down to the door's handle, grasp it and swing it open (sign +1) or shut (-1) round
+    its hinge, the hand keeping its orientation (the grasp is a ball joint), then let go."""
+
+    def plan(rng: np.random.Generator) -> list[Segment]:
+        angle = sign * rng.uniform(0.8, 1.0)
+
+        def handle(v: View) -> np.ndarray:
+            return v.first("tip_pos") - (0.0, 0.0, ABOVE_HANDLE)
+
+        return [
+            Reach(_steps(rng, 14, 20), None, handle, speed=rng.uniform(0.12, 0.18)),
+            grip(True, _steps(rng, 3, 6)),
+            Orbit(_steps(rng, 40, 60), None, _hinge, angle),
+            hold(_steps(rng, 3, 6)),
+            grip(False, _steps(rng, 3, 6)),
+        ]
+
+    return plan
+
+
+def _drawer(sign: float) -> Plan:
+    """Lift the hand off the drawer's handle and come back to it, grasp it, pull it out (sign -1)
+    or push it in (+1) along x, and let go while it moves: it slides on by itself."""
+
+    def plan(rng: np.random.Generator) -> list[Segment]:
+        up = rng.uniform(0.04, 0.06)
+        speed = rng.uniform(0.2, 0.26)
+        return [
+            move((0, 0, up), _steps(rng, 8, 12)),
+            Reach(_steps(rng, 10, 14), None, lambda v: v.first("tip_pos"), speed=0.15),
+            grip(True, _steps(rng, 3, 5)),
+            Glide(_steps(rng, 16, 22), None, np.array([sign * speed, 0.0, 0.0])),
+            grip(False, _steps(rng, 15, 20)),
+        ]
+
+    return plan
+
+
 WHISK_HEAD_BEHIND_TIP = 0.023
 """How far (m, along x) the whisk's head centre lies behind its tip site at the tasks' 40 degree
 pitch (3 cm along the tool, from assets/whisk.xml): the tip leads by this to centre the head."""
@@ -717,6 +818,10 @@ _PLANS: dict[str, Plan] = {
     "peel": _knife_down("peel", 0.0, (35, 55)),
     "scrape": _knife_down("scrape", 0.0, (35, 55)),
     "flip": _flip,
+    "open_door": _door(1.0),
+    "close_door": _door(-1.0),
+    "open_drawer": _drawer(-1.0),
+    "close_drawer": _drawer(1.0),
     "dip": _dip,
     "squeeze_in_hand": _squeeze_in_hand,
     "squeeze": _squeeze_twist,
