@@ -9,8 +9,10 @@
       <geom name="unit_top" type="box" pos="0 0 0.395" size="0.12 0.2 0.005" material="wood"/>
       <geom name="unit_shelf" type="box" pos="0 0 0.135" size="0.12 0.19 0.005" material="wood"/>
       <body name="drawer" pos="0 0 0.01">
-        <joint name="drawer_slide" type="slide" axis="1 0 0" range="-0.18 0" damping="4"
-               frictionloss="0.05" solreflimit="0.004 1"/>
+        <!-- damping 12 N s/m and frictionloss 1 N: a drawer that a touch sends sliding on (it
+             ran 2 cm after a tap with damping 4) chatters ahead of a pushing hand. -->
+        <joint name="drawer_slide" type="slide" axis="1 0 0" range="-0.18 0" damping="12"
+               frictionloss="1" solreflimit="0.004 1"/>
         <geom name="drawer_bottom" type="box" pos="0 0 0.004" size="0.11 0.185 0.004"
               material="wood" mass="0.4"/>
         <geom name="drawer_front" type="box" pos="-0.115 0 0.055" size="0.005 0.189 0.055"
@@ -21,7 +23,7 @@
               material="wood" mass="0.1"/>
         <geom name="drawer_right" type="box" pos="0 -0.18 0.04" size="0.11 0.005 0.04"
               material="wood" mass="0.1"/>
-        <geom name="drawer_handle" type="capsule" fromto="-0.15 -0.06 0.06 -0.15 0.06 0.06"
+        <geom name="drawer_handle" type="capsule" fromto="-0.15 -0.08 0.06 -0.15 0.08 0.06"
               size="0.008" material="metal" mass="0.05"/>
         <site name="drawer_grip" pos="-0.15 0 0.06" size="0.005"/>
       </body>
