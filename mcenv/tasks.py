@@ -219,7 +219,7 @@ _REGISTRY: tuple[Task, ...] = (
         "drawer",
         ("drawer",),
         _DOOR,
-        tip=(-0.028, 0.0, 0.0),
+        tip=(-0.031, -0.03, 0.0),
         euler=(90.0, 0.0, 0.0),
     ),
     _t(
@@ -229,8 +229,8 @@ _REGISTRY: tuple[Task, ...] = (
         "drawer",
         ("drawer",),
         _DOOR,
-        tip=(-0.028, 0.0, 0.0),
-        euler=(90.0, 0.0, 0.0),
+        tip=(-0.03, -0.03, 0.05),
+        closed=True,
         joints=(("drawer_slide", _OPEN_DRAWER),),
     ),
     _t(
