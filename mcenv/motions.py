@@ -772,22 +772,36 @@ def _door(sign: float) -> Plan:
     return plan
 
 
-def _drawer(sign: float) -> Plan:
-    """Lift the hand off the drawer's handle and come back to it, grasp it, pull it out (sign -1)
-    or push it in (+1) along x, and let go while it moves: it slides on by itself."""
+def _open_drawer(rng: np.random.Generator) -> list[Segment]:
+    """Hook the open hand's far finger behind the drawer's bar handle and pull the drawer out
+    (-x) while the finger slides along the bar and back (y): the drawer runs on its slide, not
+    with the hand."""
+    pull = rng.uniform(0.1, 0.13) / 2
+    slide = rng.uniform(0.045, 0.055)
+    return [
+        hold(_steps(rng, 2, 5)),
+        move((-pull, slide, 0.0), _steps(rng, 22, 28), keep_height=True),
+        move((-pull, -slide, 0.0), _steps(rng, 22, 28), keep_height=True),
+        hold(_steps(rng, 3, 6)),
+    ]
 
-    def plan(rng: np.random.Generator) -> list[Segment]:
-        up = rng.uniform(0.04, 0.06)
-        speed = rng.uniform(0.2, 0.26)
-        return [
-            move((0, 0, up), _steps(rng, 8, 12)),
-            Reach(_steps(rng, 10, 14), None, lambda v: v.first("tip_pos"), speed=0.15),
-            grip(True, _steps(rng, 3, 5)),
-            Glide(_steps(rng, 16, 22), None, np.array([sign * speed, 0.0, 0.0])),
-            grip(False, _steps(rng, 15, 20)),
-        ]
 
-    return plan
+def _close_drawer(rng: np.random.Generator) -> list[Segment]:
+    """Bring the fist down in front of the open drawer's handle (to 1 cm above it, the fist's
+    bottom clear of the sink's wall beside it), close the gap slowly, then push the drawer in
+    (+x) while the fist slides along the bar (+y)."""
+    push = rng.uniform(0.09, 0.13)
+    return [
+        move((0, 0, -0.04), _steps(rng, 10, 14)),
+        move((DRAWER_GAP + START_JITTER, 0, 0), _steps(rng, 8, 10)),
+        move((push, rng.uniform(0.05, 0.06), 0.0), _steps(rng, 35, 50), keep_height=True),
+        hold(_steps(rng, 3, 6)),
+    ]
+
+
+DRAWER_GAP = 0.01
+"""Gap (m) between the fist and the drawer's handle at the close_drawer start, closed slowly so
+the first touch does not knock the drawer ahead."""
 
 
 WHISK_HEAD_BEHIND_TIP = 0.023
@@ -820,8 +834,8 @@ _PLANS: dict[str, Plan] = {
     "flip": _flip,
     "open_door": _door(1.0),
     "close_door": _door(-1.0),
-    "open_drawer": _drawer(-1.0),
-    "close_drawer": _drawer(1.0),
+    "open_drawer": _open_drawer,
+    "close_drawer": _close_drawer,
     "dip": _dip,
     "squeeze_in_hand": _squeeze_in_hand,
     "squeeze": _squeeze_twist,
