@@ -33,7 +33,12 @@ EPIC_COLUMNS: tuple[str, ...] = (
 )  # fmt: skip
 """The EPIC-KITCHENS-100 annotation columns, as EPIC names them."""
 
-EXTRA_COLUMNS: tuple[str, ...] = ("motion_code", *COMPONENTS, "task", "seed", "camera", "split")
+EXTRA_COLUMNS: tuple[str, ...] = (
+    "motion_code", *COMPONENTS, "task", "seed", "camera", "split", "declared_code",
+)  # fmt: skip
+"""``motion_code`` is the code the labeller measured from the episode's physics (the label);
+``declared_code`` is what the scripted motion set out to do (the two differ only on a bug,
+which ``mcenv check-labels`` exists to catch; the card counts such clips)."""
 MANIFEST_COLUMNS = EPIC_COLUMNS + EXTRA_COLUMNS
 
 SPLIT_MODULUS = 10
@@ -149,11 +154,6 @@ def make_clip(cfg: GenerateConfig, plan: ClipPlan) -> list[dict]:
         fps=cfg.fps,
         appearance=plan.appearance,
     )
-    if demo.measured != demo.declared:
-        raise DatasetError(
-            f"{plan.uid} ({plan.task}, seed {plan.seed}): measured {demo.measured} != declared "
-            f"{demo.declared}; the scripted motion or the labeller is wrong"
-        )
     demo.trajectory.meta.update(
         declared=str(demo.declared),
         measured=str(demo.measured),
@@ -173,7 +173,7 @@ def make_clip(cfg: GenerateConfig, plan: ClipPlan) -> list[dict]:
 
             method = default_method()
             save_flow(out / "flow" / f"{video_id}.npz", compute_flow(frames, method), method)
-        code = demo.declared
+        code = demo.measured
         rows.append(
             {
                 "uid": video_id,
@@ -191,6 +191,7 @@ def make_clip(cfg: GenerateConfig, plan: ClipPlan) -> list[dict]:
                 "all_nouns": repr(list(task.nouns)),
                 "all_noun_classes": repr([nouns.index(n) for n in task.nouns]),
                 "motion_code": str(code),
+                "declared_code": str(demo.declared),
                 **dict(zip(COMPONENTS, code.components, strict=True)),
                 "task": plan.task,
                 "seed": plan.seed,
@@ -328,6 +329,9 @@ def _write_card(
         "rows": len(rows),
         "splits": dict(sorted(Counter(p.split for p in plans).items())),
         "tasks": dict(sorted(Counter(p.task for p in plans).items())),
+        "declared_differs": sum(
+            r["motion_code"] != r["declared_code"] for r in rows if r["camera"] == cfg.cameras[0]
+        ),
         "code_histogram": dict(
             sorted(Counter(r["motion_code"] for r in rows if r["camera"] == cfg.cameras[0]).items())
         ),
@@ -397,7 +401,6 @@ def _check_trajectory(path: Path, code: MotionCode, where: str, traj_cls: type) 
     except (OSError, ValueError, KeyError) as err:
         return [f"{where}: trajectory {path.name} unreadable ({err})"]
     out = []
-    for key in ("declared", "measured"):
-        if traj.meta.get(key) != str(code):
-            out.append(f"{where}: trajectory's {key} code {traj.meta.get(key)} != manifest {code}")
+    if traj.meta.get("measured") != str(code):
+        out.append(f"{where}: trajectory's measured code {traj.meta.get('measured')} != {code}")
     return out
