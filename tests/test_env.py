@@ -154,6 +154,14 @@ def test_depth_is_metres_and_rgb_observation() -> None:
     env.close()
 
 
+def _drive_to(env: MotionCodeKitchenEnv, target: np.ndarray, grip: float, steps: int) -> None:
+    """Move the hand's grasp point to ``target`` through the action interface only."""
+    per_step = env.dt * 0.3  # the action's linear scale: 1 = 0.3 m/s
+    for _ in range(steps):
+        error = target - env.data.body("hand").xpos
+        env.step(_act(tuple(np.clip(error / per_step, -1, 1)), g=grip))
+
+
 def test_cut_separates_the_piece_and_it_falls_on_its_own() -> None:
     env = _make(task="cut", max_steps=60)
     env.reset(seed=0)
@@ -172,9 +180,9 @@ def test_cut_separates_the_piece_and_it_falls_on_its_own() -> None:
 def test_grasp_lifts_the_cup_and_release_drops_it() -> None:
     env = _make(task="pick_place")
     env.reset(seed=0)
-    env.step(_act(g=-1.0))
-    for _ in range(4):
-        env.step(_act((0, 0, -0.5), g=-1.0))
+    cup = env.data.body("cup").xpos.copy()
+    _drive_to(env, cup + [0, 0, 0.06], grip=-1.0, steps=15)
+    _drive_to(env, cup, grip=-1.0, steps=15)
     for _ in range(10):
         obs, *_ = env.step(_act((0, 0, 0.5)))
     lay = env.state_layout
@@ -183,7 +191,7 @@ def test_grasp_lifts_the_cup_and_release_drops_it() -> None:
     for _ in range(15):
         obs, *_ = env.step(_act(g=-1.0))
     traj = env.trajectory()
-    assert lifted - traj.passive_pos[0, 2] > 0.04
+    assert lifted - cup[2] > 0.04
     assert traj.passive_pos[-1, 2] < lifted - 0.04
     assert traj.contact.any()
     env.close()
@@ -192,18 +200,19 @@ def test_grasp_lifts_the_cup_and_release_drops_it() -> None:
 def test_rigid_contact_shallow_soft_contact_deep() -> None:
     env = _make(task="press")
     env.reset(seed=0)
+    button = env.data.site("button_grip").xpos.copy()
+    _drive_to(env, button - [0.03, 0, 0], grip=1.0, steps=20)
     for _ in range(8):
         env.step(_act((0.5, 0, 0)))
     press = env.trajectory()
     assert press.contact.any() and 0 < press.penetration.max() < 0.002
     env = _make(task="dry_hands")
     env.reset(seed=0)
-    for _ in range(10):
-        env.step(_act((0, 0, -0.5)))
+    _drive_to(env, env.data.body("towel").xpos.copy(), grip=1.0, steps=20)
     assert env.trajectory().penetration.max() > 0.01
     env = _make(task="squeeze_in_hand")
     env.reset(seed=0)
-    env.step(_act(g=-1.0))
+    _drive_to(env, env.sim.anchor(env.task)[0], grip=-1.0, steps=15)
     for _ in range(10):
         env.step(_act())
     assert env.trajectory().deformation.max() > 0.1
@@ -213,7 +222,9 @@ def test_rigid_contact_shallow_soft_contact_deep() -> None:
 def test_door_turns_under_a_grasping_hand() -> None:
     env = _make(task="open_door")
     env.reset(seed=0)
-    env.step(_act(g=-1.0))
+    _drive_to(env, env.data.site("door_grip").xpos.copy(), grip=-1.0, steps=25)
+    env.step(_act(g=1.0))
+    assert env.sim.held_handle == env.model.body("door").id
     for _ in range(30):
         obs, *_ = env.step(_act((-0.6, -0.3, 0)))
     assert obs["state"][env.state_layout["passive_joint"]][0] > 0.15
