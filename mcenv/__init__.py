@@ -34,6 +34,9 @@ _LAZY = {
     "TASKS": "mcenv.tasks",
     "UnknownTask": "mcenv.tasks",
     "get_task": "mcenv.tasks",
+    "NoTaskForCode": "mcenv.tasks",
+    "tasks_for_code": "mcenv.tasks",
+    "RenderBackendError": "mcenv.gl",
     "measure_code": "mcenv.labeller",
     "Trajectory": "mcenv.trajectory",
 }
