@@ -2,7 +2,10 @@
   <!-- Fixture: a shallow sink basin on the counter with a tap. Local frame: the basin floor. -->
   <worldbody>
     <body name="sink" pos="0.25 0.55 0.9">
-      <geom name="sink_floor" type="box" pos="0 0 0.003" size="0.12 0.15 0.003" material="metal"/>
+      <!-- The wet basin floor is slippery (its low friction wins by priority): a plate in it
+           slides about under a scrubbing sponge. -->
+      <geom name="sink_floor" type="box" pos="0 0 0.003" size="0.12 0.15 0.003" material="metal"
+            friction="0.1 0.005 0.0001" priority="1"/>
       <geom name="sink_wall_n" type="box" pos="0.115 0 0.03" size="0.005 0.15 0.03"
             material="metal"/>
       <geom name="sink_wall_s" type="box" pos="-0.115 0 0.03" size="0.005 0.15 0.03"
