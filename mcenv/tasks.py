@@ -267,7 +267,7 @@ _REGISTRY: tuple[Task, ...] = (
         place="sink",
     ),
     _t("dry", "dry", "towel", "cup", ("towel", "cup"), _DRY, tip=(0.0, 0.0, 0.06), held="towel"),
-    _t("dry_hands", "dry", None, "towel", ("towel", "hand"), _DRY_HANDS, tip=(0.0, 0.0, 0.03)),
+    _t("dry_hands", "dry", None, "towel", ("towel", "hand"), _DRY_HANDS, tip=(0.0, 0.0, 0.024)),
     _t("squeeze_in_hand", "squeeze", None, "dough", ("dough",), _SQUEEZE_HAND, tip=(0.0, 0.0, 0.0)),
     _t("squeeze", "squeeze", None, "dough", ("dough",), _SQUEEZE, tip=(0.0, 0.0, 0.06)),
     _t("squeeze_fold", "fold", None, "dough", ("dough",), _FOLD, tip=(0.0, 0.0, 0.01)),
