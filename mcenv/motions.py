@@ -709,6 +709,50 @@ def _stir(radius: tuple[float, float], lead: float) -> Plan:
     return plan
 
 
+def _dry(rng: np.random.Generator) -> list[Segment]:
+    """Dab the held towel down onto the cup's top and lift it, then wipe it across and turn it
+    about the vertical in the air: soft, brief touches, the cup left standing."""
+    press = rng.uniform(0.024, 0.028)
+    angle = rng.uniform(0.0, 2.0 * np.pi)
+    across = np.array([np.cos(angle), np.sin(angle), 0.0]) * rng.uniform(0.035, 0.05)
+    return [
+        hold(_steps(rng, 2, 4)),
+        move((0, 0, -press), _steps(rng, 8, 12)),
+        move((0, 0, press), _steps(rng, 8, 12)),
+        move(across, _steps(rng, 18, 26), (0.0, 0.0, rng.uniform(0.3, 0.5) * _sign(rng))),
+        hold(_steps(rng, 14, 20)),
+    ]
+
+
+def _dry_hands(rng: np.random.Generator) -> list[Segment]:
+    """Press the open hand into the towel and rub it along one axis while turning the hand about
+    the vertical: the soft towel is dragged along and twisted under it, not carried."""
+    depth = rng.uniform(0.012, 0.014)
+    stroke = _axis(int(rng.integers(2)), rng.uniform(0.05, 0.07) * _sign(rng))
+    turn = (0.0, 0.0, rng.uniform(0.3, 0.45) * _sign(rng))
+    return [
+        move((0, 0, -depth), _steps(rng, 8, 12)),
+        move(stroke, _steps(rng, 30, 40), turn, keep_height=True),
+        hold(_steps(rng, 3, 6)),
+    ]
+
+
+def _wash(rng: np.random.Generator) -> list[Segment]:
+    """Scrub the plate in the sink with the sponge: circles pressed onto it, the sponge swivelling
+    about the vertical with each circle; the wet plate slides about under it."""
+    cycles = int(rng.integers(3, 5))
+    radius = rng.uniform(0.02, 0.03)
+    press = rng.uniform(0.002, 0.003)
+    steps = cycles * _steps(rng, 16, 22)
+    scrub = circle((1, 0, 0), (0, _sign(rng), 0), radius, cycles, steps)
+    scrub.turn_axis = np.array([0.0, 0.0, rng.uniform(0.4, 0.6)])
+    return [
+        move((0, 0, 0), _steps(rng, 5, 8), height=_plate_top(press)),
+        scrub,
+        hold(_steps(rng, 3, 5)),
+    ]
+
+
 def _squeeze_in_hand(rng: np.random.Generator) -> list[Segment]:
     """Close the open hand on the dough and keep squeezing it, the hand still."""
     return [hold(_steps(rng, 3, 8)), grip(True, _steps(rng, 50, 80))]
@@ -836,6 +880,9 @@ _PLANS: dict[str, Plan] = {
     "close_door": _door(-1.0),
     "open_drawer": _open_drawer,
     "close_drawer": _close_drawer,
+    "shake_wash": _wash,
+    "dry": _dry,
+    "dry_hands": _dry_hands,
     "dip": _dip,
     "squeeze_in_hand": _squeeze_in_hand,
     "squeeze": _squeeze_twist,
