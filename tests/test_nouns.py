@@ -10,13 +10,12 @@ from gensim.models import KeyedVectors
 from predictor import nouns as nouns_module
 from predictor.nouns import (
     NounEncoder,
-    ParquetError,
     WordVectorsError,
     cache_dir,
     corrupt_nouns,
     load_word_vectors,
     noun_words,
-    read_string_column,
+    read_word_index,
 )
 
 WORDS = ["knife", "bread", "pan", "frying", "olive", "oil", "Board"]
@@ -135,23 +134,14 @@ def test_default_glove_is_converted_once_and_cached(tmp_path, monkeypatch):
     assert load_word_vectors()["knife"].tolist() == kv["knife"].tolist()
 
 
-def test_parquet_reader_errors(tmp_path):
-    (tmp_path / "x.parquet").write_bytes(b"not parquet at all")
-    with pytest.raises(ParquetError, match="not a Parquet file"):
-        read_string_column(tmp_path / "x.parquet", "index")
+def test_word_index_reads_the_wheels_parquet(tmp_path, monkeypatch):
     index = nouns_module.glove_source_dir() / "glove_6B_index.parquet"
-    with pytest.raises(ParquetError, match=r"no column 'word' \(columns: \['index'\]\)"):
-        read_string_column(index, "word")
-
-
-def test_snappy_and_rle_decoders_on_hand_made_input():
-    # Literal "abc", then a 1-byte-offset copy of length 5 at offset 3 (overlapping): "abcabcab".
-    block = bytes([8, (3 - 1) << 2]) + b"abc" + bytes([0b001 | ((5 - 4) << 2), 3])
-    assert nouns_module._snappy_decompress(block) == b"abcabcab"
-    with pytest.raises(ParquetError, match="Snappy"):
-        nouns_module._snappy_decompress(bytes([9]) + block[1:])
-    # An RLE run of 3 sevens, then one bit-packed group of 8 values 0..7 at width 3.
-    packed = int("".join(format(v, "03b") for v in reversed(range(8))), 2).to_bytes(3, "little")
-    data = bytes([3 << 1, 7]) + bytes([(1 << 1) | 1]) + packed
-    decoded = nouns_module._rle_bitpacked(data, 0, 3, 11)
-    assert decoded.tolist() == [7, 7, 7, 0, 1, 2, 3, 4, 5, 6, 7]
+    words = read_word_index(index)
+    assert len(words) == 400_000 and words[:3] == ["the", ",", "."]
+    with pytest.raises(KeyError, match=r"no column 'word'"):
+        read_word_index(index, "word")
+    (tmp_path / "glove_6B_index.parquet").write_bytes(b"not parquet at all")
+    np.save(tmp_path / "glove_6B_50d_emb.npy", np.zeros((2, 50), np.float32))
+    monkeypatch.setattr(nouns_module, "glove_source_dir", lambda: tmp_path)
+    with pytest.raises(WordVectorsError, match="glove_6B_index.parquet"):
+        nouns_module.glove_from_wheel()
