@@ -1,0 +1,297 @@
+"""Scripted demonstrations: run a task's motion in the kitchen, render it, measure its code.
+
+:func:`record_demo` plays the task's scripted motion (``mcenv.motions``) in
+``MotionCodeKitchen-v0`` and renders frames at ``fps`` only (rendering is the cost), for one
+camera or several, and returns a :class:`Demo`: the frames, the declared code (the task's) and
+the measured code (the labeller's, from the physics, with its evidence). :func:`check_labels`
+runs every task over many seeds without rendering and tabulates, per component, how often the
+measured code agrees with the declared one.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from mcenv.taxonomy import COMPONENT_TITLES, COMPONENTS, MotionCode
+from mcenv.trajectory import Trajectory
+
+MOTION_STREAM = 0x6D6F74
+"""Entropy mixed into a demo's seed for its motion's generator, so the script's draws (speed,
+amplitude, cycles, direction) are independent of the env's (placement, colours)."""
+
+MAX_FPS = 25.0
+"""Highest frame rate a demo renders: one frame per control step of the env's default 40 ms."""
+
+
+@dataclass
+class Demo:
+    """One recorded demonstration."""
+
+    task: str
+    seed: int
+    fps: float
+    frames: dict[str, np.ndarray]
+    declared: MotionCode
+    measured: MotionCode
+    evidence: dict[str, Any]
+    nouns: tuple[str, ...]
+    trajectory: Trajectory
+    actions: np.ndarray
+    reward: float
+    appearance: str = "train"
+
+    @property
+    def video(self) -> np.ndarray:
+        """The first camera's frames, uint8 (T, H, W, 3)."""
+        return next(iter(self.frames.values()))
+
+    @property
+    def agrees(self) -> bool:
+        """Whether the measured code equals the declared one."""
+        return self.measured == self.declared
+
+
+def motion_rng(seed: int) -> np.random.Generator:
+    """The generator a demo's motion draws its variation from."""
+    return np.random.default_rng([MOTION_STREAM, int(seed)])
+
+
+def _check_seed(seed: Any) -> int:
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
+        raise ValueError(f"seed must be a non-negative int, got {seed!r}")
+    return int(seed)
+
+
+def run_episode(
+    env: Any,
+    task: str,
+    seed: int,
+    appearance: str = "train",
+    on_step: Callable[[int], None] | None = None,
+) -> tuple[dict[str, Any], np.ndarray, float]:
+    """Play ``task``'s scripted motion for one episode of ``env`` (the unwrapped kitchen env).
+
+    The episode lasts exactly the motion's steps (the env truncates then, and measures the code);
+    ``on_step(i)`` is called after reset (i = 0) and after each step i. Returns the final info
+    (``executed_code``, ``evidence``...), the actions (N, 7) and the reward.
+    """
+    from mcenv.motions import motion_for
+
+    seed = _check_seed(seed)
+    motion = motion_for(task, env.state_layout, env.dt)
+    motion.reset(motion_rng(seed), {"task": task})
+    env.max_steps = motion.steps
+    obs, info = env.reset(seed=seed, options={"task": task, "appearance": appearance})
+    if on_step is not None:
+        on_step(0)
+    actions = np.zeros((motion.steps, 7))
+    reward = 0.0
+    for i in range(motion.steps):
+        actions[i] = motion.act(obs)
+        obs, reward, _, _, info = env.step(actions[i])
+        if on_step is not None:
+            on_step(i + 1)
+    return info, actions, float(reward)
+
+
+def frame_steps(steps: int, dt: float, fps: float) -> np.ndarray:
+    """Control steps (0 = after reset) at which frames at ``fps`` fall, for a ``steps`` episode."""
+    times = np.arange(0.0, steps * dt + 1e-9, 1.0 / fps)
+    return np.unique(np.clip(np.round(times / dt).astype(int), 0, steps))
+
+
+def _cameras(camera: str, cameras: Sequence[str] | None) -> tuple[str, ...]:
+    from mcenv.scene import CAMERA_NAMES
+
+    chosen = tuple(cameras) if cameras else (camera,)
+    if not chosen:
+        raise ValueError("cameras must name at least one camera")
+    for name in chosen:
+        if name not in CAMERA_NAMES:
+            raise ValueError(f"camera must be one of {', '.join(CAMERA_NAMES)}; got {name!r}")
+    if len(set(chosen)) != len(chosen):
+        raise ValueError(f"cameras repeat a camera: {list(chosen)}")
+    return chosen
+
+
+def record_demo(
+    task: str,
+    seed: int = 0,
+    width: int = 112,
+    height: int = 112,
+    camera: str = "ego",
+    cameras: Sequence[str] | None = None,
+    fps: float = 6.0,
+    appearance: str = "train",
+    quality: str = "fast",
+) -> Demo:
+    """Run ``task``'s scripted motion with episode seed ``seed`` and render it at ``fps``.
+
+    ``cameras`` (e.g. ``("ego", "third")``) renders several views of the same episode; without
+    it, ``camera`` alone. ``appearance`` ``"heldout"`` draws colours, lighting and camera poses
+    from ranges the ``"train"`` pool never uses. The same arguments give identical frames.
+    """
+    from mcenv.env import MotionCodeKitchenEnv
+    from mcenv.tasks import get_task
+
+    spec = get_task(task)
+    views = _cameras(camera, cameras)
+    if not isinstance(fps, int | float) or not 0 < fps <= MAX_FPS:
+        raise ValueError(f"fps must be in (0, {MAX_FPS:g}], got {fps!r}")
+    env = MotionCodeKitchenEnv(width=width, height=height, camera=views[0], quality=quality)
+    try:
+        frames: dict[str, list[np.ndarray]] = {v: [] for v in views}
+        ids = [env.model.camera(v).id for v in views]
+        wanted: set[int] = set()
+
+        def render(i: int) -> None:
+            if i == 0:
+                wanted.update(frame_steps(env.max_steps, env.dt, fps).tolist())
+            if i not in wanted:
+                return
+            renderer = env._get_renderer()  # the env renders one camera; a demo may want several
+            for view, cam in zip(views, ids, strict=True):
+                renderer.update_scene(env.data, camera=cam)
+                frames[view].append(renderer.render().copy())
+
+        info, actions, reward = run_episode(env, spec.name, seed, appearance, render)
+        trajectory = env.trajectory()
+    finally:
+        env.close()
+    return Demo(
+        task=spec.name,
+        seed=int(seed),
+        fps=float(fps),
+        frames={v: np.stack(f) for v, f in frames.items()},
+        declared=spec.code,
+        measured=MotionCode.parse(info["executed_code"]),
+        evidence=info["evidence"],
+        nouns=tuple(spec.nouns),
+        trajectory=trajectory,
+        actions=actions,
+        reward=reward,
+        appearance=appearance,
+    )
+
+
+# ----- checking the labels ---------------------------------------------------------------------
+
+
+@dataclass
+class TaskAgreement:
+    """How often one task's measured code agreed with its declared code, per component."""
+
+    task: str
+    declared: MotionCode
+    episodes: int = 0
+    agree: dict[str, int] = field(default_factory=lambda: dict.fromkeys(COMPONENTS, 0))
+    whole: int = 0
+    misses: list[tuple[int, MotionCode]] = field(default_factory=list)
+
+    def add(self, seed: int, measured: MotionCode) -> None:
+        """Count one episode."""
+        self.episodes += 1
+        for name, a, b in zip(COMPONENTS, self.declared.parts, measured.parts, strict=True):
+            self.agree[name] += int(a == b)
+        if measured == self.declared:
+            self.whole += 1
+        else:
+            self.misses.append((seed, measured))
+
+
+@dataclass
+class CheckTable:
+    """Per-task agreement of measured and declared codes over ``seeds`` episodes each."""
+
+    seeds: int
+    rows: list[TaskAgreement]
+
+    @property
+    def episodes(self) -> int:
+        return sum(r.episodes for r in self.rows)
+
+    @property
+    def disagreements(self) -> int:
+        """Episodes whose measured code differs from the declared one."""
+        return sum(r.episodes - r.whole for r in self.rows)
+
+    @property
+    def all_agree(self) -> bool:
+        return self.disagreements == 0
+
+
+def check_labels(
+    seeds: int = 25,
+    tasks: Sequence[str] | None = None,
+    appearance: str = "train",
+    progress: bool = False,
+) -> CheckTable:
+    """Run every task (or ``tasks``) over seeds 0..seeds-1 without rendering; tabulate agreement."""
+    from tqdm import tqdm
+
+    from mcenv.env import MotionCodeKitchenEnv
+    from mcenv.tasks import TASKS, get_task
+
+    if isinstance(seeds, bool) or not isinstance(seeds, int) or seeds < 1:
+        raise ValueError(f"seeds must be a positive int, got {seeds!r}")
+    names = [get_task(t).name for t in (tasks or TASKS)]
+    env = MotionCodeKitchenEnv()
+    rows = []
+    try:
+        jobs = [(t, s) for t in names for s in range(seeds)]
+        bar = tqdm(jobs, desc="check-labels", unit="ep", disable=not progress)
+        current: TaskAgreement | None = None
+        for task, seed in bar:
+            if current is None or current.task != task:
+                current = TaskAgreement(task, get_task(task).code)
+                rows.append(current)
+            info, _, _ = run_episode(env, task, seed, appearance)
+            current.add(seed, MotionCode.parse(info["executed_code"]))
+    finally:
+        env.close()
+    return CheckTable(seeds, rows)
+
+
+def format_check_table(table: CheckTable) -> str:
+    """The agreement table: one row per task, the percentage per component and whole code."""
+    short = {"interaction": "inter", "recurrence": "recur", "prismatic": "prism",
+             "revolute": "revol", "passive": "pass"}  # fmt: skip
+    head = f"{'task':<16} {'declared':<14} {'n':>4} " + " ".join(
+        f"{short[c]:>6}" for c in COMPONENTS
+    )
+    lines = [head + f" {'code':>6}", "-" * (len(head) + 7)]
+    for r in table.rows:
+        cells = " ".join(f"{100.0 * r.agree[c] / r.episodes:>5.1f}%" for c in COMPONENTS)
+        whole = 100.0 * r.whole / r.episodes
+        lines.append(f"{r.task:<16} {str(r.declared):<14} {r.episodes:>4} {cells} {whole:>5.1f}%")
+    total = table.episodes
+    per = " ".join(
+        f"{100.0 * sum(r.agree[c] for r in table.rows) / total:>5.1f}%" for c in COMPONENTS
+    )
+    whole = 100.0 * (total - table.disagreements) / total
+    lines.append("-" * (len(head) + 7))
+    lines.append(f"{'all':<16} {'':<14} {total:>4} {per} {whole:>5.1f}%")
+    misses = [(r.task, s, m) for r in table.rows for s, m in r.misses]
+    if misses:
+        lines.append(f"{len(misses)} episode(s) disagree:")
+        lines += [f"  {t} seed {s}: measured {m}" for t, s, m in misses]
+    titles = ", ".join(f"{short[c]} = {COMPONENT_TITLES[c]}" for c in COMPONENTS)
+    lines.append(f"({titles}; code = whole code)")
+    return "\n".join(lines)
+
+
+__all__ = [
+    "CheckTable",
+    "Demo",
+    "TaskAgreement",
+    "check_labels",
+    "format_check_table",
+    "frame_steps",
+    "motion_rng",
+    "record_demo",
+    "run_episode",
+]
