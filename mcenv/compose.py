@@ -1,0 +1,225 @@
+"""Scripted motions for codes beyond the paper's table, composed from the same primitives.
+
+A target code fixes five things. Its interaction and passive bits pick a *context*: a task
+whose start pose brings the hand (or its tool) into the right relation with a passive object —
+held in the air over the bowl (no contact), holding the cup (rigid, continuous, carried),
+holding the door's handle (rigid, continuous, the door turning on its hinge), the spoon in the
+bowl's contents (soft, continuous), the knife through the loaf (soft, continuous, a piece cut
+off). Its recurrence and DOF bits then pick the kinematics performed in that context: none, one
+or two translation axes, none, one or two rotation axes, one-way or repeated (oscillations and
+circles). :func:`compose_motion` returns the context's task and the script; :data:`COMPOSABLE_CODES`
+lists the codes whose composed scripts the labeller measured as requested (``mcenv compose
+--check`` re-verifies them).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from mcenv.motions import (
+    Orbit,
+    Plan,
+    Reach,
+    Script,
+    Segment,
+    View,
+    circle,
+    grip,
+    hold,
+    move,
+    oscillate,
+    rotate,
+)
+from mcenv.taxonomy import MotionCode
+
+
+class NotComposable(ValueError):
+    """Raised for a code no context can perform; the message says which part is missing."""
+
+
+@dataclass(frozen=True)
+class Space:
+    """Where a context's kinematics may go: two translation axes with a stroke range (m), two
+    rotation axes with an angle range (rad), and the cycles of a repeated motion."""
+
+    axes: tuple[tuple[float, float, float], tuple[float, float, float]]
+    stroke: tuple[float, float]
+    turns: tuple[tuple[float, float, float], tuple[float, float, float]]
+    angle: tuple[float, float]
+    cycle_steps: tuple[int, int] = (16, 22)
+
+
+VIBRATION = 0.014
+"""Peak-to-peak (m) of a repeated motion that spans no translation axis: above the labeller's
+1 cm smallest swing, below its 2 cm smallest significant extent."""
+
+
+def _n(rng: np.random.Generator, low: int, high: int) -> int:
+    return int(rng.integers(low, high + 1))
+
+
+def _vec(v: tuple[float, float, float]) -> np.ndarray:
+    return np.asarray(v, float)
+
+
+def kinematics(
+    rng: np.random.Generator, space: Space, recurrence: int, prismatic: int, revolute: int
+) -> list[Segment]:
+    """Segments with ``prismatic`` (0-2) translation axes and ``revolute`` (0-2) rotation axes,
+    one-way (``recurrence`` 0) or repeated three or four times (1), centred on the start."""
+    a1, a2 = (_vec(a) for a in space.axes)
+    r1, r2 = (_vec(r) for r in space.turns)
+    d = rng.uniform(*space.stroke)
+    th = rng.uniform(*space.angle) * float(rng.choice((-1.0, 1.0)))
+    out: list[Segment] = []
+    if recurrence == 0:
+        if prismatic == 1:
+            out += [move(-a1 * d / 2, _n(rng, 8, 12)), move(a1 * d, _n(rng, 18, 26))]
+        elif prismatic == 2:
+            out += [
+                move(-(a1 + a2) * d / 2, _n(rng, 10, 14)),
+                move(a1 * d, _n(rng, 16, 22)),
+                move(a2 * d, _n(rng, 16, 22)),
+            ]
+        if revolute == 1:
+            out += [rotate(-r1 * th / 2, _n(rng, 8, 12)), rotate(r1 * th, _n(rng, 16, 22))]
+        elif revolute == 2:
+            out += [
+                rotate(-(r1 + r2) * th / 2, _n(rng, 10, 14)),
+                rotate(r1 * th, _n(rng, 16, 22)),
+                rotate(r2 * th, _n(rng, 16, 22)),
+            ]
+        return out or [hold(_n(rng, 20, 30))]
+    cycles = int(rng.integers(3, 5))
+    steps = cycles * _n(rng, *space.cycle_steps)
+    turns = [r1 * th] if revolute == 1 else [r1 * th, r2 * th] if revolute == 2 else [np.zeros(3)]
+    if prismatic == 2:
+        out.append(move(a1 * d / 2, _n(rng, 8, 12)))
+        out += [circle(a1, a2, d / 2, cycles, steps, t) for t in turns]
+    else:
+        lin = a1 * (d if prismatic == 1 else VIBRATION if revolute == 0 else 0.0)
+        out.append(move(-lin / 2, _n(rng, 8, 12)))
+        out += [oscillate(lin, cycles, steps, t) for t in turns]
+    return out
+
+
+@dataclass(frozen=True)
+class Context:
+    """A task whose start sets the interaction and passive bits, and the kinematics it allows."""
+
+    task: str
+    interaction: str
+    passive: str
+    space: Space
+    before: Callable[[np.random.Generator], list[Segment]] = lambda rng: []
+    after: Callable[[np.random.Generator], list[Segment]] = lambda rng: [hold(4)]
+    prismatic: tuple[int, ...] = (0, 1, 2)
+    revolute: tuple[int, ...] = (0, 1, 2)
+    recurrence: tuple[int, ...] = (0, 1)
+
+    def plan(self, code: MotionCode) -> Plan:
+        _, rec, pri, rev, _ = code.components
+
+        def plan(rng: np.random.Generator) -> list[Segment]:
+            return [
+                *self.before(rng),
+                *kinematics(rng, self.space, rec, pri, rev),
+                *self.after(rng),
+            ]
+
+        return plan
+
+    def allows(self, code: MotionCode) -> bool:
+        """Whether this context can perform ``code``."""
+        i, _, _, _, s = code.parts
+        _, rec, pri, rev, _ = code.components
+        return (
+            i == self.interaction
+            and s == self.passive
+            and rec in self.recurrence
+            and pri in self.prismatic
+            and rev in self.revolute
+        )
+
+
+_AIR = Space(((1, 0, 0), (0, 0, 1)), (0.05, 0.07), ((0, 0, 1), (1, 0, 0)), (0.5, 0.7))
+"""The cup held 12 cm over the bowl: along x and up, turning about the vertical and x."""
+
+_CARRY = Space(((0, 1, 0), (0, 0, 1)), (0.05, 0.07), ((0, 0, 1), (0, 1, 0)), (0.5, 0.7))
+"""The cup in the hand 15 cm over the counter: along y and z, turning about z and y."""
+
+_STIR = Space(((1, 0, 0), (0, 1, 0)), (0.024, 0.028), ((0, 0, 1), (1, 0, 0)), (0.24, 0.28))
+"""The spoon's bowl in the bowl's contents: small strokes and turns that keep it off the walls."""
+
+_DOOR = Space(((1, 0, 0), (0, 1, 0)), (0.0, 0.0), ((0, 0, 1), (0, 1, 0)), (0.25, 0.3), (22, 28))
+"""Holding the door's handle: the door's arc gives the translation; the wrist turns at the grasp
+(the grasp is a ball joint)."""
+
+
+def _handle(v: View) -> np.ndarray:
+    from mcenv.motions import ABOVE_HANDLE
+
+    return v.first("tip_pos") - (0.0, 0.0, ABOVE_HANDLE)
+
+
+def _door_before(rng: np.random.Generator) -> list[Segment]:
+    return [Reach(_n(rng, 14, 20), None, _handle, speed=0.15), grip(True, _n(rng, 3, 5))]
+
+
+def _door_context(recurrence: int) -> Callable[[np.random.Generator], list[Segment]]:
+    """Swing the door open once, or open and shut and open again (a repeated arc)."""
+    from mcenv.motions import _hinge
+
+    def after(rng: np.random.Generator) -> list[Segment]:
+        angle = rng.uniform(0.8, 1.0)
+        if recurrence == 0:
+            return [Orbit(_n(rng, 40, 55), None, _hinge, angle), hold(3), grip(False, 3)]
+        swings = [Orbit(_n(rng, 24, 30), None, _hinge, a) for a in (angle, -angle) * 2]
+        return [*swings, hold(3), grip(False, 3)]
+
+    return after
+
+
+_CONTEXTS: tuple[Context, ...] = (
+    Context("pour", "000", "0", _AIR),
+    Context("shake_revolute", "101", "0", _CARRY),
+    Context("mix", "111", "0", _STIR, before=lambda rng: [move((0, 0, -0.006), 6)]),
+)
+
+
+def _door_plan(code: MotionCode) -> Plan:
+    _, rec, _, rev, _ = code.components
+
+    def plan(rng: np.random.Generator) -> list[Segment]:
+        turns = kinematics(rng, _DOOR, 0, 0, rev) if rev else []
+        return [*_door_before(rng), *turns, *_door_context(rec)(rng)]
+
+    return plan
+
+
+def compose_plan(code: MotionCode | str) -> tuple[str, Plan]:
+    """The context task and the plan for ``code``; NotComposable when none performs it."""
+    target = MotionCode.parse(code)
+    i, _, p, _, s = target.parts
+    if i == "101" and s == "1" and p == "11":
+        return "open_door", _door_plan(target)
+    for ctx in _CONTEXTS:
+        if ctx.allows(target):
+            return ctx.task, ctx.plan(target)
+    have = sorted({f"{c.interaction}-*-*-*-{c.passive}" for c in _CONTEXTS})
+    raise NotComposable(
+        f"no composed motion for {target}: contexts cover {', '.join(have)} and 101-*-11-*-1"
+    )
+
+
+def compose_motion(
+    code: MotionCode | str, layout: dict[str, slice] | None = None, dt: float | None = None
+) -> tuple[str, Script]:
+    """A (task name, scripted motion) that performs ``code`` (reset the env with that task)."""
+    from mcenv.motions import DEFAULT_DT
+
+    task, plan = compose_plan(code)
+    return task, Script(plan, layout, dt or DEFAULT_DT)
