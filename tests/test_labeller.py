@@ -145,6 +145,13 @@ def test_slide_with_small_sideways_drift_is_still_one_axis():
     assert measure_prismatic(make(pos=pos))[0] == 1
 
 
+def test_a_low_lift_and_a_long_carry_is_prismatic_11():
+    up, over, down = (0, 0, 0.07), (0.3, 0, 0.07), (0.3, 0, 0)
+    legs = [((0, 0, 0), up), (up, over), (over, down)]
+    pos = np.concatenate([np.linspace(a, b, 60) for a, b in legs])
+    assert measure_prismatic(make(pos=pos, n=len(pos)))[0] == 2
+
+
 def test_circle_in_a_plane_is_prismatic_11():
     assert measure_prismatic(make(pos=circle(0.05, 1.0)))[0] == 2
 
