@@ -144,7 +144,7 @@ _REGISTRY: tuple[Task, ...] = (
         closed=True,
     ),
     _t("turn_knob", "turn on", None, "knob", ("knob", "stove"), _KNOB, tip=(-0.01, 0.035, 0.02)),
-    _t("push", "push", None, "plate", ("plate",), _PUSH, tip=(-0.11, 0.0, 0.009), closed=True),
+    _t("push", "push", None, "plate", ("plate",), _PUSH, tip=(-0.106, 0.0, 0.009), closed=True),
     _t("pull", "pull", None, "patty", ("patty",), _PUSH, tip=(0.07, 0.0, 0.009), closed=True),
     _t(
         "wipe",
