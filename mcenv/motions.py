@@ -436,7 +436,7 @@ def _rotate(rng: np.random.Generator) -> list[Segment]:
     """Hold the open hand over the cup and roll it about x until one fingertip taps the cup's
     top, then roll back and wait: a rotation with one brief touch that leaves the cup still."""
     height = rng.uniform(0.028, 0.034)
-    angle = _roll_to_dip(height, rng.uniform(0.0008, 0.0018)) * _sign(rng)
+    angle = _roll_to_dip(height, rng.uniform(0.0018, 0.0026)) * _sign(rng)
 
     def over(v: View) -> np.ndarray:
         return v["passive_pos"] + (0.0, 0.0, CUP_HALF_HEIGHT + height)
@@ -859,7 +859,7 @@ _PLANS: dict[str, Plan] = {
     "rotate": _rotate,
     "press": _press,
     "turn_knob": _turn_knob,
-    "push": _push((1.0, 0.0, 0.0), 0.008, 12.0),
+    "push": _push((1.0, 0.0, 0.0), 0.004, 16.0),
     "pull": _push((-1.0, 0.0, 0.0), 0.013, 16.0),
     "wipe": _stroke((0.0, 0.0), 0.055),
     "spread": _stroke((-0.03, 0.0), 0.07),
