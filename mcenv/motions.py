@@ -727,9 +727,9 @@ def _dry(rng: np.random.Generator) -> list[Segment]:
 def _dry_hands(rng: np.random.Generator) -> list[Segment]:
     """Press the open hand into the towel and rub it along one axis while turning the hand about
     the vertical: the soft towel is dragged along and twisted under it, not carried."""
-    depth = rng.uniform(0.012, 0.014)
-    stroke = _axis(int(rng.integers(2)), rng.uniform(0.05, 0.07) * _sign(rng))
-    turn = (0.0, 0.0, rng.uniform(0.3, 0.45) * _sign(rng))
+    depth = rng.uniform(0.0115, 0.0135)
+    stroke = _axis(int(rng.integers(2)), rng.uniform(0.06, 0.08) * _sign(rng))
+    turn = (0.0, 0.0, rng.uniform(0.35, 0.5) * _sign(rng))
     return [
         move((0, 0, -depth), _steps(rng, 8, 12)),
         move(stroke, _steps(rng, 30, 40), turn, keep_height=True),
