@@ -76,33 +76,40 @@ def kinematics(
     th = rng.uniform(*space.angle) * float(rng.choice((-1.0, 1.0)))
     out: list[Segment] = []
     if recurrence == 0:
-        if prismatic == 1:
-            out += [move(-a1 * d / 2, _n(rng, 8, 12)), move(a1 * d, _n(rng, 18, 26))]
-        elif prismatic == 2:
-            out += [
-                move(-(a1 + a2) * d / 2, _n(rng, 10, 14)),
-                move(a1 * d, _n(rng, 16, 22)),
-                move(a2 * d, _n(rng, 16, 22)),
-            ]
-        if revolute == 1:
-            out += [rotate(-r1 * th / 2, _n(rng, 8, 12)), rotate(r1 * th, _n(rng, 16, 22))]
-        elif revolute == 2:
-            out += [
-                rotate(-(r1 + r2) * th / 2, _n(rng, 10, 14)),
-                rotate(r1 * th, _n(rng, 16, 22)),
-                rotate(r2 * th, _n(rng, 16, 22)),
-            ]
+        for k, axis in enumerate((a1, a2)[:prismatic]):
+            out += _swing(rng, axis * d, move, centre_back=k + 1 < prismatic)
+        for k, axis in enumerate((r1, r2)[:revolute]):
+            out += _swing(rng, axis * th, rotate, centre_back=k + 1 < revolute)
         return out or [hold(_n(rng, 20, 30))]
     cycles = int(rng.integers(3, 5))
     steps = cycles * _n(rng, *space.cycle_steps)
-    turns = [r1 * th] if revolute == 1 else [r1 * th, r2 * th] if revolute == 2 else [np.zeros(3)]
+    turns = [r1 * th, r2 * th][:revolute] or [np.zeros(3)]
     if prismatic == 2:
         out.append(move(a1 * d / 2, _n(rng, 8, 12)))
-        out += [circle(a1, a2, d / 2, cycles, steps, t) for t in turns]
-    else:
-        lin = a1 * (d if prismatic == 1 else VIBRATION if revolute == 0 else 0.0)
-        out.append(move(-lin / 2, _n(rng, 8, 12)))
-        out += [oscillate(lin, cycles, steps, t) for t in turns]
+        for t in turns:
+            out += [rotate(-t / 2, _n(rng, 6, 8)), circle(a1, a2, d / 2, cycles, steps, t)]
+            out.append(rotate(t / 2, _n(rng, 6, 8)))
+        return out
+    lin = a1 * (d if prismatic == 1 else VIBRATION if revolute == 0 else 0.0)
+    out.append(move(-lin / 2, _n(rng, 8, 12)))
+    for t in turns:
+        out += [rotate(-t / 2, _n(rng, 6, 8)), oscillate(lin, cycles, steps, t)]
+        out.append(rotate(t / 2, _n(rng, 6, 8)))
+    return out
+
+
+def _swing(
+    rng: np.random.Generator,
+    span: np.ndarray,
+    primitive: Callable[..., Segment],
+    centre_back: bool,
+) -> list[Segment]:
+    """Half a ``span`` back, the whole span forward (one way, centred on the start), and back to
+    the centre when another axis follows: axes done one at a time form a cross, whose principal
+    extents are the spans themselves (an L's second extent is only 0.7 of its legs)."""
+    out = [primitive(-span / 2, _n(rng, 8, 12)), primitive(span, _n(rng, 16, 22))]
+    if centre_back:
+        out.append(primitive(-span / 2, _n(rng, 8, 12)))
     return out
 
 
@@ -223,3 +230,103 @@ def compose_motion(
 
     task, plan = compose_plan(code)
     return task, Script(plan, layout, dt or DEFAULT_DT)
+
+
+COMPOSABLE_CODES: tuple[str, ...] = (
+    "000-0-00-00-0",
+    "000-0-00-01-0",
+    "000-0-00-11-0",
+    "000-0-01-00-0",
+    "000-0-01-01-0",
+    "000-0-01-11-0",
+    "000-0-11-00-0",
+    "000-0-11-01-0",
+    "000-0-11-11-0",
+    "000-1-00-00-0",
+    "000-1-00-01-0",
+    "000-1-00-11-0",
+    "000-1-01-00-0",
+    "000-1-01-01-0",
+    "000-1-01-11-0",
+    "000-1-11-00-0",
+    "000-1-11-01-0",
+    "000-1-11-11-0",
+    "101-0-00-00-0",
+    "101-0-00-01-0",
+    "101-0-00-11-0",
+    "101-0-01-00-0",
+    "101-0-01-01-0",
+    "101-0-01-11-0",
+    "101-0-11-00-0",
+    "101-0-11-01-0",
+    "101-0-11-11-0",
+    "101-1-00-00-0",
+    "101-1-00-01-0",
+    "101-1-00-11-0",
+    "101-1-01-00-0",
+    "101-1-01-01-0",
+    "101-1-01-11-0",
+    "101-1-11-00-0",
+    "101-1-11-01-0",
+    "101-1-11-11-0",
+    "101-0-11-00-1",
+    "101-0-11-01-1",
+    "101-0-11-11-1",
+    "101-1-11-00-1",
+    "101-1-11-01-1",
+    "101-1-11-11-1",
+    "111-0-00-00-0",
+    "111-0-00-01-0",
+    "111-0-00-11-0",
+    "111-0-01-00-0",
+    "111-0-01-01-0",
+    "111-0-01-11-0",
+    "111-0-11-00-0",
+    "111-0-11-01-0",
+    "111-0-11-11-0",
+    "111-1-00-00-0",
+    "111-1-00-01-0",
+    "111-1-01-00-0",
+    "111-1-01-01-0",
+    "111-1-11-00-0",
+    "111-1-11-01-0",
+    "111-1-11-11-0",
+)
+"""The composed codes the labeller measured as requested on seeds 0-5 each (the run recorded in
+the commit that set this list; ``mcenv compose --check`` measures them again). Of the 60 codes the
+contexts attempt, two are left out: 111-1-00-11-0 and 111-1-01-11-0 measured 111-0-00-00-0 and
+111-1-01-00-0 (the spoon's repeated two-axis turns in the contents did not register as such)."""
+
+
+def candidate_codes() -> list[MotionCode]:
+    """Every valid code some context can attempt (not all of them come out as requested)."""
+    out = []
+    for code in MotionCode.all():
+        try:
+            compose_plan(code)
+        except NotComposable:
+            continue
+        out.append(code)
+    return out
+
+
+def measure_composed(code: MotionCode | str, seeds: int = 3) -> list[MotionCode]:
+    """Run the composed motion for ``code`` over seeds 0..seeds-1; the measured codes."""
+    from mcenv.demos import motion_rng
+    from mcenv.env import MotionCodeKitchenEnv
+
+    target = MotionCode.parse(code)
+    env = MotionCodeKitchenEnv()
+    try:
+        task, motion = compose_motion(target, env.state_layout, env.dt)
+        measured = []
+        for seed in range(seeds):
+            motion.reset(motion_rng(seed), {"task": task})
+            env.max_steps = motion.steps
+            obs, info = env.reset(seed=seed, options={"task": task})
+            for _ in range(motion.steps):
+                obs, _, _, _, info = env.step(motion.act(obs))
+            measured.append(MotionCode.parse(info["executed_code"]))
+    finally:
+        env.close()
+    return measured
