@@ -917,3 +917,12 @@ __all__ = [
     "oscillate",
     "rotate",
 ]
+
+
+def __getattr__(name: str) -> Any:
+    """``compose_motion`` and ``COMPOSABLE_CODES`` live in ``mcenv.compose`` (built on this)."""
+    if name in ("compose_motion", "COMPOSABLE_CODES"):
+        from mcenv import compose
+
+        return getattr(compose, name)
+    raise AttributeError(f"module 'mcenv.motions' has no attribute {name!r}")
