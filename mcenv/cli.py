@@ -130,6 +130,56 @@ def _cmd_score(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_demo(args: argparse.Namespace) -> int:
+    from mcenv.demos import record_demo
+    from mcenv.labeller import format_evidence
+    from predictor.video import write_video
+
+    demo = record_demo(
+        args.task,
+        seed=args.seed,
+        width=args.size,
+        height=args.size,
+        camera=args.camera,
+        fps=args.fps,
+        appearance=args.appearance,
+    )
+    path = write_video(args.out, demo.video, demo.fps)
+    verdict = "agree" if demo.agrees else "DISAGREE"
+    print(f"task {demo.task}  seed {demo.seed}  nouns {', '.join(demo.nouns)}")
+    print(f"declared {demo.declared}  measured {demo.measured}  ({verdict})")
+    print(format_evidence(demo.evidence))
+    print(f"wrote {path} ({len(demo.video)} frames at {demo.fps:g} fps, {args.camera})")
+    return 0
+
+
+def _cmd_check_labels(args: argparse.Namespace) -> int:
+    from mcenv.demos import check_labels, format_check_table
+
+    table = check_labels(seeds=args.seeds, tasks=_csv_list(args.tasks) or None, progress=True)
+    print(format_check_table(table))
+    return 0 if table.all_agree else 1
+
+
+def _cmd_compose(args: argparse.Namespace) -> int:
+    from mcenv.compose import COMPOSABLE_CODES, compose_plan, measure_composed
+
+    if not args.check:
+        for code in COMPOSABLE_CODES:
+            print(f"{code}  {compose_plan(code)[0]}")
+        print(f"{len(COMPOSABLE_CODES)} composable codes (verify them with --check)")
+        return 0
+    failed = 0
+    for code in COMPOSABLE_CODES:
+        measured = measure_composed(code, seeds=args.seeds)
+        wrong = [str(m) for m in measured if str(m) != code]
+        failed += bool(wrong)
+        print(f"{code}  {'ok' if not wrong else 'measured ' + ', '.join(wrong)}")
+    total = len(COMPOSABLE_CODES)
+    print(f"{total - failed} of {total} composed codes measured as requested ({args.seeds} seeds)")
+    return 0 if not failed else 1
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The command's parser; each subcommand sets ``func``."""
     p = _Parser(prog="mcenv", description=__doc__.splitlines()[0])
@@ -185,6 +235,23 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--workers", type=int, default=2)
     s.add_argument("--out", default="", help="where to write the tables (default: in the run)")
     s.set_defaults(func=_cmd_score)
+    s = sub.add_parser("demo", help="record one scripted demo to an mp4 and print its codes")
+    s.add_argument("--task", required=True, help="task name (see mcenv.tasks.TASKS)")
+    s.add_argument("--seed", type=int, default=0, help="episode seed")
+    s.add_argument("--camera", default="ego", help="ego, third or top")
+    s.add_argument("--out", required=True, help="the .mp4 to write")
+    s.add_argument("--size", type=int, default=112, help="frame side in pixels (even)")
+    s.add_argument("--fps", type=float, default=6.0, help="frames per second")
+    s.add_argument("--appearance", choices=("train", "heldout"), default="train")
+    s.set_defaults(func=_cmd_demo)
+    s = sub.add_parser("check-labels", help="measured vs declared code for every task and seed")
+    s.add_argument("--seeds", type=int, default=25, help="episodes per task (seeds 0..N-1)")
+    s.add_argument("--tasks", default="", help="comma-separated task names (default: all)")
+    s.set_defaults(func=_cmd_check_labels)
+    s = sub.add_parser("compose", help="codes beyond the table reached by composed motions")
+    s.add_argument("--check", action="store_true", help="measure each composed code again")
+    s.add_argument("--seeds", type=int, default=3, help="episodes per code with --check")
+    s.set_defaults(func=_cmd_compose)
     s = sub.add_parser("validate", help="check a generated dataset and say what is wrong")
     s.add_argument("dir", help="dataset folder")
     s.set_defaults(func=_cmd_validate)
