@@ -167,7 +167,7 @@ _DOOR = Space(((1, 0, 0), (0, 1, 0)), (0.0, 0.0), ((0, 0, 1), (0, 1, 0)), (0.25,
 
 
 def _handle(v: View) -> np.ndarray:
-    from mcenv.motions import ABOVE_HANDLE
+    from mcenv.scripts import ABOVE_HANDLE
 
     return v.first("tip_pos") - (0.0, 0.0, ABOVE_HANDLE)
 
@@ -178,13 +178,13 @@ def _door_before(rng: np.random.Generator) -> list[Segment]:
 
 def _door_context(recurrence: int) -> Callable[[np.random.Generator], list[Segment]]:
     """Swing the door open once, or open and shut and open again (a repeated arc)."""
-    from mcenv.motions import _hinge
+    from mcenv.scripts import door_hinge
 
     def after(rng: np.random.Generator) -> list[Segment]:
         angle = rng.uniform(0.8, 1.0)
         if recurrence == 0:
-            return [Orbit(_n(rng, 40, 55), None, _hinge, angle), hold(3), grip(False, 3)]
-        swings = [Orbit(_n(rng, 24, 30), None, _hinge, a) for a in (angle, -angle) * 2]
+            return [Orbit(_n(rng, 40, 55), None, door_hinge, angle), hold(3), grip(False, 3)]
+        swings = [Orbit(_n(rng, 24, 30), None, door_hinge, a) for a in (angle, -angle) * 2]
         return [*swings, hold(3), grip(False, 3)]
 
     return after

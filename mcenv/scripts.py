@@ -1,0 +1,534 @@
+"""The scripted motion of every task: one plan per task, built from ``mcenv.motions`` primitives.
+
+Each plan draws its episode's variation from the generator it is given (speed, amplitude,
+cycles, direction, pauses) and reads the scene only through the observation; constants carry
+the geometry they come from (the MJCF parts under ``assets/``). ``mcenv check-labels`` runs every
+plan over many seeds and compares the labeller's measured code with the task's declared code.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+from mcenv import scene
+from mcenv.motions import (
+    DEFAULT_DT,
+    Orbit,
+    Plan,
+    Reach,
+    Segment,
+    View,
+    circle,
+    grip,
+    hold,
+    move,
+    oscillate,
+    rotate,
+)
+from mcenv.physics import START_JITTER
+from mcenv.tasks import get_task
+
+
+def _sign(rng: np.random.Generator) -> float:
+    return float(rng.choice((-1.0, 1.0)))
+
+
+def _steps(rng: np.random.Generator, low: int, high: int) -> int:
+    return int(rng.integers(low, high + 1))
+
+
+def _axis(index: int, sign: float = 1.0) -> np.ndarray:
+    out = np.zeros(3)
+    out[index] = sign
+    return out
+
+
+def _pour(rng: np.random.Generator) -> list[Segment]:
+    """Tilt the held cup about one horizontal axis over the bowl, hold, tilt back."""
+    angle = rng.uniform(1.1, 1.7) * _sign(rng)
+    turn = _axis(int(rng.integers(2)), angle)
+    return [
+        hold(_steps(rng, 4, 10)),
+        rotate(turn, _steps(rng, 22, 34)),
+        hold(_steps(rng, 8, 20)),
+        rotate(-turn, _steps(rng, 22, 34)),
+        hold(_steps(rng, 4, 10)),
+    ]
+
+
+def _sprinkle(rng: np.random.Generator) -> list[Segment]:
+    """Carry the upturned shaker across the bowl in one straight stroke."""
+    delta = _axis(int(rng.integers(2)), rng.uniform(0.06, 0.11) * _sign(rng))
+    return [
+        hold(_steps(rng, 4, 10)),
+        move(-delta / 2, _steps(rng, 12, 20)),
+        move(delta, _steps(rng, 30, 50)),
+        hold(_steps(rng, 4, 10)),
+    ]
+
+
+CUP_HALF_HEIGHT = 0.045
+"""Half the cup's height (m), from assets/cup.xml."""
+
+PAD_INNER = 0.044
+"""Distance (m) from the hand's grasp point to the inner face of an open finger pad."""
+
+
+def _roll_to_dip(height: float, dip: float) -> float:
+    """Roll angle (rad) about x at which the inner bottom edge of an open finger pad, with the
+    grasp point ``height`` above the cup's top, comes ``dip`` below that top (within its rim)."""
+    angles = np.linspace(0.0, 1.2, 1201)
+    low = PAD_INNER * np.sin(angles) + FINGER_BELOW_GRASP * np.cos(angles)
+    return float(angles[np.argmax(low >= height + dip)])
+
+
+def _rotate(rng: np.random.Generator) -> list[Segment]:
+    """Hold the open hand over the cup and roll it about x until one fingertip taps the cup's
+    top, then roll back and wait: a rotation with one brief touch that leaves the cup still."""
+    height = rng.uniform(0.028, 0.034)
+    angle = _roll_to_dip(height, rng.uniform(0.0018, 0.0026)) * _sign(rng)
+
+    def over(v: View) -> np.ndarray:
+        return v["passive_pos"] + (0.0, 0.0, CUP_HALF_HEIGHT + height)
+
+    return [
+        Reach(_steps(rng, 8, 12), None, over, speed=0.05),
+        rotate((angle, 0, 0), _steps(rng, 14, 20)),
+        rotate((-angle, 0, 0), _steps(rng, 14, 20)),
+        hold(_steps(rng, 30, 45)),
+    ]
+
+
+def _press(rng: np.random.Generator) -> list[Segment]:
+    """Push the button in with the fist along +x, slide up off it so it springs back on its own,
+    and wait away from it (the brief contact of a press)."""
+    depth = rng.uniform(0.05, 0.056)
+    clear = rng.uniform(0.002, 0.004)
+
+    def above(v: View) -> np.ndarray:
+        tip = v["tip_pos"]
+        tip[2] = v["passive_pos"][2] + BUTTON_RADIUS + FINGER_BELOW_GRASP + clear
+        return tip
+
+    return [
+        hold(_steps(rng, 2, 6)),
+        move((depth, 0, 0), _steps(rng, 12, 18)),
+        hold(_steps(rng, 1, 3)),
+        Reach(_steps(rng, 4, 6), None, above, speed=0.3),
+        Reach(_steps(rng, 10, 14), None, lambda v: v.first("tip_pos"), speed=0.12),
+        hold(_steps(rng, 30, 45)),
+    ]
+
+
+BUTTON_RADIUS = 0.016
+"""Radius (m) of the button's cap, from assets/stove.xml."""
+
+FINGER_BELOW_GRASP = 0.01
+"""How far (m) the finger pads reach below the hand's grasp point, from assets/hand.xml."""
+
+
+def _turn_knob(rng: np.random.Generator) -> list[Segment]:
+    """Sweep a fingertip across the knob's pointer (+y) while turning the wrist about x, so the
+    knob spins on its own hinge, then draw back up and away and wait."""
+    return [
+        hold(_steps(rng, 2, 5)),
+        move((0, rng.uniform(0.03, 0.04), 0), _steps(rng, 14, 20), (rng.uniform(0.3, 0.45), 0, 0)),
+        move((-rng.uniform(0.025, 0.035), 0, rng.uniform(0.02, 0.03)), _steps(rng, 8, 12)),
+        hold(_steps(rng, 30, 45)),
+    ]
+
+
+def _push(direction: tuple[float, float, float], gap: float, seconds_per_metre: float) -> Plan:
+    """Push the passive object with the fist along ``direction``: close the ``gap`` (m) slowly,
+    so the first touch does not knock it ahead, then one stroke at its height, at most as fast
+    as ``seconds_per_metre`` allows (a light patty slides ahead of a fast fist)."""
+    unit = np.asarray(direction, float)
+
+    def plan(rng: np.random.Generator) -> list[Segment]:
+        dist = rng.uniform(0.08, 0.15)
+        low = int(np.ceil(dist * seconds_per_metre / DEFAULT_DT))
+        return [
+            hold(_steps(rng, 2, 6)),
+            move(unit * (gap + START_JITTER), _steps(rng, 10, 14), keep_height=True),
+            move(unit * dist, _steps(rng, low, low + 20), keep_height=True),
+            hold(_steps(rng, 3, 8)),
+        ]
+
+    return plan
+
+
+def _plate_top(press: float) -> Callable[[View], float]:
+    """Tip height ``press`` (m) into the plate's top face: contact without dragging it."""
+    return lambda v: float(v["passive_pos"][2]) + PLATE_HALF_THICKNESS - press
+
+
+PLATE_HALF_THICKNESS = 0.004
+"""Half the plate's thickness (m), from assets/plate.xml."""
+
+
+def _stroke(start: tuple[float, float], reach: float) -> Plan:
+    """Wipe or spread: one straight stroke of the held tool across the plate, pressed lightly,
+    from the start tip offset ``start`` (m, from the plate's centre) to at most ``reach`` from
+    the centre, in a direction drawn per seed."""
+    origin = np.asarray(start, float)
+
+    def plan(rng: np.random.Generator) -> list[Segment]:
+        while True:
+            angle = rng.uniform(0, 2 * np.pi)
+            axis = np.array([np.cos(angle), np.sin(angle)])
+            along = float(origin @ axis)
+            room = -along + np.sqrt(max(along**2 - origin @ origin + reach**2, 0.0))
+            if room >= MIN_STROKE + 0.01:
+                break
+        dist = rng.uniform(MIN_STROKE, room)
+        press = rng.uniform(0.0002, 0.0008)
+        return [
+            move((0, 0, 0), _steps(rng, 5, 8), height=_plate_top(press)),
+            move((*(axis * dist), 0.0), _steps(rng, 30, 50), height=_plate_top(press)),
+            hold(_steps(rng, 3, 8)),
+        ]
+
+    return plan
+
+
+MIN_STROKE = 0.04
+"""Shortest straight stroke (m): twice the labeller's smallest significant translation."""
+
+
+def _shake_turn(rng: np.random.Generator) -> list[Segment]:
+    """Shake the held cup by rocking it about one axis, several cycles."""
+    cycles = int(rng.integers(3, 6))
+    turn = _axis(int(rng.integers(3)), rng.uniform(0.5, 0.9))
+    return [
+        hold(_steps(rng, 2, 6)),
+        oscillate((0, 0, 0), cycles, cycles * _steps(rng, 12, 18), turn),
+        hold(3),
+    ]
+
+
+def _shake_slide(rng: np.random.Generator) -> list[Segment]:
+    """Shake the held shaker along one axis, several cycles."""
+    cycles = int(rng.integers(3, 6))
+    axis = _axis(int(rng.integers(3)), rng.uniform(0.04, 0.07))
+    return [hold(_steps(rng, 2, 6)), oscillate(axis, cycles, cycles * _steps(rng, 10, 16)), hold(3)]
+
+
+def _flip(rng: np.random.Generator) -> list[Segment]:
+    """Lift the turner with the patty on its blade while turning it over about the blade's
+    length, and hold it there: the patty rides on the blade."""
+    turn = (rng.uniform(0.3, 0.45) * _sign(rng), 0.0, 0.0)
+    return [
+        hold(_steps(rng, 4, 8)),
+        move((0, 0, rng.uniform(0.04, 0.07)), _steps(rng, 25, 35), turn),
+        hold(_steps(rng, 8, 15)),
+    ]
+
+
+def _quat_rotate(quat: np.ndarray, vec: np.ndarray) -> np.ndarray:
+    """Rotate ``vec`` by the unit quaternion ``quat`` (w, x, y, z)."""
+    w, u = quat[0], quat[1:]
+    t = 2.0 * np.cross(u, vec)
+    return vec + w * t + np.cross(u, t)
+
+
+def _pick(
+    carry: Callable[[np.random.Generator], list[np.ndarray]],
+    lift: tuple[float, float] = (0.1, 0.14),
+    drop: float = 0.0,
+) -> Plan:
+    """Reach down to the passive object's centre, grasp, lift, carry along the legs
+    ``carry(rng)``, lower by the lift less ``drop`` (m; a floor higher than where it was),
+    release, and lift the hand away."""
+
+    def plan(rng: np.random.Generator) -> list[Segment]:
+        up = rng.uniform(*lift)
+        offset = carry(rng)
+        return [
+            Reach(_steps(rng, 12, 18), None, lambda v: v["passive_pos"]),
+            grip(True, 3),
+            move((0, 0, up), _steps(rng, 12, 18)),
+            *(move(leg, _steps(rng, 20, 30)) for leg in offset),
+            move((0, 0, -up + drop), _steps(rng, 12, 18)),
+            grip(False, 3),
+            move((0, 0, 0.03), 6),
+        ]
+
+    return plan
+
+
+SINK_FLOOR_ABOVE_COUNTER = 0.006
+"""Height (m) of the sink's floor above the counter (scene.PLACE_FLOOR)."""
+
+
+def _carry_to_sink(rng: np.random.Generator) -> list[np.ndarray]:
+    """From the cup's rest spot to over the sink's basin, on its near side: the cup and the sink
+    are each jittered by 1.5 cm, so this stays 3 cm inside the walls and clear of the tap."""
+    return [np.array([0.23, 0.2, 0.0]) + rng.uniform(-0.005, 0.005, 3) * (1, 1, 0)]
+
+
+def _carry_out_of_sink(rng: np.random.Generator) -> list[np.ndarray]:
+    """From the sink's basin back towards the cup's rest spot, clear of the shaker and dough."""
+    return [np.array([-0.2, -0.25, 0.0]) + rng.uniform(-0.01, 0.01, 3) * (1, 1, 0)]
+
+
+def _carry_counter(rng: np.random.Generator) -> list[np.ndarray]:
+    """A carry on the counter towards -y, where nothing stands in the way of a lifted cup."""
+    angle = rng.uniform(-0.75 * np.pi, -0.35 * np.pi)
+    return [np.array([np.cos(angle), np.sin(angle), 0.0]) * rng.uniform(0.1, 0.15)]
+
+
+BLADE_INSET = 0.003
+"""How far (m) the blade's edge goes into the severed piece from the cut plane: more than its
+half thickness (1.2 mm), so it meets the piece, well within the 1 cm the cut release allows."""
+
+BOARD_CLEARANCE = 0.001
+"""The blade's edge stops this far (m) above the loaf's bottom (the board)."""
+
+
+def _plane_offset(k: int) -> float:
+    """y (m) of cut plane ``k`` from the mass centre of the slices before it (the piece)."""
+    t = np.asarray(scene.LOAF_SLICES[: k + 1])
+    starts = np.concatenate([[0.0], np.cumsum(t[:-1] + scene.LOAF_GAP)])
+    centre = float(np.sum((starts + t / 2) * t) / t.sum())
+    plane = float(starts[-1] + t[-1] + scene.LOAF_GAP / 2)
+    return plane - centre
+
+
+def _knife_down(
+    task_name: str, depth: float, steps: tuple[int, int], speed: tuple[float, float] = (0.06, 0.12)
+) -> Plan:
+    """Bring the held knife's edge down by ``depth`` into the passive object; for a cut, at the
+    task's cut plane (just inside the piece) and down to the board, then hold."""
+    plane = get_task(task_name).start.cut_plane
+
+    def target(view: View) -> np.ndarray:
+        tip, centre = view["tip_pos"].copy(), view["passive_pos"]
+        if plane is None:
+            return tip - (0.0, 0.0, depth)
+        tip[1] = centre[1] + _plane_offset(plane) - BLADE_INSET
+        tip[2] = centre[2] - scene.LOAF_HALF_HEIGHT + BOARD_CLEARANCE
+        return tip
+
+    def plan(rng: np.random.Generator) -> list[Segment]:
+        return [
+            hold(_steps(rng, 2, 5)),
+            Reach(_steps(rng, *steps), None, target, speed=rng.uniform(*speed)),
+            hold(_steps(rng, 4, 8)),
+        ]
+
+    return plan
+
+
+def _dip(rng: np.random.Generator) -> list[Segment]:
+    """Lower the spoon into the bowl's contents, hold, and lift it most of the way."""
+    depth = rng.uniform(0.035, 0.05)
+    return [
+        hold(_steps(rng, 2, 5)),
+        move((0, 0, -depth), _steps(rng, 15, 25)),
+        hold(_steps(rng, 10, 20)),
+        move((0, 0, depth * 0.6), _steps(rng, 10, 15)),
+    ]
+
+
+def _stir(radius: tuple[float, float], lead: float) -> Plan:
+    """Circle the tool in the bowl's contents, several cycles, about the point ``lead`` (m) ahead
+    of the tip along x (where the tool's head is centred in the bowl)."""
+
+    def plan(rng: np.random.Generator) -> list[Segment]:
+        cycles = int(rng.integers(3, 5))
+        r = rng.uniform(*radius)
+        v = (0.0, _sign(rng), 0.0)
+        return [
+            move((lead + r, 0, -0.01), _steps(rng, 8, 12)),
+            circle((1, 0, 0), v, r, cycles, cycles * _steps(rng, 18, 26)),
+            hold(3),
+        ]
+
+    return plan
+
+
+def _dry(rng: np.random.Generator) -> list[Segment]:
+    """Dab the held towel down onto the cup's top and lift it, then wipe it across and turn it
+    about the vertical in the air: soft, brief touches, the cup left standing."""
+    press = rng.uniform(0.024, 0.028)
+    angle = rng.uniform(0.0, 2.0 * np.pi)
+    across = np.array([np.cos(angle), np.sin(angle), 0.0]) * rng.uniform(0.035, 0.05)
+    return [
+        hold(_steps(rng, 2, 4)),
+        move((0, 0, -press), _steps(rng, 8, 12)),
+        move((0, 0, press), _steps(rng, 8, 12)),
+        move(across, _steps(rng, 18, 26), (0.0, 0.0, rng.uniform(0.3, 0.5) * _sign(rng))),
+        hold(_steps(rng, 14, 20)),
+    ]
+
+
+def _dry_hands(rng: np.random.Generator) -> list[Segment]:
+    """Press the open hand into the towel and rub it along one axis while turning the hand about
+    the vertical: the soft towel is dragged along and twisted under it, not carried."""
+    depth = rng.uniform(0.0115, 0.0135)
+    stroke = _axis(int(rng.integers(2)), rng.uniform(0.06, 0.08) * _sign(rng))
+    turn = (0.0, 0.0, rng.uniform(0.35, 0.5) * _sign(rng))
+    return [
+        move((0, 0, -depth), _steps(rng, 8, 12)),
+        move(stroke, _steps(rng, 30, 40), turn, keep_height=True),
+        hold(_steps(rng, 3, 6)),
+    ]
+
+
+def _wash(rng: np.random.Generator) -> list[Segment]:
+    """Scrub the plate in the sink with the sponge: circles pressed onto it, the sponge swivelling
+    about the vertical with each circle; the wet plate slides about under it."""
+    cycles = int(rng.integers(3, 5))
+    radius = rng.uniform(0.02, 0.03)
+    press = rng.uniform(0.002, 0.003)
+    steps = cycles * _steps(rng, 16, 22)
+    scrub = circle((1, 0, 0), (0, _sign(rng), 0), radius, cycles, steps)
+    scrub.turn_axis = np.array([0.0, 0.0, rng.uniform(0.4, 0.6)])
+    return [
+        move((0, 0, 0), _steps(rng, 5, 8), height=_plate_top(press)),
+        scrub,
+        hold(_steps(rng, 3, 5)),
+    ]
+
+
+def _squeeze_in_hand(rng: np.random.Generator) -> list[Segment]:
+    """Close the open hand on the dough and keep squeezing it, the hand still."""
+    return [hold(_steps(rng, 3, 8)), grip(True, _steps(rng, 50, 80))]
+
+
+def _squeeze_twist(rng: np.random.Generator) -> list[Segment]:
+    """Come down onto the dough, close the hand on it and wring it about the vertical."""
+    depth = rng.uniform(0.055, 0.06)
+    turn = (0.0, 0.0, rng.uniform(0.35, 0.6) * _sign(rng))
+    return [
+        move((0, 0, -depth), _steps(rng, 18, 26)),
+        grip(True, _steps(rng, 8, 12)),
+        rotate(turn, _steps(rng, 20, 30)),
+        hold(_steps(rng, 4, 8)),
+    ]
+
+
+def _squeeze_fold(rng: np.random.Generator) -> list[Segment]:
+    """Close the hand on the dough's top and fold it over: across, then down onto itself."""
+    angle = rng.uniform(0, 2 * np.pi)
+    across = np.array([np.cos(angle), np.sin(angle), 0.0]) * rng.uniform(0.03, 0.036)
+    return [
+        grip(True, _steps(rng, 8, 12)),
+        move(across, _steps(rng, 20, 28)),
+        move((0, 0, -rng.uniform(0.024, 0.03)), _steps(rng, 15, 22)),
+        hold(_steps(rng, 4, 8)),
+    ]
+
+
+DOOR_CENTRE_FROM_HINGE = np.array([-0.00147, 0.1988, 0.0])
+"""The door's mass centre from its hinge (m, door frame): leaf (0.8 kg, 19 cm out) and handle
+(0.05 kg, 34 cm out), from assets/unit.xml; the hinge is found from the observed door pose."""
+
+
+def door_hinge(view: View) -> np.ndarray:
+    return view["passive_pos"] - _quat_rotate(view["passive_quat"], DOOR_CENTRE_FROM_HINGE)
+
+
+ABOVE_HANDLE = get_task("open_door").start.tip[2]
+"""Height (m) above the door's handle the door tasks start at."""
+
+
+def _door(sign: float) -> Plan:
+    """Come down to the door's handle, grasp it and swing it open (sign +1) or shut (-1) round
+    its hinge, the hand keeping its orientation (the grasp is a ball joint), then let go."""
+
+    def plan(rng: np.random.Generator) -> list[Segment]:
+        angle = sign * rng.uniform(0.8, 1.0)
+
+        def handle(v: View) -> np.ndarray:
+            return v.first("tip_pos") - (0.0, 0.0, ABOVE_HANDLE)
+
+        return [
+            Reach(_steps(rng, 14, 20), None, handle, speed=rng.uniform(0.12, 0.18)),
+            grip(True, _steps(rng, 3, 6)),
+            Orbit(_steps(rng, 40, 60), None, door_hinge, angle),
+            hold(_steps(rng, 3, 6)),
+            grip(False, _steps(rng, 3, 6)),
+        ]
+
+    return plan
+
+
+def _open_drawer(rng: np.random.Generator) -> list[Segment]:
+    """Hook the open hand's far finger behind the drawer's bar handle and pull the drawer out
+    (-x) while the finger slides along the bar and back (y): the drawer runs on its slide, not
+    with the hand."""
+    pull = rng.uniform(0.1, 0.13) / 2
+    slide = rng.uniform(0.045, 0.055)
+    return [
+        hold(_steps(rng, 2, 5)),
+        move((-pull, slide, 0.0), _steps(rng, 22, 28), keep_height=True),
+        move((-pull, -slide, 0.0), _steps(rng, 22, 28), keep_height=True),
+        hold(_steps(rng, 3, 6)),
+    ]
+
+
+def _close_drawer(rng: np.random.Generator) -> list[Segment]:
+    """Bring the fist down in front of the open drawer's handle (to 1 cm above it, the fist's
+    bottom clear of the sink's wall beside it), close the gap slowly, then push the drawer in
+    (+x) while the fist slides along the bar (+y)."""
+    push = rng.uniform(0.09, 0.13)
+    return [
+        move((0, 0, -0.04), _steps(rng, 10, 14)),
+        move((DRAWER_GAP + START_JITTER, 0, 0), _steps(rng, 8, 10)),
+        move((push, rng.uniform(0.05, 0.06), 0.0), _steps(rng, 35, 50), keep_height=True),
+        hold(_steps(rng, 3, 6)),
+    ]
+
+
+DRAWER_GAP = 0.01
+"""Gap (m) between the fist and the drawer's handle at the close_drawer start, closed slowly so
+the first touch does not knock the drawer ahead."""
+
+
+WHISK_HEAD_BEHIND_TIP = 0.023
+"""How far (m, along x) the whisk's head centre lies behind its tip site at the tasks' 40 degree
+pitch (3 cm along the tool, from assets/whisk.xml): the tip leads by this to centre the head."""
+
+
+PLANS: dict[str, Plan] = {
+    "pour": _pour,
+    "sprinkle": _sprinkle,
+    "rotate": _rotate,
+    "press": _press,
+    "turn_knob": _turn_knob,
+    "push": _push((1.0, 0.0, 0.0), 0.004, 16.0),
+    "pull": _push((-1.0, 0.0, 0.0), 0.013, 16.0),
+    "wipe": _stroke((0.0, 0.0), 0.055),
+    "spread": _stroke((-0.03, 0.0), 0.07),
+    "shake_revolute": _shake_turn,
+    "shake_prismatic": _shake_slide,
+    "pick_place": _pick(_carry_counter),
+    "put_in": _pick(_carry_to_sink, (0.08, 0.09), SINK_FLOOR_ABOVE_COUNTER + 0.002),
+    "take_out": _pick(_carry_out_of_sink, (0.08, 0.09), -SINK_FLOOR_ABOVE_COUNTER - 0.002),
+    "insert": _knife_down("insert", 0.05, (25, 40)),
+    "pierce": _knife_down("pierce", 0.03, (15, 25)),
+    "cut": _knife_down("cut", 0.0, (35, 55)),
+    "slice": _knife_down("slice", 0.0, (35, 55)),
+    "chop": _knife_down("chop", 0.0, (25, 35), (0.16, 0.25)),
+    "peel": _knife_down("peel", 0.0, (35, 55)),
+    "scrape": _knife_down("scrape", 0.0, (35, 55)),
+    "flip": _flip,
+    "open_door": _door(1.0),
+    "close_door": _door(-1.0),
+    "open_drawer": _open_drawer,
+    "close_drawer": _close_drawer,
+    "shake_wash": _wash,
+    "dry": _dry,
+    "dry_hands": _dry_hands,
+    "dip": _dip,
+    "squeeze_in_hand": _squeeze_in_hand,
+    "squeeze": _squeeze_twist,
+    "squeeze_fold": _squeeze_fold,
+    "mix": _stir((0.018, 0.028), 0.0),
+    "stir": _stir((0.018, 0.028), 0.0),
+    "beat": _stir((0.012, 0.016), WHISK_HEAD_BEHIND_TIP),
+    "whisk": _stir((0.012, 0.016), WHISK_HEAD_BEHIND_TIP),
+}
