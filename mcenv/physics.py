@@ -168,6 +168,8 @@ class KitchenSim:
         mujoco.mj_forward(m, d)
         mujoco.mj_step(m, d, nstep=SETTLE_STEPS)
         self._select_active(task)
+        scene.aim_ego(m, self.base, var, (d.xpos[self.hand] + self.passive_pose()[0]) / 2)
+        mujoco.mj_camlight(m, d)
         self.dough_rest = self._dough_verts().copy()
         self._contact_since, self._depth_since = False, 0.0
 

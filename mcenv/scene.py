@@ -99,6 +99,15 @@ head-mounted (EPIC-KITCHENS style, looking down and forward), ``third`` across t
 
 CAMERA_NAMES: tuple[str, ...] = tuple(c[0] for c in CAMERAS)
 
+EGO_DISTANCE = 0.5
+"""Metres from the head-mounted ``ego`` camera to the point it looks at. A person watches what
+their hands do: at each reset ``ego`` turns to the midpoint of the hand and the passive object,
+from its base direction, so the manipulation fills the frame as in EPIC-KITCHENS (from the
+base pose, a metre away, the hand was about 10 px across at 112 px)."""
+
+EGO_FOVY = 62.0
+"""Vertical field of view of the gaze-following ``ego`` camera (degrees)."""
+
 POSITION_JITTER = 0.015
 """Per-seed placement jitter of free bodies and fixtures (m, uniform +-)."""
 
@@ -308,6 +317,25 @@ def draw_variation(
         camera_offset=look((model.ncam, 3)) * CAMERA_POS_JITTER,
         camera_rotvec=look((model.ncam, 3)) * CAMERA_ANGLE_JITTER,
     )
+
+
+def aim_ego(model: mujoco.MjModel, base: SceneBase, var: Variation, target: np.ndarray) -> None:
+    """Point ``ego`` at ``target`` from EGO_DISTANCE along its base viewing direction, keeping
+    the variation's position and angle jitter. Rendering only: physics never reads cameras."""
+    cam = model.camera("ego").id
+    _, base_pos, base_target, _ = CAMERAS[CAMERA_NAMES.index("ego")]
+    back = np.asarray(base_pos, float) - np.asarray(base_target, float)
+    pos = np.asarray(target, float) + back / np.linalg.norm(back) * EGO_DISTANCE
+    pos = pos + var.camera_offset[cam]
+    x, y = look_at_xyaxes(tuple(pos), tuple(target)).reshape(2, 3)
+    mat = np.stack([x, y, np.cross(x, y)], axis=1).reshape(9)
+    look = np.zeros(4)
+    mujoco.mju_mat2Quat(look, mat)
+    quat = np.zeros(4)
+    mujoco.mju_mulQuat(quat, _rotvec_quat(var.camera_rotvec[cam]), look)
+    model.cam_pos[cam] = pos
+    model.cam_quat[cam] = quat
+    model.cam_fovy[cam] = EGO_FOVY
 
 
 class SceneBase:
