@@ -72,17 +72,21 @@ def run_episode(
     seed: int,
     appearance: str = "train",
     on_step: Callable[[int], None] | None = None,
+    motion: Any = None,
 ) -> tuple[dict[str, Any], np.ndarray, float]:
-    """Play ``task``'s scripted motion for one episode of ``env`` (the unwrapped kitchen env).
+    """Play ``task``'s scripted motion (or ``motion``, e.g. a composed one, in ``task``'s
+    scene) for one episode of ``env`` (the unwrapped kitchen env).
 
     The episode lasts exactly the motion's steps (the env truncates then, and measures the code);
     ``on_step(i)`` is called after reset (i = 0) and after each step i. Returns the final info
-    (``executed_code``, ``evidence``...), the actions (N, 7) and the reward.
+    (``executed_code``, ``evidence``...), the actions (N, 7) and the reward (against the task's
+    declared code).
     """
     from mcenv.motions import motion_for
 
     seed = _check_seed(seed)
-    motion = motion_for(task, env.state_layout, env.dt)
+    if motion is None:
+        motion = motion_for(task, env.state_layout, env.dt)
     motion.reset(motion_rng(seed), {"task": task})
     env.max_steps = motion.steps
     obs, info = env.reset(seed=seed, options={"task": task, "appearance": appearance})
@@ -135,7 +139,55 @@ def record_demo(
     it, ``camera`` alone. ``appearance`` ``"heldout"`` draws colours, lighting and camera poses
     from ranges the ``"train"`` pool never uses. The same arguments give identical frames.
     """
+    from mcenv.tasks import get_task
+
+    spec = get_task(task)
+    return _record(
+        spec.name, spec.code, None, seed, width, height, camera, cameras, fps, appearance, quality
+    )
+
+
+def record_composed(
+    code: MotionCode | str,
+    seed: int = 0,
+    width: int = 112,
+    height: int = 112,
+    camera: str = "ego",
+    cameras: Sequence[str] | None = None,
+    fps: float = 6.0,
+    appearance: str = "train",
+    quality: str = "fast",
+) -> Demo:
+    """Like :func:`record_demo`, for a code performed by a composed motion (``mcenv.compose``):
+    ``declared`` is ``code``, ``task`` the scene it is performed in, ``reward`` against ``code``."""
+    from mcenv.compose import compose_plan
+    from mcenv.labeller import code_reward
+
+    target = MotionCode.parse(code)
+    task, plan = compose_plan(target)
+    demo = _record(
+        task, target, plan, seed, width, height, camera, cameras, fps, appearance, quality
+    )
+    demo.reward = code_reward(target, demo.measured)
+    return demo
+
+
+def _record(
+    task: str,
+    declared: MotionCode,
+    plan: Any,
+    seed: int,
+    width: int,
+    height: int,
+    camera: str,
+    cameras: Sequence[str] | None,
+    fps: float,
+    appearance: str,
+    quality: str,
+) -> Demo:
+    """Run one episode (the task's script, or ``plan`` in its scene) and render it at ``fps``."""
     from mcenv.env import MotionCodeKitchenEnv
+    from mcenv.motions import Script
     from mcenv.tasks import get_task
 
     spec = get_task(task)
@@ -158,7 +210,8 @@ def record_demo(
                 renderer.update_scene(env.data, camera=cam)
                 frames[view].append(renderer.render().copy())
 
-        info, actions, reward = run_episode(env, spec.name, seed, appearance, render)
+        motion = None if plan is None else Script(plan, env.state_layout, env.dt)
+        info, actions, reward = run_episode(env, spec.name, seed, appearance, render, motion)
         trajectory = env.trajectory()
     finally:
         env.close()
@@ -167,7 +220,7 @@ def record_demo(
         seed=int(seed),
         fps=float(fps),
         frames={v: np.stack(f) for v, f in frames.items()},
-        declared=spec.code,
+        declared=declared,
         measured=MotionCode.parse(info["executed_code"]),
         evidence=info["evidence"],
         nouns=tuple(spec.nouns),
@@ -292,6 +345,7 @@ __all__ = [
     "format_check_table",
     "frame_steps",
     "motion_rng",
+    "record_composed",
     "record_demo",
     "run_episode",
 ]

@@ -12,6 +12,7 @@ from mcenv.demos import (
     check_labels,
     format_check_table,
     frame_steps,
+    record_composed,
     record_demo,
 )
 from mcenv.tasks import UnknownTask, get_task
@@ -60,6 +61,13 @@ def test_heldout_appearance_changes_the_look_not_the_motion() -> None:
     assert held.appearance == "heldout" and held.measured == held.declared
     np.testing.assert_array_equal(held.actions, train.actions)
     assert not np.array_equal(held.video, train.video)
+
+
+def test_record_composed_declares_the_requested_code() -> None:
+    d = record_composed("000-1-11-01-0", seed=2, width=SIZE, height=SIZE, fps=3.0)
+    assert d.task == "pour" and str(d.declared) == "000-1-11-01-0"
+    assert d.measured == d.declared and d.reward == 1.0
+    assert d.video.shape[1:] == (SIZE, SIZE, 3)
 
 
 def test_frame_steps_fall_at_the_frame_rate() -> None:
