@@ -38,6 +38,11 @@ _LAZY = {
     "tasks_for_code": "mcenv.tasks",
     "RenderBackendError": "mcenv.gl",
     "measure_code": "mcenv.labeller",
+    "code_reward": "mcenv.labeller",
+    "format_evidence": "mcenv.labeller",
+    "InvalidTrajectory": "mcenv.labeller",
+    "record_demo": "mcenv.demos",
+    "score": "mcenv.scoring",
     "Trajectory": "mcenv.trajectory",
 }
 

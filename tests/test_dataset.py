@@ -1,0 +1,130 @@
+"""The dataset generator: EPIC-style manifest, determinism over workers, resume after SIGKILL,
+and a validator that finds what is wrong."""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from mcenv.dataset import EPIC_COLUMNS, GenerateConfig, generate, plan_clips, validate
+from mcenv.tasks import TASKS
+from predictor.data import read_annotations
+
+TASKS_SMALL = ("press", "cut", "stir", "pick_place")
+
+
+def _cfg(out: Path, clips: int = 6, **kw) -> GenerateConfig:
+    return GenerateConfig(out=str(out), clips=clips, seed=3, size=32, tasks=TASKS_SMALL, **kw)
+
+
+def _files(root: Path) -> dict[str, bytes]:
+    skip = {"request.json"}
+    return {
+        str(p.relative_to(root)): p.read_bytes()
+        for p in sorted(root.rglob("*"))
+        if p.is_file() and p.name not in skip and "rows" not in p.parts
+    }
+
+
+@pytest.fixture(scope="module")
+def one_worker(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("w1")
+    generate(_cfg(out, flow=True), workers=1, show_progress=False)
+    return out
+
+
+def test_manifest_is_epic_style_and_reads_with_the_predictor_loader(one_worker):
+    with (one_worker / "manifest.csv").open(newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == 6
+    assert list(rows[0])[: len(EPIC_COLUMNS)] == list(EPIC_COLUMNS)
+    records = read_annotations(one_worker / "manifest.csv")
+    assert {r.task for r in records} <= set(TASKS_SMALL)
+    assert all(r.motion_code is not None and r.nouns for r in records)
+    card = json.loads((one_worker / "dataset_card.json").read_text())
+    assert card["clips"] == 6 and sum(card["code_histogram"].values()) == 6
+    assert card["parameters"]["flow"] is True and card["generator_version"]
+    assert len(list((one_worker / "flow").glob("*.npz"))) == 6
+    assert validate(one_worker) == []
+
+
+def test_same_arguments_same_bytes_whatever_the_workers(one_worker, tmp_path):
+    generate(_cfg(tmp_path, flow=True), workers=2, show_progress=False)
+    assert _files(tmp_path) == _files(one_worker)
+
+
+def test_plan_is_balanced_and_split_by_seed():
+    plans = plan_clips(GenerateConfig(out="", clips=2 * len(TASKS), seed=1), TASKS)
+    counts = {t: sum(p.task == t for p in plans) for t in TASKS}
+    assert set(counts.values()) == {2}
+    assert {p.split for p in plans} <= {"train", "val", "test"}
+    again = plan_clips(GenerateConfig(out="", clips=2 * len(TASKS), seed=1), TASKS)
+    assert plans == again
+    held = plan_clips(GenerateConfig(out="", clips=40, seed=1, split_appearance=True), TASKS)
+    assert all((p.appearance == "heldout") == (p.split != "train") for p in held)
+
+
+def test_sigkill_then_rerun_finishes_exactly_once(one_worker, tmp_path):
+    cmd = [
+        sys.executable,
+        "-m",
+        "mcenv",
+        "generate",
+        "--out",
+        str(tmp_path),
+        "--clips",
+        "6",
+        "--seed",
+        "3",
+        "--size",
+        "32",
+        "--tasks",
+        ",".join(TASKS_SMALL),
+        "--flow",
+    ]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and len(list((tmp_path / "rows").glob("*.json"))) < 2:
+        time.sleep(0.05)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    assert not (tmp_path / "manifest.csv").exists()
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert _files(tmp_path) == _files(one_worker)
+    assert not list(tmp_path.rglob("*.tmp"))
+
+
+def test_validate_names_what_is_wrong(one_worker, tmp_path):
+    import shutil
+
+    broken = tmp_path / "broken"
+    shutil.copytree(one_worker, broken)
+    video = sorted((broken / "videos").glob("*.mp4"))[0]
+    video.write_bytes(b"truncated")
+    problems = validate(broken)
+    assert any(video.name in p for p in problems)
+    (broken / "manifest.csv").write_text((broken / "manifest.csv").read_text() + "x\n")
+    assert any("checksum" in p for p in validate(broken))
+    r = subprocess.run(
+        [sys.executable, "-m", "mcenv", "validate", str(broken)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert r.returncode == 1 and "problem" in r.stderr
+
+
+def test_other_arguments_into_the_same_folder_are_refused(one_worker):
+    with pytest.raises(ValueError, match="other arguments"):
+        generate(_cfg(one_worker, clips=7, flow=True), show_progress=False)
+    with pytest.raises(ValueError, match="unknown task"):
+        plan_clips(GenerateConfig(out="", clips=1, tasks=("juggle",)), TASKS)
