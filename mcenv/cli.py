@@ -64,6 +64,16 @@ def _cmd_generate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_label(args: argparse.Namespace) -> int:
+    from mcenv.labeller import format_evidence, measure_code
+    from mcenv.trajectory import Trajectory
+
+    code, evidence = measure_code(Trajectory.load(args.trajectory))
+    print(f"measured {code}")
+    print(format_evidence(evidence))
+    return 0
+
+
 def _cmd_validate(args: argparse.Namespace) -> int:
     from mcenv.dataset import validate
 
@@ -252,6 +262,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--check", action="store_true", help="measure each composed code again")
     s.add_argument("--seeds", type=int, default=3, help="episodes per code with --check")
     s.set_defaults(func=_cmd_compose)
+    s = sub.add_parser("label", help="measure the code of a saved trajectory (.npz), with evidence")
+    s.add_argument("trajectory", help="a trajectory file, e.g. DATA/trajectories/CLIP.npz")
+    s.set_defaults(func=_cmd_label)
     s = sub.add_parser("validate", help="check a generated dataset and say what is wrong")
     s.add_argument("dir", help="dataset folder")
     s.set_defaults(func=_cmd_validate)
