@@ -296,6 +296,22 @@ def _plane_offset(k: int) -> float:
     return plane - centre
 
 
+def cut_target(plane: int, below_top: float | None = None) -> Callable[[View], np.ndarray]:
+    """Where the knife's edge goes for cut plane ``plane``: just inside the piece, down to the
+    board (or ``below_top`` m under the loaf's top), at the edge's current x."""
+
+    def target(view: View) -> np.ndarray:
+        tip, centre = view["tip_pos"], view["passive_pos"]
+        tip[1] = centre[1] + _plane_offset(plane) - BLADE_INSET
+        if below_top is None:
+            tip[2] = centre[2] - scene.LOAF_HALF_HEIGHT + BOARD_CLEARANCE
+        else:
+            tip[2] = centre[2] + scene.LOAF_HALF_HEIGHT - below_top
+        return tip
+
+    return target
+
+
 def _knife_down(
     task_name: str, depth: float, steps: tuple[int, int], speed: tuple[float, float] = (0.06, 0.12)
 ) -> Plan:
@@ -303,13 +319,10 @@ def _knife_down(
     task's cut plane (just inside the piece) and down to the board, then hold."""
     plane = get_task(task_name).start.cut_plane
 
-    def target(view: View) -> np.ndarray:
-        tip, centre = view["tip_pos"].copy(), view["passive_pos"]
-        if plane is None:
-            return tip - (0.0, 0.0, depth)
-        tip[1] = centre[1] + _plane_offset(plane) - BLADE_INSET
-        tip[2] = centre[2] - scene.LOAF_HALF_HEIGHT + BOARD_CLEARANCE
-        return tip
+    def down(view: View) -> np.ndarray:
+        return view["tip_pos"] - (0.0, 0.0, depth)
+
+    target = down if plane is None else cut_target(plane)
 
     def plan(rng: np.random.Generator) -> list[Segment]:
         return [
