@@ -2,14 +2,15 @@
 
 A target code fixes five things. Its interaction and passive bits pick a *context*: a task
 whose start pose brings the hand (or its tool) into the right relation with a passive object —
-held in the air over the bowl (no contact), holding the cup (rigid, continuous, carried),
-holding the door's handle (rigid, continuous, the door turning on its hinge), the spoon in the
-bowl's contents (soft, continuous), the knife through the loaf (soft, continuous, a piece cut
-off). Its recurrence and DOF bits then pick the kinematics performed in that context: none, one
-or two translation axes, none, one or two rotation axes, one-way or repeated (oscillations and
-circles). :func:`compose_motion` returns the context's task and the script; :data:`COMPOSABLE_CODES`
-lists the codes whose composed scripts the labeller measured as requested (``mcenv compose
---check`` re-verifies them).
+the cup held in the air over the bowl (no contact), a fist tapping the cup's top (rigid,
+brief), holding the cup (rigid, continuous, carried), holding the door's handle (rigid,
+continuous, the door turning on its hinge), the spoon in the bowl's contents (soft,
+continuous), the knife through the loaf (soft, continuous, a piece cut off). Its recurrence and
+DOF bits then pick the kinematics performed in that context: none, one or two translation axes,
+none, one or two rotation axes, one-way or repeated (oscillations and circles).
+:func:`compose_motion` returns the context's task and the script; :data:`COMPOSABLE_CODES` lists
+the codes whose composed scripts the labeller measured as requested (``mcenv compose --check``
+measures them again).
 """
 
 from __future__ import annotations
@@ -190,7 +191,33 @@ def _door_context(recurrence: int) -> Callable[[np.random.Generator], list[Segme
     return after
 
 
+TAP_STROKE = 0.026
+"""Stroke (m) of the fist's taps on the cup's top: above the labeller's 2 cm axis, so a tap is a
+translation axis (the tap context starts at one DOF)."""
+
+TAP_PRESS = 0.002
+"""How far (m) the fist's lowest point goes below the cup's top: a touch that leaves it still."""
+
+_TAP = Space(((0, 0, 1), (1, 0, 0)), (TAP_STROKE, TAP_STROKE), ((0, 0, 1), (0, 1, 0)), (0.4, 0.6))
+"""A fist over the cup: taps along z (the swing's low point on the cup's top), strokes along x,
+turns about z and y (neither dips the fingers)."""
+
+
+def _tap_before(rng: np.random.Generator) -> list[Segment]:
+    """Close the fist well above the cup (out of grasp reach) and bring it to where the taps'
+    low point is TAP_PRESS into the cup's top."""
+    from mcenv.scripts import CUP_HALF_HEIGHT, FINGER_BELOW_GRASP
+
+    rise = CUP_HALF_HEIGHT + FINGER_BELOW_GRASP + TAP_STROKE / 2 - TAP_PRESS
+
+    def over(v: View) -> np.ndarray:
+        return v["passive_pos"] + (0.0, 0.0, rise)
+
+    return [grip(True, _n(rng, 3, 5)), Reach(_n(rng, 10, 14), None, over, speed=0.08)]
+
+
 _CONTEXTS: tuple[Context, ...] = (
+    Context("rotate", "100", "0", _TAP, before=_tap_before, prismatic=(1, 2)),
     Context("pour", "000", "0", _AIR),
     Context("shake_revolute", "101", "0", _CARRY),
     Context("mix", "111", "0", _STIR, before=lambda rng: [move((0, 0, -0.006), 6)]),
@@ -207,18 +234,65 @@ def _door_plan(code: MotionCode) -> Plan:
     return plan
 
 
+CUT_TASK = "cut"
+"""The cut context: the knife held over the loaf with a cut plane over the board's edge."""
+
+CUT_ENTRY = 0.03
+"""Depth (m) under the loaf's top where a composed cut saws or turns before going through."""
+
+
+def _cut_plan(code: MotionCode) -> Plan:
+    """Knife into the loaf at the cut plane, then saw (along the blade, x) or chop (z) repeatedly,
+    or slide along the blade once, or roll the blade about its length, then through to the board:
+    the piece beyond the plane falls free."""
+    from mcenv.scripts import cut_target
+    from mcenv.tasks import get_task
+
+    _, rec, pri, rev, _ = code.components
+    plane = get_task(CUT_TASK).start.cut_plane or 0
+
+    def plan(rng: np.random.Generator) -> list[Segment]:
+        out: list[Segment] = [
+            hold(_n(rng, 2, 4)),
+            Reach(_n(rng, 10, 14), None, cut_target(plane, CUT_ENTRY), speed=0.08),
+        ]
+        saw = np.array([1.0, 0.0, 0.0]) if pri == 2 else np.array([0.0, 0.0, 1.0])
+        if rec:
+            cycles = int(rng.integers(3, 5))
+            stroke = saw * rng.uniform(0.03, 0.04) if pri == 2 else saw * rng.uniform(0.02, 0.025)
+            out += [move(-stroke / 2, 8), oscillate(stroke, cycles, cycles * _n(rng, 12, 16))]
+        elif pri == 2:
+            out.append(move(saw * rng.uniform(0.03, 0.04) * _sign(rng), _n(rng, 14, 18)))
+        if rev:
+            out.append(rotate((-rng.uniform(0.24, 0.3), 0.0, 0.0), _n(rng, 10, 14)))
+        out += [
+            Reach(_n(rng, 25, 35), None, cut_target(plane), speed=rng.uniform(0.05, 0.08)),
+            hold(_n(rng, 4, 8)),
+        ]
+        return out
+
+    return plan
+
+
+def _sign(rng: np.random.Generator) -> float:
+    return float(rng.choice((-1.0, 1.0)))
+
+
 def compose_plan(code: MotionCode | str) -> tuple[str, Plan]:
     """The context task and the plan for ``code``; NotComposable when none performs it."""
     target = MotionCode.parse(code)
     i, _, p, _, s = target.parts
     if i == "101" and s == "1" and p == "11":
         return "open_door", _door_plan(target)
+    if i == "111" and s == "1" and p != "00" and target.parts[3] != "11":
+        return CUT_TASK, _cut_plan(target)
     for ctx in _CONTEXTS:
         if ctx.allows(target):
             return ctx.task, ctx.plan(target)
     have = sorted({f"{c.interaction}-*-*-*-{c.passive}" for c in _CONTEXTS})
     raise NotComposable(
-        f"no composed motion for {target}: contexts cover {', '.join(have)} and 101-*-11-*-1"
+        f"no composed motion for {target}: contexts cover {', '.join(have)}, 101-*-11-*-1 "
+        "and 111-*-01|11-00|01-1"
     )
 
 
@@ -251,6 +325,14 @@ COMPOSABLE_CODES: tuple[str, ...] = (
     "000-1-11-00-0",
     "000-1-11-01-0",
     "000-1-11-11-0",
+    "100-0-01-00-0",
+    "100-0-01-01-0",
+    "100-0-01-11-0",
+    "100-0-11-01-0",
+    "100-0-11-11-0",
+    "100-1-01-00-0",
+    "100-1-01-01-0",
+    "100-1-01-11-0",
     "101-0-00-00-0",
     "101-0-00-01-0",
     "101-0-00-11-0",
@@ -258,8 +340,11 @@ COMPOSABLE_CODES: tuple[str, ...] = (
     "101-0-01-01-0",
     "101-0-01-11-0",
     "101-0-11-00-0",
+    "101-0-11-00-1",
     "101-0-11-01-0",
+    "101-0-11-01-1",
     "101-0-11-11-0",
+    "101-0-11-11-1",
     "101-1-00-00-0",
     "101-1-00-01-0",
     "101-1-00-11-0",
@@ -267,35 +352,41 @@ COMPOSABLE_CODES: tuple[str, ...] = (
     "101-1-01-01-0",
     "101-1-01-11-0",
     "101-1-11-00-0",
-    "101-1-11-01-0",
-    "101-1-11-11-0",
-    "101-0-11-00-1",
-    "101-0-11-01-1",
-    "101-0-11-11-1",
     "101-1-11-00-1",
+    "101-1-11-01-0",
     "101-1-11-01-1",
+    "101-1-11-11-0",
     "101-1-11-11-1",
     "111-0-00-00-0",
     "111-0-00-01-0",
     "111-0-00-11-0",
     "111-0-01-00-0",
+    "111-0-01-00-1",
     "111-0-01-01-0",
+    "111-0-01-01-1",
     "111-0-01-11-0",
     "111-0-11-00-0",
+    "111-0-11-00-1",
     "111-0-11-01-0",
+    "111-0-11-01-1",
     "111-0-11-11-0",
     "111-1-00-00-0",
     "111-1-00-01-0",
     "111-1-01-00-0",
+    "111-1-01-00-1",
     "111-1-01-01-0",
+    "111-1-01-01-1",
     "111-1-11-00-0",
+    "111-1-11-00-1",
     "111-1-11-01-0",
+    "111-1-11-01-1",
     "111-1-11-11-0",
 )
-"""The composed codes the labeller measured as requested on seeds 0-5 each (the run recorded in
-the commit that set this list; ``mcenv compose --check`` measures them again). Of the 60 codes the
-contexts attempt, two are left out: 111-1-00-11-0 and 111-1-01-11-0 measured 111-0-00-00-0 and
-111-1-01-00-0 (the spoon's repeated two-axis turns in the contents did not register as such)."""
+"""The composed codes the labeller measured as requested on seeds 0-5 each (``mcenv compose
+--check --seeds 6`` measures them again). Of the 80 codes the contexts attempt, six are left
+out: 100-0-11-00-0 measured 100-0-00-00-0; the fist's repeated circles over the cup (100-1-11-*)
+dragged it along (passive 1); the spoon's repeated two-axis turns in the contents
+(111-1-00-11-0, 111-1-01-11-0) measured 111-0-00-00-0 and 111-1-01-00-0."""
 
 
 def candidate_codes() -> list[MotionCode]:

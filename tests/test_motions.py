@@ -142,7 +142,8 @@ def test_at_least_forty_codes_are_composable_and_all_valid() -> None:
 
 
 @pytest.mark.parametrize(
-    "code", ["000-1-11-01-0", "101-0-01-11-0", "101-1-11-00-1", "111-0-11-01-0"]
+    "code",
+    ["000-1-11-01-0", "100-1-01-11-0", "101-0-01-11-0", "101-1-11-00-1", "111-1-11-01-1"],
 )
 def test_a_sample_of_composed_codes_measures_as_requested(code: str) -> None:
     assert code in COMPOSABLE_CODES
