@@ -64,6 +64,48 @@ def _cmd_generate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _model_predict_fn(checkpoint: str):
+    """(frames, nouns) -> MotionCode from a trained run, for the loop commands."""
+    import predictor
+
+    model = predictor.load(checkpoint)
+    return lambda frames, nouns: model.predict(frames, nouns=list(nouns) or None).code
+
+
+def _cmd_imitate(args: argparse.Namespace) -> int:
+    import json
+
+    from mcenv.imitation import imitate
+
+    nouns = _csv_list(args.nouns)
+    out = args.out or str(Path(args.video).with_suffix("")) + "_executed.mp4"
+    result = imitate(
+        args.video,
+        _model_predict_fn(args.checkpoint),
+        nouns,
+        seed=args.seed,
+        out=out,
+        size=args.size,
+    )
+    print(json.dumps(result, indent=1))
+    return 0
+
+
+def _cmd_loop(args: argparse.Namespace) -> int:
+    from mcenv.imitation import loop_rate
+
+    r = loop_rate(
+        _model_predict_fn(args.checkpoint), clips=args.clips, seed=args.seed, size=args.size
+    )
+    print(
+        f"{r['demos']} demos: predicted code right {100 * r['predicted_right']:.1f}%, "
+        f"demo -> predicted -> executed -> measured returns the true code "
+        f"{100 * r['returns_true_code']:.1f}%, predicted code not executable "
+        f"{100 * r['not_executable']:.1f}%"
+    )
+    return 0
+
+
 def _cmd_label(args: argparse.Namespace) -> int:
     from mcenv.labeller import format_evidence, measure_code
     from mcenv.trajectory import Trajectory
@@ -262,6 +304,20 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--check", action="store_true", help="measure each composed code again")
     s.add_argument("--seeds", type=int, default=3, help="episodes per code with --check")
     s.set_defaults(func=_cmd_compose)
+    s = sub.add_parser("imitate", help="predict a video's code, execute it, measure it again")
+    s.add_argument("video", help="a demo video")
+    s.add_argument("--checkpoint", required=True, help="run folder from 'predictor train'")
+    s.add_argument("--nouns", default="", help="object words, comma-separated")
+    s.add_argument("--out", default="", help="mp4 of the execution (default: beside the video)")
+    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--size", type=int, default=112)
+    s.set_defaults(func=_cmd_imitate)
+    s = sub.add_parser("loop", help="how often demo -> prediction -> execution keeps the code")
+    s.add_argument("--checkpoint", required=True, help="run folder from 'predictor train'")
+    s.add_argument("--clips", type=int, default=37)
+    s.add_argument("--seed", type=int, default=5)
+    s.add_argument("--size", type=int, default=112)
+    s.set_defaults(func=_cmd_loop)
     s = sub.add_parser("label", help="measure the code of a saved trajectory (.npz), with evidence")
     s.add_argument("trajectory", help="a trajectory file, e.g. DATA/trajectories/CLIP.npz")
     s.set_defaults(func=_cmd_label)

@@ -1,0 +1,145 @@
+"""Close the loop: a video's predicted code is executed in the kitchen and measured again.
+
+demo -> predicted code -> scripted execution of that code (with objects that fit the nouns) ->
+code measured from the execution's physics. ``execute_code`` is the middle step for any code the
+tasks declare or the composed motions reach; ``imitate`` and ``loop_rate`` put the predictor in.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from mcenv.taxonomy import MotionCode
+
+PredictFn = Callable[[np.ndarray, Sequence[str]], MotionCode]
+
+
+@dataclass
+class Execution:
+    """What the env executed for a requested code, and the code measured from it."""
+
+    requested: MotionCode
+    task: str
+    composed: bool
+    measured: MotionCode
+    frames: np.ndarray
+    fps: float
+
+    @property
+    def hamming(self) -> int:
+        return self.requested.hamming(self.measured)
+
+    @property
+    def match(self) -> bool:
+        return self.requested == self.measured
+
+
+def choose_task(code: MotionCode, nouns: Sequence[str] = ()) -> tuple[str, bool]:
+    """(task name, composed?): a task that declares ``code``, preferring the one whose nouns
+    share most words with ``nouns``; else the context task of a composed motion."""
+    from mcenv.compose import compose_plan
+    from mcenv.tasks import TASKS, get_task
+
+    wanted = {w for n in nouns for w in n.lower().replace(":", " ").split()}
+    declaring = [get_task(t) for t in TASKS if get_task(t).code == code]
+    if declaring:
+        best = max(declaring, key=lambda t: len(wanted & set(t.nouns)))
+        return best.name, False
+    task, _ = compose_plan(code)
+    return task, True
+
+
+def execute_code(
+    code: MotionCode | str,
+    nouns: Sequence[str] = (),
+    seed: int = 0,
+    size: int = 112,
+    camera: str = "ego",
+    fps: float = 6.0,
+) -> Execution:
+    """Execute a scripted motion for ``code`` and measure what was executed."""
+    from mcenv.demos import record_composed, record_demo
+
+    code = MotionCode.parse(code)
+    task, composed = choose_task(code, nouns)
+    if composed:
+        demo = record_composed(code, seed=seed, width=size, height=size, camera=camera, fps=fps)
+    else:
+        demo = record_demo(task, seed=seed, width=size, height=size, camera=camera, fps=fps)
+    return Execution(code, task, composed, demo.measured, demo.video, demo.fps)
+
+
+def imitate(
+    video: str | Path,
+    predict: PredictFn,
+    nouns: Sequence[str] = (),
+    seed: int = 0,
+    out: str | Path | None = None,
+    size: int = 112,
+) -> dict:
+    """Predict ``video``'s code, execute it, measure it; save the execution as ``out`` (mp4)."""
+    from predictor.video import read_video, write_video
+
+    frames, _ = read_video(video)
+    predicted = MotionCode.parse(predict(frames, nouns))
+    ex = execute_code(predicted, nouns, seed=seed, size=size)
+    if out is not None:
+        write_video(out, ex.frames, ex.fps)
+    return {
+        "video": str(video),
+        "predicted": str(predicted),
+        "task": ex.task,
+        "composed": ex.composed,
+        "executed": str(ex.measured),
+        "match": ex.match,
+        "hamming": ex.hamming,
+        "execution_video": str(out) if out else None,
+    }
+
+
+def loop_rate(
+    predict: PredictFn,
+    clips: int = 20,
+    seed: int = 0,
+    size: int = 112,
+    tasks: Sequence[str] = (),
+    progress: bool = True,
+) -> dict:
+    """How often demo -> predicted -> executed -> measured returns the demo's true code."""
+    from tqdm import tqdm
+
+    from mcenv.compose import NotComposable
+    from mcenv.dataset import GenerateConfig, plan_clips
+    from mcenv.demos import record_demo
+    from mcenv.tasks import TASKS
+
+    rows = []
+    cfg = GenerateConfig(out="", clips=clips, seed=seed, tasks=tuple(tasks))
+    for plan in tqdm(plan_clips(cfg, TASKS), desc="loop", unit="demo", disable=not progress):
+        demo = record_demo(plan.task, seed=plan.seed, width=size, height=size)
+        predicted = MotionCode.parse(predict(demo.video, demo.nouns))
+        try:
+            executed = execute_code(predicted, demo.nouns, seed=plan.seed, size=size).measured
+        except NotComposable:
+            executed = None
+        rows.append(
+            {
+                "task": plan.task,
+                "true": str(demo.measured),
+                "predicted": str(predicted),
+                "executed": None if executed is None else str(executed),
+                "returns": executed == demo.measured,
+            }
+        )
+    n = len(rows)
+    return {
+        "demos": n,
+        "predicted_right": sum(r["true"] == r["predicted"] for r in rows) / n,
+        "returns_true_code": sum(r["returns"] for r in rows) / n,
+        "not_executable": sum(r["executed"] is None for r in rows) / n,
+        "rows": rows,
+    }

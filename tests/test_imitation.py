@@ -1,0 +1,49 @@
+"""Closing the loop: execute a predicted code, measure it again."""
+
+from __future__ import annotations
+
+import pytest
+
+from mcenv import MotionCode
+from mcenv.compose import NotComposable
+from mcenv.imitation import choose_task, execute_code, loop_rate
+
+
+def test_a_table_code_runs_the_task_that_fits_the_nouns():
+    door = MotionCode.parse("101-0-11-00-1")
+    assert choose_task(door, ["drawer"]) == ("open_drawer", False)
+    assert choose_task(door, ["door"])[0] in ("open_door", "close_door")
+    ex = execute_code("111-0-01-00-1", nouns=["knife", "bread"], seed=1, size=32)
+    assert not ex.composed and ex.match and ex.hamming == 0
+    assert ex.frames.shape[1:] == (32, 32, 3)
+
+
+def test_a_code_beyond_the_table_is_composed_and_measured():
+    ex = execute_code("000-0-11-00-0", seed=2, size=32)
+    assert ex.composed and ex.measured == MotionCode.parse("000-0-11-00-0")
+    with pytest.raises(NotComposable, match="101-1-01-00-1"):
+        execute_code("101-1-01-00-1")
+
+
+def test_loop_rate_tells_a_right_predictor_from_a_wrong_one():
+    from mcenv.tasks import get_task
+
+    by_nouns = {}
+
+    def oracle(frames, nouns):
+        return by_nouns[tuple(nouns)]
+
+    for name in ("press", "cut"):
+        t = get_task(name)
+        by_nouns[tuple(t.nouns)] = t.code
+    from mcenv import dataset
+
+    tasks = ("press", "cut")
+    plans = dataset.plan_clips(dataset.GenerateConfig(out="", clips=2, seed=0), tasks)
+    assert {p.task for p in plans} == set(tasks)
+    right = loop_rate(oracle, clips=2, seed=0, tasks=tasks, size=32, progress=False)
+    assert right["returns_true_code"] == 1.0 and right["predicted_right"] == 1.0
+    wrong = loop_rate(
+        lambda f, n: "000-0-11-00-0", clips=2, seed=0, tasks=tasks, size=32, progress=False
+    )
+    assert wrong["returns_true_code"] == 0.0
