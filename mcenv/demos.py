@@ -23,6 +23,11 @@ MOTION_STREAM = 0x6D6F74
 """Entropy mixed into a demo's seed for its motion's generator, so the script's draws (speed,
 amplitude, cycles, direction) are independent of the env's (placement, colours)."""
 
+MIN_SECONDS = 3.0
+"""Shortest demo (s): the dataset's clips last 3-5 s (issue 5). A script that is done sooner
+starts with a still pause at its start pose (no motion, so no swing, extent or own motion; any
+contact it adds is contact already held at the start)."""
+
 MAX_FPS = 25.0
 """Highest frame rate a demo renders: one frame per control step of the env's default 40 ms."""
 
@@ -73,11 +78,13 @@ def run_episode(
     appearance: str = "train",
     on_step: Callable[[int], None] | None = None,
     motion: Any = None,
+    min_seconds: float = MIN_SECONDS,
 ) -> tuple[dict[str, Any], np.ndarray, float]:
     """Play ``task``'s scripted motion (or ``motion``, e.g. a composed one, in ``task``'s
     scene) for one episode of ``env`` (the unwrapped kitchen env).
 
-    The episode lasts exactly the motion's steps (the env truncates then, and measures the code);
+    The episode lasts exactly the motion's steps, at least ``min_seconds`` (the env truncates
+    then, and measures the code);
     ``on_step(i)`` is called after reset (i = 0) and after each step i. Returns the final info
     (``executed_code``, ``evidence``...), the actions (N, 7) and the reward (against the task's
     declared code).
@@ -87,7 +94,8 @@ def run_episode(
     seed = _check_seed(seed)
     if motion is None:
         motion = motion_for(task, env.state_layout, env.dt)
-    motion.reset(motion_rng(seed), {"task": task})
+    min_steps = int(np.ceil(min_seconds / env.dt - 1e-9))
+    motion.reset(motion_rng(seed), {"task": task, "min_steps": min_steps})
     env.max_steps = motion.steps
     obs, info = env.reset(seed=seed, options={"task": task, "appearance": appearance})
     if on_step is not None:

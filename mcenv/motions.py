@@ -329,9 +329,14 @@ class Script:
         self._first: np.ndarray | None = None
 
     def reset(self, rng: np.random.Generator, info: dict[str, Any]) -> None:
-        """Draw the segments; the grip starts as the task starts (closed when holding)."""
+        """Draw the segments; the grip starts as the task starts (closed when holding). With
+        ``info["min_steps"]``, a still pause first makes the episode at least that long."""
         self.segments = self.plan(rng)
         self.steps = sum(s.steps for s in self.segments)
+        pad = int(info.get("min_steps", 0)) - self.steps
+        if pad > 0:
+            self.segments.insert(0, hold(pad))
+            self.steps += pad
         self._index = self._k = 0
         self._first = None
         task = get_task(info["task"]) if "task" in info else None

@@ -35,6 +35,7 @@ def test_record_demo_shapes_and_codes(cut_demo) -> None:
         assert frames.shape == (expected, SIZE + 8, SIZE, 3) and frames.dtype == np.uint8
     assert d.video is d.frames["ego"]
     assert d.actions.shape == (steps, 7)
+    assert steps * 0.04 >= 3.0, "clips last at least 3 s"
     assert len(d.trajectory) == steps + 1
     assert d.declared == get_task("cut").code
     assert d.measured == MotionCode.parse(d.evidence["code"]) == d.declared
