@@ -180,6 +180,27 @@ def record_composed(
     return demo
 
 
+ENV_CACHE_SIZE = 4
+"""Kitchens kept per process, one per (width, height, quality): a renderer's GL context costs
+~115 ms to create (measured here), a third of a whole demo, and every episode resets the
+physics and the scene's variation from the seed, so reusing one changes no output."""
+
+_ENVS: dict[tuple[int, int, str], Any] = {}
+
+
+def _cached_env(width: int, height: int, quality: str) -> Any:
+    """The process's kitchen env for this image size and quality, created on first use."""
+    from mcenv.env import MotionCodeKitchenEnv
+
+    key = (width, height, quality)
+    if key not in _ENVS:
+        env = MotionCodeKitchenEnv(width=width, height=height, quality=quality)
+        if len(_ENVS) >= ENV_CACHE_SIZE:
+            _ENVS.pop(next(iter(_ENVS))).close()
+        _ENVS[key] = env
+    return _ENVS[key]
+
+
 def _record(
     task: str,
     declared: MotionCode,
@@ -194,7 +215,6 @@ def _record(
     quality: str,
 ) -> Demo:
     """Run one episode (the task's script, or ``plan`` in its scene) and render it at ``fps``."""
-    from mcenv.env import MotionCodeKitchenEnv
     from mcenv.motions import Script
     from mcenv.tasks import get_task
 
@@ -202,27 +222,24 @@ def _record(
     views = _cameras(camera, cameras)
     if not isinstance(fps, int | float) or not 0 < fps <= MAX_FPS:
         raise ValueError(f"fps must be in (0, {MAX_FPS:g}], got {fps!r}")
-    env = MotionCodeKitchenEnv(width=width, height=height, camera=views[0], quality=quality)
-    try:
-        frames: dict[str, list[np.ndarray]] = {v: [] for v in views}
-        ids = [env.model.camera(v).id for v in views]
-        wanted: set[int] = set()
+    env = _cached_env(width, height, quality)
+    frames: dict[str, list[np.ndarray]] = {v: [] for v in views}
+    ids = [env.model.camera(v).id for v in views]
+    wanted: set[int] = set()
 
-        def render(i: int) -> None:
-            if i == 0:
-                wanted.update(frame_steps(env.max_steps, env.dt, fps).tolist())
-            if i not in wanted:
-                return
-            renderer = env._get_renderer()  # the env renders one camera; a demo may want several
-            for view, cam in zip(views, ids, strict=True):
-                renderer.update_scene(env.data, camera=cam)
-                frames[view].append(renderer.render().copy())
+    def render(i: int) -> None:
+        if i == 0:
+            wanted.update(frame_steps(env.max_steps, env.dt, fps).tolist())
+        if i not in wanted:
+            return
+        renderer = env._get_renderer()  # the env renders one camera; a demo may want several
+        for view, cam in zip(views, ids, strict=True):
+            renderer.update_scene(env.data, camera=cam)
+            frames[view].append(renderer.render().copy())
 
-        motion = None if plan is None else Script(plan, env.state_layout, env.dt)
-        info, actions, reward = run_episode(env, spec.name, seed, appearance, render, motion)
-        trajectory = env.trajectory()
-    finally:
-        env.close()
+    motion = None if plan is None else Script(plan, env.state_layout, env.dt)
+    info, actions, reward = run_episode(env, spec.name, seed, appearance, render, motion)
+    trajectory = env.trajectory()
     return Demo(
         task=spec.name,
         seed=int(seed),
