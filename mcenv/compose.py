@@ -402,8 +402,9 @@ def candidate_codes() -> list[MotionCode]:
 
 
 def measure_composed(code: MotionCode | str, seeds: int = 3) -> list[MotionCode]:
-    """Run the composed motion for ``code`` over seeds 0..seeds-1; the measured codes."""
-    from mcenv.demos import motion_rng
+    """Run the composed motion for ``code`` over seeds 0..seeds-1 as a demo runs it (the same
+    episode as ``record_composed``, without rendering); the measured codes."""
+    from mcenv.demos import run_episode
     from mcenv.env import MotionCodeKitchenEnv
 
     target = MotionCode.parse(code)
@@ -412,11 +413,7 @@ def measure_composed(code: MotionCode | str, seeds: int = 3) -> list[MotionCode]
         task, motion = compose_motion(target, env.state_layout, env.dt)
         measured = []
         for seed in range(seeds):
-            motion.reset(motion_rng(seed), {"task": task})
-            env.max_steps = motion.steps
-            obs, info = env.reset(seed=seed, options={"task": task})
-            for _ in range(motion.steps):
-                obs, _, _, _, info = env.step(motion.act(obs))
+            info, _, _ = run_episode(env, task, seed, motion=motion)
             measured.append(MotionCode.parse(info["executed_code"]))
     finally:
         env.close()
