@@ -43,6 +43,7 @@ class TrainConfig:
     seed: int = _f(0, "seed for weights, sampling and augmentation")
     workers: int = _f(0, "DataLoader worker processes")
     threads: int = _f(0, "torch CPU threads (0 = torch's default)")
+    cache: bool = _f(True, "keep decoded clips in memory after the first epoch (~2 MB a clip)")
     bf16: bool = _f(False, "bf16 autocast and channels_last_3d on CPU (faster where AMX exists)")
     resume: bool = _f(False, "continue from the run's last checkpoint")
 

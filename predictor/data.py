@@ -444,7 +444,8 @@ class ClipDataset(Dataset):
     the short side to ``size`` and crops the centre; ``train=True`` crops at random from a
     ``TRAIN_SCALE`` larger frame and mirrors half the clips, seeded by (seed, epoch, index).
     Flow without a precomputed file is computed on the sampled frames, through ``flow_cache``
-    when given.
+    when given. ``cache=True`` keeps every decoded clip in memory after its first read (about
+    2 MB per 112 px clip with flow), so later epochs skip decoding (per worker process).
     """
 
     def __init__(
@@ -460,6 +461,7 @@ class ClipDataset(Dataset):
         train: bool = False,
         seed: int = 0,
         layout: FrameLayout | None = None,
+        cache: bool = False,
     ) -> None:
         unknown = sorted(set(streams) - {"rgb", "flow"})
         if unknown or not streams:
@@ -475,6 +477,9 @@ class ClipDataset(Dataset):
         self.frames, self.size, self.fps = frames, size, fps
         self.streams = tuple(streams)
         self.flow_cache = flow_cache
+        self._memory: dict[int, tuple[np.ndarray | None, np.ndarray | None]] | None = (
+            {} if cache else None
+        )
         self.train, self.seed, self.epoch = train, seed, 0
         self.noun_vectors = (
             np.stack([noun_encoder.encode(r.nouns) for r in self.records])
@@ -491,7 +496,12 @@ class ClipDataset(Dataset):
 
     def __getitem__(self, index: int) -> dict[str, torch.Tensor | str]:
         record = self.records[index]
-        rgb, flow = self._load(record)
+        if self._memory is None:
+            rgb, flow = self._load(record)
+        else:
+            if index not in self._memory:
+                self._memory[index] = self._load(record)
+            rgb, flow = self._memory[index]
         rng = np.random.default_rng([self.seed, self.epoch, index]) if self.train else None
         box = _crop_box(rng)
         flip = bool(rng.random() < 0.5) if rng is not None else False

@@ -55,6 +55,7 @@ def load_checkpoint(path: Path, encoder_cache: dict | None = None) -> LoadedMode
         raise RunError(f"{path}: missing weight {missing[0]} ({len(missing)} missing)")
     net.load_state_dict(state["model"])
     net.eval()
+    torch.set_flush_denormal(True)
     encoder = None
     if spec.noun_dim:
         source = state.get("word_vectors") or None

@@ -79,6 +79,7 @@ def train_model(cfg: TrainConfig, use_nouns: bool) -> Path:
     )
     if cfg.threads:
         torch.set_num_threads(cfg.threads)
+    torch.set_flush_denormal(True)  # denormal fp32 gradients made CPU steps ~100x slower
     seed_everything(cfg.seed)
     out_dir = Path(cfg.out) / MODEL_NAMES[use_nouns]
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -102,6 +103,7 @@ def train_model(cfg: TrainConfig, use_nouns: bool) -> Path:
         noun_encoder=encoder,
         train=True,
         seed=cfg.seed,
+        cache=cfg.cache,
     )
     sampler = (
         DistributedSampler(ds, num_replicas=world, rank=rank, seed=cfg.seed) if world > 1 else None
@@ -175,7 +177,7 @@ def train_model(cfg: TrainConfig, use_nouns: bool) -> Path:
             optimizer.zero_grad(set_to_none=True)
             loss.backward()
             optimizer.step()
-            losses.append(float(loss))
+            losses.append(float(loss.detach()))
             bar.set_postfix(loss=f"{np.mean(losses[-20:]):.3f}")
         scheduler.step()
         mean_loss = _mean_across(np.mean(losses) if losses else float("nan"), world)
