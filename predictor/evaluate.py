@@ -15,6 +15,7 @@ from predictor.data import ClipDataset, read_annotations
 from predictor.metrics import (
     code_metrics,
     confusion_matrices,
+    plot_accuracy,
     plot_confusions,
     top_confusions,
     write_table,
@@ -147,6 +148,7 @@ def evaluate(
             extra={k: v for k, v in result.items() if k not in ("table", "n_clips")},
         )
         plot_confusions(confusion_matrices(fused, headline.true), out)
+        plot_accuracy(table, out)
     return result
 
 

@@ -188,3 +188,32 @@ def plot_confusions(
         plt.close(fig)
         paths.append(path)
     return paths
+
+
+def plot_accuracy(table: Table, out: Path, stream: str = "Fused") -> Path:
+    """A bar chart of every row of the table for ``stream``, one group of bars per block."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    blocks = [b for b, streams in table.items() if stream in streams]
+    fig, ax = plt.subplots(figsize=(9, 3.6))
+    width = 0.8 / max(len(blocks), 1)
+    for k, block in enumerate(blocks):
+        values = [table[block][stream][row] for row in ROW_NAMES]
+        ax.bar(np.arange(len(ROW_NAMES)) + k * width, values, width, label=block)
+    ax.set_xticks(
+        np.arange(len(ROW_NAMES)) + width * (len(blocks) - 1) / 2,
+        [r.replace(" trajectory", "").replace("Entire code", "Code") for r in ROW_NAMES],
+        fontsize=8,
+    )
+    ax.set_ylim(0, 100)
+    ax.set_ylabel(f"{stream} accuracy (%)")
+    ax.legend(fontsize=7, loc="lower right")
+    fig.tight_layout()
+    path = Path(out) / "accuracy.png"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path

@@ -13,6 +13,7 @@ from predictor.metrics import (
     code_metrics,
     components_to_bits,
     confusion_matrices,
+    plot_accuracy,
     plot_confusions,
     table_markdown,
     top_confusions,
@@ -80,3 +81,5 @@ def test_table_files_and_pictures(tmp_path):
     )
     assert len(pngs) == 5
     assert all(p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" for p in pngs)
+    bars = plot_accuracy(table, tmp_path)
+    assert bars.name == "accuracy.png" and bars.read_bytes()[:4] == b"\x89PNG"
