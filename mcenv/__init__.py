@@ -42,6 +42,11 @@ _LAZY = {
     "format_evidence": "mcenv.labeller",
     "InvalidTrajectory": "mcenv.labeller",
     "record_demo": "mcenv.demos",
+    "record_composed": "mcenv.demos",
+    "check_labels": "mcenv.demos",
+    "motion_for": "mcenv.motions",
+    "compose_motion": "mcenv.compose",
+    "COMPOSABLE_CODES": "mcenv.compose",
     "score": "mcenv.scoring",
     "Trajectory": "mcenv.trajectory",
 }

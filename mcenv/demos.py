@@ -224,7 +224,6 @@ def _record(
         raise ValueError(f"fps must be in (0, {MAX_FPS:g}], got {fps!r}")
     env = _cached_env(width, height, quality)
     frames: dict[str, list[np.ndarray]] = {v: [] for v in views}
-    ids = [env.model.camera(v).id for v in views]
     wanted: set[int] = set()
 
     def render(i: int) -> None:
@@ -232,10 +231,8 @@ def _record(
             wanted.update(frame_steps(env.max_steps, env.dt, fps).tolist())
         if i not in wanted:
             return
-        renderer = env._get_renderer()  # the env renders one camera; a demo may want several
-        for view, cam in zip(views, ids, strict=True):
-            renderer.update_scene(env.data, camera=cam)
-            frames[view].append(renderer.render().copy())
+        for view in views:
+            frames[view].append(env.render_camera(view))
 
     motion = None if plan is None else Script(plan, env.state_layout, env.dt)
     info, actions, reward = run_episode(env, spec.name, seed, appearance, render, motion)

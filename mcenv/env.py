@@ -161,8 +161,9 @@ class MotionCodeKitchenEnv(gym.Env):
 
     # ----- episode -----------------------------------------------------------------------
 
-    def _choose_task(self, options: dict[str, Any] | None) -> Task:
-        """The task from the options, else the env's default, else drawn from the seed."""
+    def _choose_task(self, options: dict[str, Any] | None) -> tuple[Task, MotionCode]:
+        """(task, target code) from the options, else the env's default, else drawn from the
+        seed. A target code no task declares is performed in a composed motion's scene."""
         options = dict(options or {})
         unknown = set(options) - {"task", "target_code", "appearance"}
         if unknown:
@@ -171,14 +172,25 @@ class MotionCodeKitchenEnv(gym.Env):
             )
         if "task" in options and "target_code" in options:
             raise ValueError("reset options: give either task or target_code, not both")
-        if "task" in options:
-            return get_task(options["task"])
         if "target_code" in options:
-            found = tasks_for_code(options["target_code"])
-            return found[int(self.np_random.integers(len(found)))]
-        if self.default_task is not None:
-            return get_task(self.default_task)
-        return get_task(TASKS[int(self.np_random.integers(len(TASKS)))])
+            target = MotionCode.parse(options["target_code"])
+            try:
+                found = tasks_for_code(target)
+            except NoTaskForCode:
+                from mcenv.compose import NotComposable, compose_plan
+
+                try:
+                    return get_task(compose_plan(target)[0]), target
+                except NotComposable as err:
+                    raise NoTaskForCode(f"no task declares {target} and {err}") from err
+            return found[int(self.np_random.integers(len(found)))], target
+        if "task" in options:
+            task = get_task(options["task"])
+        elif self.default_task is not None:
+            task = get_task(self.default_task)
+        else:
+            task = get_task(TASKS[int(self.np_random.integers(len(TASKS)))])
+        return task, task.code
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
@@ -186,11 +198,12 @@ class MotionCodeKitchenEnv(gym.Env):
         """Start an episode: the task's start pose, the tool already held when it uses one.
 
         ``options`` may hold ``task`` (a name) or ``target_code`` (a task declaring that code is
-        drawn), and ``appearance``: ``"train"`` (default) or ``"heldout"``, colours, lighting and
-        camera poses from ranges disjoint from train's (``scene.APPEARANCES``).
+        drawn; for a code no task declares, the scene of a composed motion that performs it,
+        ``mcenv.compose``), and ``appearance``: ``"train"`` (default) or ``"heldout"``, colours,
+        lighting and camera poses from ranges disjoint from train's (``scene.APPEARANCES``).
         """
         super().reset(seed=seed)
-        task = self._choose_task(options)
+        task, self.target = self._choose_task(options)
         appearance = (options or {}).get("appearance", "train")
         _check_choice("appearance", appearance, scene.APPEARANCES)
         self.task = task
@@ -230,9 +243,9 @@ class MotionCodeKitchenEnv(gym.Env):
             return 0.0
         executed, evidence = labeller.measure_code(self.trajectory())
         info["executed_code"] = str(executed)
-        info["code_hamming"] = int(self.task.code.hamming(executed))
+        info["code_hamming"] = int(self.target.hamming(executed))
         info["evidence"] = evidence
-        return float(labeller.code_reward(self.task.code, executed))
+        return float(labeller.code_reward(self.target, executed))
 
     def _load_labeller(self) -> Any:
         """mcenv.labeller once it exists (it is written separately); None until then."""
@@ -278,7 +291,7 @@ class MotionCodeKitchenEnv(gym.Env):
         assert self.task is not None
         obs = {
             "state": self._state(),
-            "target_code": np.array(self.task.code.bits, dtype=np.int8),
+            "target_code": np.array(self.target.bits, dtype=np.int8),
         }
         if self.obs_mode == "rgb":
             obs["image"] = self._render_rgb()
@@ -289,7 +302,7 @@ class MotionCodeKitchenEnv(gym.Env):
         return {
             "task": self.task.name,
             "nouns": self.task.nouns,
-            "target_code": str(self.task.code),
+            "target_code": str(self.target),
             "active": self.task.active,
             "passive": self.task.passive,
         }
@@ -316,6 +329,16 @@ class MotionCodeKitchenEnv(gym.Env):
         renderer = self._get_renderer()
         renderer.update_scene(self.data, camera=self._camera_id)
         return renderer.render()
+
+    def render_camera(self, camera: str) -> np.ndarray:
+        """uint8 HxWx3 from any named camera (``ego``, ``third``, ``top``) of the current state,
+        so one episode can be recorded from several views."""
+        if self.task is None:
+            raise RuntimeError("call reset() before render_camera()")
+        _check_choice("camera", camera, scene.CAMERA_NAMES)
+        renderer = self._get_renderer()
+        renderer.update_scene(self.data, camera=self.model.camera(camera).id)
+        return renderer.render().copy()
 
     def render(self) -> np.ndarray | None:
         """The camera image: uint8 HxWx3 for ``rgb_array``, float32 metres for ``depth_array``."""

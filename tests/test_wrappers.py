@@ -64,3 +64,13 @@ def test_contact_sheet_has_one_row_per_code(tmp_path):
     out = contact_sheet(tmp_path, tmp_path / "sheet.png", frames_per_clip=3)
     sheet, _ = read_video(out)
     assert sheet.shape[1] == 2 * (32 + 14) and sheet.shape[2] == 3 * 32
+
+
+def test_a_target_no_task_declares_is_set_up_in_a_composed_scene():
+    env = gym.make("MotionCodeKitchen-v0", max_steps=2)
+    obs, info = env.reset(seed=0, options={"target_code": "000-0-11-00-0"})
+    assert info["target_code"] == "000-0-11-00-0" and info["task"] == "pour"
+    assert MotionCode.parse(obs["target_code"]) == MotionCode.parse("000-0-11-00-0")
+    with pytest.raises(ValueError, match="101-1-01-00-1"):
+        env.reset(seed=0, options={"target_code": "101-1-01-00-1"})
+    env.close()
