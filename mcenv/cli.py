@@ -10,19 +10,9 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from mcenv.taxonomy import InvalidMotionCode, MotionCode
+from mcenv.commandline import OneLineParser, run_command
+from mcenv.taxonomy import MotionCode
 from mcenv.verbs import VERB_TABLE, rows_for
-
-
-class UsageError(Exception):
-    """A user error: printed as one line, exit status 2."""
-
-
-class _Parser(argparse.ArgumentParser):
-    """argparse that reports a usage error as one line instead of a usage block."""
-
-    def error(self, message: str) -> None:  # type: ignore[override]
-        raise UsageError(f"{self.prog}: {message}")
 
 
 def _cmd_codes(args: argparse.Namespace) -> int:
@@ -234,8 +224,8 @@ def _cmd_compose(args: argparse.Namespace) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     """The command's parser; each subcommand sets ``func``."""
-    p = _Parser(prog="mcenv", description=__doc__.splitlines()[0])
-    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    p = OneLineParser(prog="mcenv", description=__doc__.splitlines()[0])
+    sub = p.add_subparsers(dest="command", required=True, parser_class=OneLineParser)
     s = sub.add_parser("codes", help="print the paper's table of motion codes and their motions")
     s.set_defaults(func=_cmd_codes)
     s = sub.add_parser("main", help="the whole loop on a small default: generate, train, score")
@@ -329,14 +319,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command; return its exit status."""
-    try:
-        args = build_parser().parse_args(argv)
-        return int(args.func(args) or 0)
-    except (UsageError, InvalidMotionCode, FileNotFoundError, ValueError) as err:
-        print(
-            f"mcenv: error: {err}" if not isinstance(err, UsageError) else str(err), file=sys.stderr
-        )
-        return 2
+    return run_command("mcenv", build_parser, argv)
 
 
 if __name__ == "__main__":

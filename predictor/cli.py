@@ -4,19 +4,10 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 from collections.abc import Sequence
 
+from mcenv.commandline import OneLineParser, UsageError, run_command
 from predictor.config import TrainConfig, add_dataclass_args, from_namespace
-
-
-class UsageError(Exception):
-    """A user error: printed as one line, exit status 2."""
-
-
-class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> None:  # type: ignore[override]
-        raise UsageError(f"{self.prog}: {message}")
 
 
 def _cmd_train(args: argparse.Namespace) -> int:
@@ -67,8 +58,8 @@ def _cmd_predict(args: argparse.Namespace) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     """The command's parser; each subcommand sets ``func``."""
-    p = _Parser(prog="predictor", description=__doc__.splitlines()[0])
-    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    p = OneLineParser(prog="predictor", description=__doc__.splitlines()[0])
+    sub = p.add_subparsers(dest="command", required=True, parser_class=OneLineParser)
 
     s = sub.add_parser(
         "train",
@@ -99,15 +90,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command; return its exit status."""
-    try:
-        args = build_parser().parse_args(argv)
-        return int(args.func(args) or 0)
-    except UsageError as err:
-        print(str(err), file=sys.stderr)
-        return 2
-    except (FileNotFoundError, ValueError) as err:
-        print(f"predictor: error: {err}", file=sys.stderr)
-        return 2
+    return run_command("predictor", build_parser, argv)
 
 
 if __name__ == "__main__":
