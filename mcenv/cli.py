@@ -54,6 +54,17 @@ def _cmd_generate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_export_minari(args: argparse.Namespace) -> int:
+    from mcenv.minari_export import export_minari
+
+    dataset = export_minari(args.dir, args.name)
+    print(
+        f"wrote Minari dataset {args.name}: {dataset.total_episodes} episodes, "
+        f"{dataset.total_steps} steps ({dataset.spec.data_path})"
+    )
+    return 0
+
+
 def _model_predict_fn(checkpoint: str):
     """(frames, nouns) -> MotionCode from a trained run, for the loop commands."""
     import predictor
@@ -261,6 +272,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="val/test use textures, colours, lighting and camera poses train never sees",
     )
     s.set_defaults(func=_cmd_generate)
+    s = sub.add_parser(
+        "export-minari", help="write a generated dataset's episodes as a Minari dataset"
+    )
+    s.add_argument("dir", help="dataset folder written by 'mcenv generate'")
+    s.add_argument("name", help="Minari dataset id, (namespace/)name-vN, e.g. mcenv/kitchen-v0")
+    s.set_defaults(func=_cmd_export_minari)
     s = sub.add_parser("score", help="score a trained predictor on simulated demos")
     s.add_argument("--checkpoint", required=True, help="run folder from 'predictor train'")
     s.add_argument("--clips", type=int, default=72, help="fresh demos to generate")
