@@ -23,6 +23,9 @@ class MainConfig:
     variant: str = "tiny"
     epochs: int = 8
     batch_size: int = 8
+    lr: float = 1e-3
+    """Higher than the paper's 3e-4: a tiny I3D from scratch in a few epochs (no pretrained
+    backbone to preserve); the paper's recipe stays the ``predictor train`` default."""
 
 
 def _stage(name: str, started: float) -> None:
