@@ -62,6 +62,7 @@ def run_main(cfg: MainConfig) -> Path:
             batch_size=cfg.batch_size,
             frames=cfg.frames,
             size=cfg.size,
+            lr=cfg.lr,
             lr_step=max(1, cfg.epochs // 3),
             freeze_epochs=1,
             resume=True,
