@@ -14,7 +14,7 @@ import dataclasses
 import hashlib
 import json
 import os
-from collections import Counter
+from collections import Counter, deque
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -233,6 +233,12 @@ def _check_same_request(out: Path, cfg: GenerateConfig) -> None:
         _atomic_write_text(req, ident)
 
 
+def _make_dirs(out: Path, cfg: GenerateConfig) -> None:
+    """The dataset's folders, which make_clip writes into."""
+    for sub in ("videos", "trajectories", ROWS_DIR, *(("flow",) if cfg.flow else ())):
+        (out / sub).mkdir(parents=True, exist_ok=True)
+
+
 def _worker(args: tuple[GenerateConfig, ClipPlan]) -> int:
     cfg, plan = args
     make_clip(cfg, plan)
@@ -262,23 +268,88 @@ def run_plans(
                 progress(1)
 
 
+RAY_TASKS_PER_CPU = 2
+"""Ray tasks kept in flight per cluster CPU: enough to keep every worker busy while finished
+clips travel back, few enough that the object store never holds more than a few clips' files."""
+
+
+def _make_clip_files(job: tuple[GenerateConfig, ClipPlan]) -> list[tuple[str, bytes]]:
+    """Make one clip in a scratch folder and return its files (path under the dataset, bytes),
+    the row file last: a Ray worker may run on a machine that cannot see the dataset folder."""
+    import tempfile
+
+    cfg, plan = job
+    with tempfile.TemporaryDirectory(prefix="mcenv-clip-") as scratch:
+        root = Path(scratch)
+        _make_dirs(root, cfg)
+        make_clip(dataclasses.replace(cfg, out=scratch), plan)
+        paths = sorted(p for p in root.rglob("*") if p.is_file())
+        rows = [p for p in paths if p.parent.name == ROWS_DIR]
+        others = [p for p in paths if p.parent.name != ROWS_DIR]
+        return [(p.relative_to(root).as_posix(), p.read_bytes()) for p in others + rows]
+
+
+def _write_clip_files(out: Path, files: Sequence[tuple[str, bytes]]) -> None:
+    """Write a clip's files atomically in order, so its row file (last) marks it done."""
+    for rel, data in files:
+        path = out / rel
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(path.name + ".tmp")
+        tmp.write_bytes(data)
+        os.replace(tmp, path)
+
+
 def _run_ray(
     jobs: Sequence[tuple[GenerateConfig, ClipPlan]], workers: int, progress: Callable[[int], None]
 ) -> None:
+    """Make the clips as Ray tasks; the driver writes their files, so output is the local one's.
+
+    Uses the Ray instance already initialised in this process, else the cluster named by
+    ``RAY_ADDRESS`` (``auto`` for one started with ``ray start`` on this machine), else a new
+    local instance with ``workers`` CPUs; one it starts it shuts down. Every node needs this
+    package installed; none needs to see the dataset folder.
+    """
     try:
         import ray
     except ImportError as err:
         raise DatasetError(
             "--backend ray needs ray: pip install 'motion-code-kitchen[ray]'"
         ) from err
-    if not ray.is_initialized():
-        ray.init(num_cpus=max(workers, 1), include_dashboard=False, log_to_driver=False)
-    task = ray.remote(_worker)
-    pending = [task.remote(j) for j in jobs]
-    while pending:
-        done, pending = ray.wait(pending, num_returns=1)
-        ray.get(done)
-        progress(1)
+    if not jobs:
+        return
+    out = Path(jobs[0][0].out)
+    started = not ray.is_initialized()
+    if started and os.environ.get("RAY_ADDRESS"):
+        ray.init(log_to_driver=False)
+    elif started:
+        ray.init(
+            address="local",
+            num_cpus=max(workers, 1),
+            include_dashboard=False,
+            log_to_driver=False,
+        )
+    try:
+        task = ray.remote(_make_clip_files)
+        cpus = int(ray.cluster_resources().get("CPU", 1))
+        window = max(1, RAY_TASKS_PER_CPU * cpus)
+        queue = deque(jobs)
+        pending: list = []
+        while queue or pending:
+            while queue and len(pending) < window:
+                pending.append(task.remote(queue.popleft()))
+            done, pending = ray.wait(pending, num_returns=1)
+            try:
+                files = ray.get(done[0])
+            except ray.exceptions.RayTaskError as err:
+                cause = getattr(err, "cause", None)
+                if isinstance(cause, Exception):
+                    raise cause from err
+                raise
+            _write_clip_files(out, files)
+            progress(1)
+    finally:
+        if started:
+            ray.shutdown()
 
 
 def generate(
@@ -290,8 +361,7 @@ def generate(
     from mcenv.tasks import TASKS
 
     out = Path(cfg.out)
-    for sub in ("videos", "trajectories", ROWS_DIR, *(("flow",) if cfg.flow else ())):
-        (out / sub).mkdir(parents=True, exist_ok=True)
+    _make_dirs(out, cfg)
     plans = plan_clips(cfg, TASKS)
     _check_same_request(out, cfg)
     todo = [p for p in plans if not _done(out, p, cfg)]
