@@ -101,6 +101,8 @@ def plan_clips(cfg: GenerateConfig, all_tasks: Sequence[str]) -> list[ClipPlan]:
         raise DatasetError(f"unknown task(s) {unknown}; known: {', '.join(all_tasks)}")
     if cfg.clips < 1:
         raise DatasetError(f"--clips must be at least 1, got {cfg.clips}")
+    if cfg.size < 16 or cfg.size % 2:
+        raise DatasetError(f"--size must be even and at least 16 (mp4 frames), got {cfg.size}")
     plans = []
     order: list[int] = []
     for i in range(cfg.clips):
