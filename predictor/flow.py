@@ -21,7 +21,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from predictor.video import VideoError
+from predictor.video import VideoError, read_image
 
 FLOW_BOUND = 20.0
 """Clip at +-20 px: the bound of I3D's flow preprocessing and of EPIC-KITCHENS' flow JPEGs."""
@@ -220,17 +220,6 @@ def read_flow_frames(
         raise ValueError(f"{len(u_paths)} u flow frames but {len(v_paths)} v flow frames")
     if not u_paths:
         raise ValueError("no flow frames to read")
-    us = np.stack([_read_gray(p) for p in u_paths])
-    vs = np.stack([_read_gray(p) for p in v_paths])
+    us = np.stack([read_image(p, "flow frame", cv2.IMREAD_GRAYSCALE) for p in u_paths])
+    vs = np.stack([read_image(p, "flow frame", cv2.IMREAD_GRAYSCALE) for p in v_paths])
     return dequantise_flow(us, vs)
-
-
-def _read_gray(path: str | os.PathLike) -> np.ndarray:
-    """One grayscale image, or VideoError naming the file."""
-    path = Path(path)
-    if not path.is_file():
-        raise VideoError(f"flow frame {path}: file not found")
-    image = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
-    if image is None:
-        raise VideoError(f"flow frame {path}: unreadable image")
-    return image

@@ -68,6 +68,17 @@ def read_video(path: str | os.PathLike, min_frames: int = 1) -> tuple[np.ndarray
     return np.stack(frames), fps
 
 
+def read_image(path: str | os.PathLike, what: str, flags: int) -> np.ndarray:
+    """One image file through ``cv2.imread(path, flags)``, or VideoError naming the file."""
+    path = Path(path)
+    if not path.is_file():
+        raise VideoError(f"{what} {path}: file not found")
+    image = cv2.imread(str(path), flags)
+    if image is None:
+        raise VideoError(f"{what} {path}: unreadable image")
+    return image
+
+
 def read_frames(paths: Sequence[str | os.PathLike]) -> np.ndarray:
     """Read image files (EPIC's ``frame_%010d.jpg``) into uint8 RGB frames (T, H, W, 3)."""
     if not paths:
@@ -75,11 +86,7 @@ def read_frames(paths: Sequence[str | os.PathLike]) -> np.ndarray:
     frames = []
     for p in paths:
         path = Path(p)
-        if not path.is_file():
-            raise VideoError(f"frame {path}: file not found")
-        image = cv2.imread(str(path), cv2.IMREAD_COLOR)
-        if image is None:
-            raise VideoError(f"frame {path}: unreadable image")
+        image = read_image(path, "frame", cv2.IMREAD_COLOR)
         if frames and image.shape != frames[0].shape:
             raise VideoError(
                 f"frame {path}: size {image.shape[:2]} differs from {frames[0].shape[:2]}"
