@@ -14,14 +14,14 @@ class MainConfig:
     """Sizes of the end-to-end run (the defaults fit in about half an hour on 2 CPU cores)."""
 
     out: str = "out/main"
-    clips: int = 360
-    score_clips: int = 72
+    clips: int = 1000
+    score_clips: int = 111
     seed: int = 0
     workers: int = 2
     size: int = 64
     frames: int = 8
     variant: str = "tiny"
-    epochs: int = 8
+    epochs: int = 12
     batch_size: int = 8
     lr: float = 1e-3
     """Higher than the paper's 3e-4: a tiny I3D from scratch in a few epochs (no pretrained
