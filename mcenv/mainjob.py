@@ -11,7 +11,7 @@ from pathlib import Path
 
 @dataclass
 class MainConfig:
-    """Sizes of the end-to-end run (the defaults fit in about half an hour on 2 CPU cores)."""
+    """Sizes of the end-to-end run (the defaults took 11 minutes on 2 CPU cores; budget 30)."""
 
     out: str = "out/main"
     clips: int = 1000
