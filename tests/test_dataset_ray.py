@@ -76,7 +76,7 @@ def test_ray_backend_resumes_a_partial_dataset(both, tmp_path):
 
 
 def test_a_workers_error_reaches_the_caller_as_itself(local_ray, tmp_path):
-    odd = GenerateConfig(out=str(tmp_path), clips=1, size=33, tasks=("press",))
-    with pytest.raises(ValueError, match="even frame sizes"):
-        generate(odd, backend="ray", show_progress=False)
+    bad = GenerateConfig(out=str(tmp_path), clips=1, size=32, cameras=("side",), tasks=("press",))
+    with pytest.raises(ValueError, match="camera must be one of"):
+        generate(bad, backend="ray", show_progress=False)
     assert not list((tmp_path / "rows").glob("*.json"))
