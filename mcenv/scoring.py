@@ -15,7 +15,12 @@ from pathlib import Path
 import numpy as np
 
 from mcenv.taxonomy import MotionCode
-from predictor.metrics import code_metrics, confusion_matrices, top_confusions
+from predictor.metrics import (
+    code_metrics,
+    confusion_matrices,
+    per_task_accuracy,
+    top_confusions,
+)
 
 PredictFn = Callable[[np.ndarray, Sequence[str]], MotionCode]
 """A predictor: uint8 RGB frames (T, H, W, 3) at the demo's fps and the object nouns -> code."""
@@ -74,14 +79,7 @@ def _summarise(clips: list[ScoredClip]) -> ScoreResult:
     result = ScoreResult(clips)
     pred, true = result.arrays()
     result.metrics = code_metrics(pred, true)
-    for task in sorted({c.task for c in clips}):
-        idx = [i for i, c in enumerate(clips) if c.task == task]
-        m = code_metrics(pred[idx], true[idx])
-        result.per_task[task] = {
-            "clips": len(idx),
-            "entire_code": m["Entire code"],
-            "within_one_bit": m["Entire code with 1 bit off"],
-        }
+    result.per_task = per_task_accuracy([c.task for c in clips], pred, true)
     result.confusions = top_confusions(pred, true)
     return result
 

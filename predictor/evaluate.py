@@ -15,6 +15,7 @@ from predictor.data import ClipDataset, read_annotations
 from predictor.metrics import (
     code_metrics,
     confusion_matrices,
+    per_task_accuracy,
     plot_accuracy,
     plot_confusions,
     top_confusions,
@@ -128,7 +129,7 @@ def evaluate(
         if NOUNS_ONLY in p.by_stream:
             table["Nouns only"] = {"Fused": code_metrics(p.by_stream[NOUNS_ONLY], p.true)}
     fused = headline.by_stream["fused"]
-    per_task = _per_task(records, fused, headline.true)
+    per_task = per_task_accuracy([r.task or "" for r in records], fused, headline.true)
     result = {
         "n_clips": len(records),
         "split": split,
@@ -150,20 +151,3 @@ def evaluate(
         plot_confusions(confusion_matrices(fused, headline.true), out)
         plot_accuracy(table, out)
     return result
-
-
-def _per_task(records: Sequence, pred: np.ndarray, true: np.ndarray) -> dict[str, dict]:
-    """Whole-code and within-one-bit accuracy per task (generated data carries a task column)."""
-    tasks = [getattr(r, "task", "") or "" for r in records]
-    out = {}
-    for task in sorted(set(tasks)):
-        if not task:
-            continue
-        idx = [i for i, t in enumerate(tasks) if t == task]
-        m = code_metrics(pred[idx], true[idx])
-        out[task] = {
-            "clips": len(idx),
-            "entire_code": m["Entire code"],
-            "within_one_bit": m["Entire code with 1 bit off"],
-        }
-    return out

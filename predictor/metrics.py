@@ -65,6 +65,23 @@ def code_metrics(pred: np.ndarray, true: np.ndarray) -> dict[str, float]:
     return out
 
 
+def per_task_accuracy(
+    tasks: Sequence[str], pred: np.ndarray, true: np.ndarray
+) -> dict[str, dict[str, float]]:
+    """Clips, whole-code and within-one-bit accuracy (%) per task name; empty names skipped."""
+    pred, true = np.asarray(pred), np.asarray(true)
+    out = {}
+    for task in sorted({t for t in tasks if t}):
+        idx = [i for i, t in enumerate(tasks) if t == task]
+        m = code_metrics(pred[idx], true[idx])
+        out[task] = {
+            "clips": len(idx),
+            "entire_code": m[ROW_NAMES[0]],
+            "within_one_bit": m[ROW_NAMES[1]],
+        }
+    return out
+
+
 def confusion_matrices(pred: np.ndarray, true: np.ndarray) -> dict[str, np.ndarray]:
     """Per component, counts[true class, predicted class]."""
     pred = np.asarray(pred, dtype=np.int64)
