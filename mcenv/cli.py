@@ -196,13 +196,30 @@ def _cmd_demo(args: argparse.Namespace) -> int:
         camera=args.camera,
         fps=args.fps,
         appearance=args.appearance,
+        variant=args.variant,
     )
     path = write_video(args.out, demo.video, demo.fps)
     verdict = "agree" if demo.agrees else "DISAGREE"
-    print(f"task {demo.task}  seed {demo.seed}  nouns {', '.join(demo.nouns)}")
+    print(
+        f"task {demo.task}  seed {demo.seed}  objects {demo.objects} (variant {demo.variant})  "
+        f"nouns {', '.join(demo.nouns)}"
+    )
     print(f"declared {demo.declared}  measured {demo.measured}  ({verdict})")
     print(format_evidence(demo.evidence))
     print(f"wrote {path} ({len(demo.video)} frames at {demo.fps:g} fps, {args.camera})")
+    return 0
+
+
+def _cmd_tasks(args: argparse.Namespace) -> int:
+    from mcenv.tasks import TASKS, task_variants
+
+    print(f"{'task':<16} {'verb':<9} {'code':<14} variants (objects: active>passive)")
+    for name in TASKS:
+        variants = task_variants(name)
+        used = ", ".join(f"{v.variant}: {v.objects}" for v in variants)
+        print(f"{name:<16} {variants[0].verb:<9} {str(variants[0].code):<14} {used}")
+    total = sum(len(task_variants(t)) for t in TASKS)
+    print(f"{len(TASKS)} tasks, {total} object sets")
     return 0
 
 
@@ -305,7 +322,12 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--size", type=int, default=112, help="frame side in pixels (even)")
     s.add_argument("--fps", type=float, default=6.0, help="frames per second")
     s.add_argument("--appearance", choices=("train", "heldout"), default="train")
+    s.add_argument(
+        "--variant", type=int, default=None, help="which objects (mcenv tasks; default: by seed)"
+    )
     s.set_defaults(func=_cmd_demo)
+    s = sub.add_parser("tasks", help="list the tasks, their codes and their object variants")
+    s.set_defaults(func=_cmd_tasks)
     s = sub.add_parser("check-labels", help="measured vs declared code for every task and seed")
     s.add_argument("--seeds", type=int, default=25, help="episodes per task (seeds 0..N-1)")
     s.add_argument("--tasks", default="", help="comma-separated task names (default: all)")

@@ -23,7 +23,7 @@ import numpy as np
 
 from mcenv.taxonomy import COMPONENTS, MotionCode
 
-GENERATOR_VERSION = "1"
+GENERATOR_VERSION = "2"
 """Bumped whenever the same arguments would give different bytes."""
 
 EPIC_COLUMNS: tuple[str, ...] = (
@@ -34,9 +34,10 @@ EPIC_COLUMNS: tuple[str, ...] = (
 """The EPIC-KITCHENS-100 annotation columns, as EPIC names them."""
 
 EXTRA_COLUMNS: tuple[str, ...] = (
-    "motion_code", *COMPONENTS, "task", "seed", "camera", "split", "declared_code",
+    "motion_code", *COMPONENTS, "task", "objects", "seed", "camera", "split", "declared_code",
 )  # fmt: skip
 """``motion_code`` is the code the labeller measured from the episode's physics (the label);
+``objects`` the task variant's active and passive objects (``"whisk>bowl"``), drawn per seed;
 ``declared_code`` is what the scripted motion set out to do (the two differ only on a bug,
 which ``mcenv check-labels`` exists to catch; the card counts such clips)."""
 MANIFEST_COLUMNS = EPIC_COLUMNS + EXTRA_COLUMNS
@@ -133,10 +134,11 @@ def _atomic_write_text(path: Path, text: str) -> None:
 
 def vocabularies(all_tasks: Sequence[str]) -> tuple[list[str], list[str]]:
     """(verbs, nouns): sorted class lists, so verb_class / noun_class are stable indices."""
-    from mcenv.tasks import get_task
+    from mcenv.tasks import task_variants
 
-    verbs = sorted({get_task(t).verb for t in all_tasks})
-    nouns = sorted({n for t in all_tasks for n in get_task(t).nouns})
+    variants = [v for t in all_tasks for v in task_variants(t)]
+    verbs = sorted({v.verb for v in variants})
+    nouns = sorted({n for v in variants for n in v.nouns})
     return verbs, nouns
 
 
@@ -163,7 +165,7 @@ def make_clip(cfg: GenerateConfig, plan: ClipPlan) -> list[dict]:
         seed=str(plan.seed),
     )
     demo.trajectory.save(out / "trajectories" / f"{plan.uid}.npz")
-    task = get_task(plan.task)
+    task = get_task(plan.task, demo.variant)
     verbs, nouns = vocabularies(TASKS)
     rows = []
     for camera in cfg.cameras:
@@ -196,6 +198,7 @@ def make_clip(cfg: GenerateConfig, plan: ClipPlan) -> list[dict]:
                 "declared_code": str(demo.declared),
                 **dict(zip(COMPONENTS, code.components, strict=True)),
                 "task": plan.task,
+                "objects": task.objects,
                 "seed": plan.seed,
                 "camera": camera,
                 "split": plan.split,
@@ -401,6 +404,13 @@ def _write_card(
         "rows": len(rows),
         "splits": dict(sorted(Counter(p.split for p in plans).items())),
         "tasks": dict(sorted(Counter(p.task for p in plans).items())),
+        "objects": dict(
+            sorted(
+                Counter(
+                    f"{r['task']} {r['objects']}" for r in rows if r["camera"] == cfg.cameras[0]
+                ).items()
+            )
+        ),
         "declared_differs": sum(
             r["motion_code"] != r["declared_code"] for r in rows if r["camera"] == cfg.cameras[0]
         ),

@@ -48,6 +48,8 @@ class Demo:
     actions: np.ndarray
     reward: float
     appearance: str = "train"
+    variant: int = 0
+    objects: str = ""
 
     @property
     def video(self) -> np.ndarray:
@@ -79,10 +81,13 @@ def run_episode(
     on_step: Callable[[int], None] | None = None,
     motion: Any = None,
     min_seconds: float = MIN_SECONDS,
+    variant: int | None = None,
 ) -> tuple[dict[str, Any], np.ndarray, float]:
-    """Play ``task``'s scripted motion (or ``motion``, e.g. a composed one, in ``task``'s
-    scene) for one episode of ``env`` (the unwrapped kitchen env).
+    """Play ``task``'s scripted motion (or ``motion``, e.g. a composed one, in the default
+    objects of ``task``'s scene) for one episode of ``env`` (the unwrapped kitchen env).
 
+    ``variant`` picks the task's objects (``mcenv.tasks.task_variants``); ``None`` lets the env
+    draw them from the seed.
     The episode lasts exactly the motion's steps, at least ``min_seconds`` (the env truncates
     then, and measures the code);
     ``on_step(i)`` is called after reset (i = 0) and after each step i. Returns the final info
@@ -92,12 +97,17 @@ def run_episode(
     from mcenv.motions import motion_for
 
     seed = _check_seed(seed)
+    options: dict[str, Any] = {"task": task, "appearance": appearance}
+    if motion is not None:
+        options["variant"] = 0
+    elif variant is not None:
+        options["variant"] = variant
     if motion is None:
         motion = motion_for(task, env.state_layout, env.dt)
+    obs, info = env.reset(seed=seed, options=options)
     min_steps = int(np.ceil(min_seconds / env.dt - 1e-9))
-    motion.reset(motion_rng(seed), {"task": task, "min_steps": min_steps})
+    motion.reset(motion_rng(seed), {**info, "min_steps": min_steps})
     env.max_steps = motion.steps
-    obs, info = env.reset(seed=seed, options={"task": task, "appearance": appearance})
     if on_step is not None:
         on_step(0)
     actions = np.zeros((motion.steps, 7))
@@ -140,18 +150,32 @@ def record_demo(
     fps: float = 6.0,
     appearance: str = "train",
     quality: str = "fast",
+    variant: int | None = None,
 ) -> Demo:
     """Run ``task``'s scripted motion with episode seed ``seed`` and render it at ``fps``.
 
     ``cameras`` (e.g. ``("ego", "third")``) renders several views of the same episode; without
     it, ``camera`` alone. ``appearance`` ``"heldout"`` draws colours, lighting and camera poses
-    from ranges the ``"train"`` pool never uses. The same arguments give identical frames.
+    from ranges the ``"train"`` pool never uses. ``variant`` picks the task's objects
+    (``mcenv.tasks.task_variants``; ``None``: drawn from the seed). The same arguments give
+    identical frames.
     """
     from mcenv.tasks import get_task
 
-    spec = get_task(task)
+    spec = get_task(task, 0 if variant is None else variant)
     return _record(
-        spec.name, spec.code, None, seed, width, height, camera, cameras, fps, appearance, quality
+        spec.name,
+        spec.code,
+        None,
+        seed,
+        width,
+        height,
+        camera,
+        cameras,
+        fps,
+        appearance,
+        quality,
+        variant,
     )
 
 
@@ -174,7 +198,7 @@ def record_composed(
     target = MotionCode.parse(code)
     task, plan = compose_plan(target)
     demo = _record(
-        task, target, plan, seed, width, height, camera, cameras, fps, appearance, quality
+        task, target, plan, seed, width, height, camera, cameras, fps, appearance, quality, 0
     )
     demo.reward = code_reward(target, demo.measured)
     return demo
@@ -213,12 +237,12 @@ def _record(
     fps: float,
     appearance: str,
     quality: str,
+    variant: int | None,
 ) -> Demo:
     """Run one episode (the task's script, or ``plan`` in its scene) and render it at ``fps``."""
     from mcenv.motions import Script
     from mcenv.tasks import get_task
 
-    spec = get_task(task)
     views = _cameras(camera, cameras)
     if not isinstance(fps, int | float) or not 0 < fps <= MAX_FPS:
         raise ValueError(f"fps must be in (0, {MAX_FPS:g}], got {fps!r}")
@@ -235,7 +259,10 @@ def _record(
             frames[view].append(env.render_camera(view))
 
     motion = None if plan is None else Script(plan, env.state_layout, env.dt)
-    info, actions, reward = run_episode(env, spec.name, seed, appearance, render, motion)
+    info, actions, reward = run_episode(
+        env, task, seed, appearance, render, motion, variant=variant
+    )
+    spec = get_task(task, info["variant"])
     trajectory = env.trajectory()
     return Demo(
         task=spec.name,
@@ -250,6 +277,8 @@ def _record(
         actions=actions,
         reward=reward,
         appearance=appearance,
+        variant=spec.variant,
+        objects=spec.objects,
     )
 
 
@@ -265,17 +294,19 @@ class TaskAgreement:
     episodes: int = 0
     agree: dict[str, int] = field(default_factory=lambda: dict.fromkeys(COMPONENTS, 0))
     whole: int = 0
-    misses: list[tuple[int, MotionCode]] = field(default_factory=list)
+    misses: list[tuple[int, MotionCode, str]] = field(default_factory=list)
+    objects: dict[str, int] = field(default_factory=dict)
 
-    def add(self, seed: int, measured: MotionCode) -> None:
-        """Count one episode."""
+    def add(self, seed: int, measured: MotionCode, objects: str = "") -> None:
+        """Count one episode, done with ``objects`` (the task variant's, ``"whisk>bowl"``)."""
         self.episodes += 1
+        self.objects[objects] = self.objects.get(objects, 0) + 1
         for name, a, b in zip(COMPONENTS, self.declared.parts, measured.parts, strict=True):
             self.agree[name] += int(a == b)
         if measured == self.declared:
             self.whole += 1
         else:
-            self.misses.append((seed, measured))
+            self.misses.append((seed, measured, objects))
 
 
 @dataclass
@@ -305,7 +336,10 @@ def check_labels(
     appearance: str = "train",
     progress: bool = False,
 ) -> CheckTable:
-    """Run every task (or ``tasks``) over seeds 0..seeds-1 without rendering; tabulate agreement."""
+    """Run every task (or ``tasks``) over seeds 0..seeds-1 without rendering; tabulate agreement.
+
+    Each episode's objects (the task variant) are drawn by the env from its seed, as in the
+    generated data; the table counts the episodes per variant."""
     from tqdm import tqdm
 
     from mcenv.env import MotionCodeKitchenEnv
@@ -325,7 +359,8 @@ def check_labels(
                 current = TaskAgreement(task, get_task(task).code)
                 rows.append(current)
             info, _, _ = run_episode(env, task, seed, appearance)
-            current.add(seed, MotionCode.parse(info["executed_code"]))
+            objects = get_task(task, info["variant"]).objects
+            current.add(seed, MotionCode.parse(info["executed_code"]), objects)
     finally:
         env.close()
     return CheckTable(seeds, rows)
@@ -338,22 +373,29 @@ def format_check_table(table: CheckTable) -> str:
     head = f"{'task':<16} {'declared':<14} {'n':>4} " + " ".join(
         f"{short[c]:>6}" for c in COMPONENTS
     )
-    lines = [head + f" {'code':>6}", "-" * (len(head) + 7)]
+    lines = [head + f" {'code':>6}  objects (episodes)", "-" * (len(head) + 27)]
     for r in table.rows:
         cells = " ".join(f"{100.0 * r.agree[c] / r.episodes:>5.1f}%" for c in COMPONENTS)
         whole = 100.0 * r.whole / r.episodes
-        lines.append(f"{r.task:<16} {str(r.declared):<14} {r.episodes:>4} {cells} {whole:>5.1f}%")
+        used = ", ".join(f"{o} {n}" for o, n in sorted(r.objects.items()))
+        lines.append(
+            f"{r.task:<16} {str(r.declared):<14} {r.episodes:>4} {cells} {whole:>5.1f}%  {used}"
+        )
     total = table.episodes
     per = " ".join(
         f"{100.0 * sum(r.agree[c] for r in table.rows) / total:>5.1f}%" for c in COMPONENTS
     )
     whole = 100.0 * (total - table.disagreements) / total
-    lines.append("-" * (len(head) + 7))
-    lines.append(f"{'all':<16} {'':<14} {total:>4} {per} {whole:>5.1f}%")
-    misses = [(r.task, s, m) for r in table.rows for s, m in r.misses]
+    sets = sum(len(r.objects) for r in table.rows)
+    lines.append("-" * (len(head) + 27))
+    lines.append(f"{'all':<16} {'':<14} {total:>4} {per} {whole:>5.1f}%  {sets} object sets")
+    misses = [(r.task, s, m, o) for r in table.rows for s, m, o in r.misses]
     if misses:
         lines.append(f"{len(misses)} episode(s) disagree:")
-        lines += [f"  {t} seed {s}: measured {m}" for t, s, m in misses]
+        lines += [
+            f"  {t} seed {s}" + (f" ({o})" if o else "") + f": measured {m}"
+            for t, s, m, o in misses
+        ]
     titles = ", ".join(f"{short[c]} = {COMPONENT_TITLES[c]}" for c in COMPONENTS)
     lines.append(f"({titles}; code = whole code)")
     return "\n".join(lines)

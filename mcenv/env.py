@@ -38,7 +38,14 @@ from gymnasium import spaces  # noqa: E402
 
 from mcenv import scene  # noqa: E402
 from mcenv.physics import KitchenSim  # noqa: E402
-from mcenv.tasks import TASKS, NoTaskForCode, Task, get_task, tasks_for_code  # noqa: E402
+from mcenv.tasks import (  # noqa: E402
+    TASKS,
+    NoTaskForCode,
+    Task,
+    get_task,
+    task_variants,
+    tasks_for_code,
+)
 from mcenv.taxonomy import MotionCode  # noqa: E402
 from mcenv.trajectory import Trajectory, TrajectoryRecorder  # noqa: E402
 
@@ -163,12 +170,14 @@ class MotionCodeKitchenEnv(gym.Env):
 
     def _choose_task(self, options: dict[str, Any] | None) -> tuple[Task, MotionCode]:
         """(task, target code) from the options, else the env's default, else drawn from the
-        seed. A target code no task declares is performed in a composed motion's scene."""
+        seed; then the task's variant (its objects) from the options, else drawn from the seed.
+        A target code no task declares is performed in a composed motion's scene."""
         options = dict(options or {})
-        unknown = set(options) - {"task", "target_code", "appearance"}
+        unknown = set(options) - {"task", "variant", "target_code", "appearance"}
         if unknown:
             raise ValueError(
-                f"reset options: unknown keys {sorted(unknown)}; use task, target_code, appearance"
+                f"reset options: unknown keys {sorted(unknown)}; "
+                "use task, variant, target_code, appearance"
             )
         if "task" in options and "target_code" in options:
             raise ValueError("reset options: give either task or target_code, not both")
@@ -183,13 +192,19 @@ class MotionCodeKitchenEnv(gym.Env):
                     return get_task(compose_plan(target)[0]), target
                 except NotComposable as err:
                     raise NoTaskForCode(f"no task declares {target} and {err}") from err
-            return found[int(self.np_random.integers(len(found)))], target
-        if "task" in options:
-            task = get_task(options["task"])
+            name = found[int(self.np_random.integers(len(found)))].name
+        elif "task" in options:
+            name = get_task(options["task"]).name
         elif self.default_task is not None:
-            task = get_task(self.default_task)
+            name = self.default_task
         else:
-            task = get_task(TASKS[int(self.np_random.integers(len(TASKS)))])
+            name = TASKS[int(self.np_random.integers(len(TASKS)))]
+        if "variant" in options:
+            task = get_task(name, options["variant"])
+        else:
+            variants = task_variants(name)
+            pick = int(self.np_random.integers(len(variants))) if len(variants) > 1 else 0
+            task = variants[pick]
         return task, task.code
 
     def reset(
@@ -199,8 +214,10 @@ class MotionCodeKitchenEnv(gym.Env):
 
         ``options`` may hold ``task`` (a name) or ``target_code`` (a task declaring that code is
         drawn; for a code no task declares, the scene of a composed motion that performs it,
-        ``mcenv.compose``), and ``appearance``: ``"train"`` (default) or ``"heldout"``, colours,
-        lighting and camera poses from ranges disjoint from train's (``scene.APPEARANCES``).
+        ``mcenv.compose``), ``variant`` (which of the task's compatible object sets,
+        ``mcenv.tasks.task_variants``; drawn from the seed when absent), and ``appearance``:
+        ``"train"`` (default) or ``"heldout"``, colours, lighting and camera poses from ranges
+        disjoint from train's (``scene.APPEARANCES``).
         """
         super().reset(seed=seed)
         task, self.target = self._choose_task(options)
@@ -259,7 +276,8 @@ class MotionCodeKitchenEnv(gym.Env):
         """The episode so far, one sample per control step (and one at reset)."""
         if self._recorder is None or self.task is None:
             raise RuntimeError("call reset() before trajectory()")
-        return self._recorder.finish(meta={"task": self.task.name})
+        meta = {"task": self.task.name, "variant": str(self.task.variant)}
+        return self._recorder.finish(meta={**meta, "objects": self.task.objects})
 
     # ----- observation -------------------------------------------------------------------
 
@@ -301,6 +319,7 @@ class MotionCodeKitchenEnv(gym.Env):
         assert self.task is not None
         return {
             "task": self.task.name,
+            "variant": self.task.variant,
             "nouns": self.task.nouns,
             "target_code": str(self.target),
             "active": self.task.active,

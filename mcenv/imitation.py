@@ -38,19 +38,20 @@ class Execution:
         return self.requested == self.measured
 
 
-def choose_task(code: MotionCode, nouns: Sequence[str] = ()) -> tuple[str, bool]:
-    """(task name, composed?): a task that declares ``code``, preferring the one whose nouns
-    share most words with ``nouns``; else the context task of a composed motion."""
+def choose_task(code: MotionCode, nouns: Sequence[str] = ()) -> tuple[str, int | None, bool]:
+    """(task name, variant, composed?): the task variant declaring ``code`` whose nouns share
+    most words with ``nouns`` (variant ``None``, drawn from the seed, when no noun is shared);
+    else the context task of a composed motion."""
     from mcenv.compose import compose_plan
-    from mcenv.tasks import TASKS, get_task
+    from mcenv.tasks import TASKS, task_variants
 
     wanted = {w for n in nouns for w in n.lower().replace(":", " ").split()}
-    declaring = [get_task(t) for t in TASKS if get_task(t).code == code]
+    declaring = [v for t in TASKS for v in task_variants(t) if v.code == code]
     if declaring:
         best = max(declaring, key=lambda t: len(wanted & set(t.nouns)))
-        return best.name, False
+        return best.name, best.variant if wanted & set(best.nouns) else None, False
     task, _ = compose_plan(code)
-    return task, True
+    return task, 0, True
 
 
 def execute_code(
@@ -61,15 +62,18 @@ def execute_code(
     camera: str = "ego",
     fps: float = 6.0,
 ) -> Execution:
-    """Execute a scripted motion for ``code`` and measure what was executed."""
+    """Execute a scripted motion for ``code`` (with the objects ``nouns`` name, where a task
+    variant has them) and measure what was executed."""
     from mcenv.demos import record_composed, record_demo
 
     code = MotionCode.parse(code)
-    task, composed = choose_task(code, nouns)
+    task, variant, composed = choose_task(code, nouns)
     if composed:
         demo = record_composed(code, seed=seed, width=size, height=size, camera=camera, fps=fps)
     else:
-        demo = record_demo(task, seed=seed, width=size, height=size, camera=camera, fps=fps)
+        demo = record_demo(
+            task, seed=seed, width=size, height=size, camera=camera, fps=fps, variant=variant
+        )
     return Execution(code, task, composed, demo.measured, demo.video, demo.fps)
 
 

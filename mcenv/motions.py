@@ -313,10 +313,15 @@ Plan = Callable[[np.random.Generator], list[Segment]]
 
 
 class Script:
-    """A :class:`Motion` that plays the segments a plan draws from the episode's generator."""
+    """A :class:`Motion` that plays the segments a plan draws from the episode's generator.
+
+    With ``plan=None`` (what :func:`motion_for` gives) the plan is the scripted one of the task
+    variant named by the reset ``info`` (``info["task"]``, ``info["variant"]``), so reset the
+    motion with the info the env's ``reset`` returned: the env draws the variant (its objects).
+    """
 
     def __init__(
-        self, plan: Plan, layout: dict[str, slice] | None = None, dt: float = DEFAULT_DT
+        self, plan: Plan | None, layout: dict[str, slice] | None = None, dt: float = DEFAULT_DT
     ) -> None:
         self.plan = plan
         self.layout = layout or default_layout()
@@ -331,7 +336,16 @@ class Script:
     def reset(self, rng: np.random.Generator, info: dict[str, Any]) -> None:
         """Draw the segments; the grip starts as the task starts (closed when holding). With
         ``info["min_steps"]``, a still pause first makes the episode at least that long."""
-        self.segments = self.plan(rng)
+        task = get_task(info["task"], info.get("variant", 0)) if "task" in info else None
+        if self.plan is not None:
+            plan = self.plan
+        elif task is not None:
+            from mcenv.scripts import plan_for
+
+            plan = plan_for(task)
+        else:
+            raise ValueError("a task's script needs the reset info's 'task' (and 'variant')")
+        self.segments = plan(rng)
         self.steps = sum(s.steps for s in self.segments)
         pad = int(info.get("min_steps", 0)) - self.steps
         if pad > 0:
@@ -339,7 +353,6 @@ class Script:
             self.steps += pad
         self._index = self._k = 0
         self._first = None
-        task = get_task(info["task"]) if "task" in info else None
         closed = bool(task and (task.start.held is not None or task.start.closed))
         self._grip = GRIP_CLOSED if closed else GRIP_OPEN
 
@@ -371,10 +384,10 @@ class Script:
 def motion_for(
     task_name: str, layout: dict[str, slice] | None = None, dt: float = DEFAULT_DT
 ) -> Script:
-    """The scripted motion of a registered task (UnknownTask for an unknown name)."""
-    from mcenv.scripts import PLANS
-
-    return Script(PLANS[get_task(task_name).name], layout, dt)
+    """The scripted motion of a registered task (UnknownTask for an unknown name); it plays the
+    plan of the variant the reset info names (``Script.reset``)."""
+    get_task(task_name)
+    return Script(None, layout, dt)
 
 
 __all__ = [

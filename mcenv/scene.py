@@ -77,6 +77,7 @@ PLACE_FLOOR: dict[str, float] = {"sink": 0.006, "drawer": 0.008}
 PLACE_HEIGHT: dict[str, float] = {
     "plate": 0.0045,
     "cup": 0.046,
+    "shaker": 0.041,
     "spoon": 0.012,
     "knife": 0.013,
     "patty": 0.0075,
@@ -221,6 +222,18 @@ def _dough(worldbody: ET.Element) -> None:
     )
     last = 1  # trilinear: pins index the 2x2x2 corner nodes, not the vertex grid
     ET.SubElement(flex, "pin", gridrange=_fmt((0, 0, 0, last, last, 0)))
+
+
+def dough_xml() -> str:
+    """The kitchen's options and materials with the dough alone (its counter contacts are off,
+    its bottom pinned): a model that settles the dough's shape in milliseconds."""
+    root = ET.fromstring(_asset_text("kitchen.xml"))
+    worldbody = root.find("worldbody")
+    assert worldbody is not None
+    for child in list(worldbody):
+        worldbody.remove(child)
+    _dough(worldbody)
+    return ET.tostring(root, encoding="unicode")
 
 
 def compose_xml(dough: bool = False) -> str:

@@ -28,7 +28,7 @@ from mcenv.motions import (
     rotate,
 )
 from mcenv.physics import START_JITTER
-from mcenv.tasks import get_task
+from mcenv.tasks import Task, get_task
 
 
 def _sign(rng: np.random.Generator) -> float:
@@ -84,21 +84,26 @@ def _roll_to_dip(height: float, dip: float) -> float:
     return float(angles[np.argmax(low >= height + dip)])
 
 
-def _rotate(rng: np.random.Generator) -> list[Segment]:
-    """Hold the open hand over the cup and roll it about x until one fingertip taps the cup's
-    top, then roll back and wait: a rotation with one brief touch that leaves the cup still."""
-    height = rng.uniform(0.028, 0.034)
-    angle = _roll_to_dip(height, rng.uniform(0.0018, 0.0026)) * _sign(rng)
+def _rotate(top: float) -> Plan:
+    """Hold the open hand over the passive object (its top ``top`` m above its centre) and roll
+    it about x until one fingertip taps that top, then roll back and wait: a rotation with one
+    brief touch that leaves the object still."""
 
-    def over(v: View) -> np.ndarray:
-        return v["passive_pos"] + (0.0, 0.0, CUP_HALF_HEIGHT + height)
+    def plan(rng: np.random.Generator) -> list[Segment]:
+        height = rng.uniform(0.028, 0.034)
+        angle = _roll_to_dip(height, rng.uniform(0.0018, 0.0026)) * _sign(rng)
 
-    return [
-        Reach(_steps(rng, 8, 12), None, over, speed=0.05),
-        rotate((angle, 0, 0), _steps(rng, 14, 20)),
-        rotate((-angle, 0, 0), _steps(rng, 14, 20)),
-        hold(_steps(rng, 30, 45)),
-    ]
+        def over(v: View) -> np.ndarray:
+            return v["passive_pos"] + (0.0, 0.0, top + height)
+
+        return [
+            Reach(_steps(rng, 8, 12), None, over, speed=0.05),
+            rotate((angle, 0, 0), _steps(rng, 14, 20)),
+            rotate((-angle, 0, 0), _steps(rng, 14, 20)),
+            hold(_steps(rng, 30, 45)),
+        ]
+
+    return plan
 
 
 def _press(rng: np.random.Generator) -> list[Segment]:
@@ -237,16 +242,18 @@ def _pick(
     carry: Callable[[np.random.Generator], list[np.ndarray]],
     lift: tuple[float, float] = (0.1, 0.14),
     drop: float = 0.0,
+    above: float = 0.0,
 ) -> Plan:
-    """Reach down to the passive object's centre, grasp, lift, carry along the legs
-    ``carry(rng)``, lower by the lift less ``drop`` (m; a floor higher than where it was),
+    """Reach down to ``above`` (m) over the passive object's centre, grasp, lift, carry along the
+    legs ``carry(rng)``, lower by the lift less ``drop`` (m; a floor higher than where it was),
     release, and lift the hand away."""
+    grasp = np.array([0.0, 0.0, above])
 
     def plan(rng: np.random.Generator) -> list[Segment]:
         up = rng.uniform(*lift)
         offset = carry(rng)
         return [
-            Reach(_steps(rng, 12, 18), None, lambda v: v["passive_pos"]),
+            Reach(_steps(rng, 12, 18), None, lambda v: v["passive_pos"] + grasp),
             grip(True, 3),
             move((0, 0, up), _steps(rng, 12, 18)),
             *(move(leg, _steps(rng, 20, 30)) for leg in offset),
@@ -277,6 +284,29 @@ def _carry_counter(rng: np.random.Generator) -> list[np.ndarray]:
     """A carry on the counter towards -y, where nothing stands in the way of a lifted cup."""
     angle = rng.uniform(-0.75 * np.pi, -0.35 * np.pi)
     return [np.array([np.cos(angle), np.sin(angle), 0.0]) * rng.uniform(0.1, 0.15)]
+
+
+def _carry_shaker_to_sink(rng: np.random.Generator) -> list[np.ndarray]:
+    """From the shaker's rest spot (12 cm beyond the cup's) to the same spot over the basin as
+    the cup's carry: the spout of the tap hangs over the basin's far end."""
+    return [np.array([0.23, 0.08, 0.0]) + rng.uniform(-0.005, 0.005, 3) * (1, 1, 0)]
+
+
+def _carry_shaker_out_of_sink(rng: np.random.Generator) -> list[np.ndarray]:
+    """From the basin back to about the shaker's rest spot, clear of the cup standing at its own."""
+    return [np.array([-0.2, -0.12, 0.0]) + rng.uniform(-0.01, 0.01, 3) * (1, 1, 0)]
+
+
+def _carry_shaker_counter(rng: np.random.Generator) -> list[np.ndarray]:
+    """A carry on the counter towards +x and -y, set down 8 cm or more from the cup and before
+    the sink's wall (which runs from 2 cm short of the shaker's y towards +y)."""
+    angle = rng.uniform(-0.27 * np.pi, -0.2 * np.pi)
+    return [np.array([np.cos(angle), np.sin(angle), 0.0]) * rng.uniform(0.12, 0.14)]
+
+
+SHAKER_GRASP_ABOVE = 0.012
+"""Grasp the shaker this far (m) above its centre: its cap stands 5.1 cm over the centre, the
+palm's underside 4.6 cm over the grasp point (assets/shaker.xml, hand.xml)."""
 
 
 BLADE_INSET = 0.003
@@ -509,7 +539,7 @@ pitch (3 cm along the tool, from assets/whisk.xml): the tip leads by this to cen
 PLANS: dict[str, Plan] = {
     "pour": _pour,
     "sprinkle": _sprinkle,
-    "rotate": _rotate,
+    "rotate": _rotate(CUP_HALF_HEIGHT),
     "press": _press,
     "turn_knob": _turn_knob,
     "push": _push((1.0, 0.0, 0.0), 0.004, 16.0),
@@ -545,3 +575,34 @@ PLANS: dict[str, Plan] = {
     "beat": _stir((0.012, 0.016), WHISK_HEAD_BEHIND_TIP),
     "whisk": _stir((0.012, 0.016), WHISK_HEAD_BEHIND_TIP),
 }
+
+
+_STIR_SPOON = PLANS["stir"]
+_STIR_WHISK = PLANS["whisk"]
+
+OBJECT_PLANS: dict[tuple[str, str, str], Plan] = {
+    ("mix", "whisk", "bowl"): _STIR_WHISK,
+    ("stir", "whisk", "bowl"): _STIR_WHISK,
+    ("beat", "spoon", "bowl"): _STIR_SPOON,
+    ("insert", "knife", "patty"): PLANS["pierce"],
+    ("pierce", "knife", "loaf"): PLANS["insert"],
+    ("rotate", "hand", "plate"): _rotate(PLATE_HALF_THICKNESS),
+    ("push", "hand", "patty"): _push((0.0, 1.0, 0.0), 0.004, 16.0),
+    ("pick_place", "hand", "shaker"): _pick(_carry_shaker_counter, above=SHAKER_GRASP_ABOVE),
+    ("put_in", "hand", "shaker"): _pick(
+        _carry_shaker_to_sink, (0.08, 0.09), SINK_FLOOR_ABOVE_COUNTER + 0.002, SHAKER_GRASP_ABOVE
+    ),
+    ("take_out", "hand", "shaker"): _pick(
+        _carry_shaker_out_of_sink,
+        (0.08, 0.09),
+        -SINK_FLOOR_ABOVE_COUNTER - 0.002,
+        SHAKER_GRASP_ABOVE,
+    ),
+}
+"""Plans for a task variant (task, active, passive) whose objects need their own geometry;
+a variant not listed plays its task's plan in :data:`PLANS`."""
+
+
+def plan_for(task: Task) -> Plan:
+    """The scripted plan of a task variant: its own (:data:`OBJECT_PLANS`) or its task's."""
+    return OBJECT_PLANS.get((task.name, task.active, task.passive), PLANS[task.name])

@@ -4,12 +4,17 @@ A :class:`Task` names the verb, the active tool (``None`` for the bare hand), th
 the EPIC-style nouns, the declared code (a row of the paper's Table II) and how the episode
 starts (:class:`Start`). The same object appears in several tasks with different codes (the cup
 is poured, shaken, picked, pushed), so the nouns alone never give the code.
+
+Many tasks can be done with more than one compatible set of objects (stir with the spoon or the
+whisk, pick up the cup or the shaker): those are the task's *variants*, concrete :class:`Task`
+values with the same name and code and their own objects, nouns and start; variant 0 is the
+default. The env draws one per episode from its seed (``mcenv.env``).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from mcenv.taxonomy import MotionCode
 from mcenv.verbs import VERB_TABLE
@@ -65,11 +70,17 @@ class Task:
     nouns: tuple[str, ...]
     code: MotionCode
     start: Start = field(default_factory=Start)
+    variant: int = 0
 
     @property
     def active(self) -> str:
         """The active unit's name: the tool (held by the hand), or ``"hand"``."""
         return self.tool or "hand"
+
+    @property
+    def objects(self) -> str:
+        """The variant's objects in words, active then passive (``"whisk>bowl"``)."""
+        return f"{self.active}>{self.passive}"
 
 
 def _t(
@@ -82,6 +93,20 @@ def _t(
     **start: object,
 ) -> Task:
     return Task(name, verb, tool, passive, nouns, MotionCode.parse(code), Start(**start))  # type: ignore[arg-type]
+
+
+@dataclass(frozen=True)
+class _Alt:
+    """Another compatible set of objects for a task: its tool, passive object, nouns, start."""
+
+    tool: str | None
+    passive: str
+    nouns: tuple[str, ...]
+    start: Start
+
+
+def _alt(tool: str | None, passive: str, nouns: tuple[str, ...], **start: object) -> _Alt:
+    return _Alt(tool, passive, nouns, Start(**start))  # type: ignore[arg-type]
 
 
 _POUR = "000-0-00-01-0"
@@ -404,18 +429,98 @@ _REGISTRY: tuple[Task, ...] = (
     ),
 )
 
+_SPOON_IN_BOWL = {"tip": (0.0, 0.0, -0.008), "euler": (0.0, 50.0, 0.0), "held": "spoon"}
+_WHISK_IN_BOWL = {"tip": (0.0, 0.0, -0.005), "euler": (0.0, 40.0, 0.0), "held": "whisk"}
+_HELD_CUP = {"tip": (0.0, 0.0, 0.15), "held": "cup", "place": "hand"}
+_HELD_SHAKER = {"tip": (0.0, 0.0, 0.15), "held": "shaker", "place": "hand"}
+
+_ALTERNATIVES: dict[str, tuple[_Alt, ...]] = {
+    "pour": (
+        _alt("cup", "plate", ("cup", "plate"), tip=(0.0, -0.09, 0.12), held="cup"),
+        _alt("shaker", "bowl", ("shaker", "bowl"), tip=(0.0, -0.09, 0.2), held="shaker"),
+    ),
+    "sprinkle": (
+        _alt(
+            "shaker",
+            "plate",
+            ("shaker", "plate"),
+            tip=(0.0, 0.0, 0.1),
+            euler=(0.0, 180.0, 0.0),
+            held="shaker",
+        ),
+        _alt(
+            "shaker",
+            "patty",
+            ("shaker", "patty"),
+            tip=(0.0, 0.0, 0.1),
+            euler=(0.0, 180.0, 0.0),
+            held="shaker",
+        ),
+    ),
+    "rotate": (_alt(None, "plate", ("plate",), tip=(0.0, 0.0, 0.04)),),
+    "push": (
+        _alt(
+            None, "patty", ("patty",), tip=(0.0, -0.061, 0.009), euler=(90.0, 0.0, 0.0), closed=True
+        ),
+    ),
+    "pick_place": (_alt(None, "shaker", ("shaker",), tip=(0.0, 0.0, 0.07)),),
+    "put_in": (_alt(None, "shaker", ("shaker", "sink"), tip=(0.0, 0.0, 0.07)),),
+    "take_out": (_alt(None, "shaker", ("shaker", "sink"), tip=(0.0, 0.0, 0.07), place="sink"),),
+    "shake_revolute": (_alt(None, "shaker", ("shaker",), **_HELD_SHAKER),),
+    "shake_prismatic": (_alt(None, "cup", ("cup",), **_HELD_CUP),),
+    "dry": (_alt("towel", "shaker", ("towel", "shaker"), tip=(0.0, 0.0, 0.06), held="towel"),),
+    "dip": (
+        _alt(
+            "whisk",
+            "bowl",
+            ("whisk", "bowl"),
+            tip=(0.0, 0.0, 0.03),
+            euler=(0.0, 35.0, 0.0),
+            held="whisk",
+        ),
+    ),
+    "insert": (_alt("knife", "patty", ("knife", "patty"), tip=(0.0, 0.0, 0.015), held="knife"),),
+    "pierce": (_alt("knife", "loaf", ("knife", "bread"), tip=(0.0, 0.0, 0.01), held="knife"),),
+    "mix": (_alt("whisk", "bowl", ("whisk", "bowl"), **_WHISK_IN_BOWL),),
+    "stir": (_alt("whisk", "bowl", ("whisk", "bowl"), **_WHISK_IN_BOWL),),
+    "beat": (_alt("spoon", "bowl", ("spoon", "bowl"), **_SPOON_IN_BOWL),),
+}
+"""Other compatible objects per task (variant 1, 2, ... after the registry's default)."""
+
+
+def _variants(task: Task) -> tuple[Task, ...]:
+    alts = _ALTERNATIVES.get(task.name, ())
+    more = (
+        replace(task, tool=a.tool, passive=a.passive, nouns=a.nouns, start=a.start, variant=i)
+        for i, a in enumerate(alts, start=1)
+    )
+    return (task, *more)
+
+
 TASKS: tuple[str, ...] = tuple(t.name for t in _REGISTRY)
 """Every registered task name, in a fixed order."""
 
-_BY_NAME: dict[str, Task] = {t.name: t for t in _REGISTRY}
+_BY_NAME: dict[str, tuple[Task, ...]] = {t.name: _variants(t) for t in _REGISTRY}
 
 
-def get_task(name: str) -> Task:
-    """The task called ``name``; UnknownTask (listing the valid names) otherwise."""
+def task_variants(name: str) -> tuple[Task, ...]:
+    """Every variant of the task called ``name`` (its compatible object sets), default first."""
     try:
         return _BY_NAME[name]
     except (KeyError, TypeError):
         raise UnknownTask(f"unknown task {name!r}; valid tasks: {', '.join(TASKS)}") from None
+
+
+def get_task(name: str, variant: int = 0) -> Task:
+    """The task called ``name`` with variant ``variant``'s objects (0: the default ones).
+
+    UnknownTask (listing the valid names) for an unknown name, ValueError for a variant the
+    task does not have."""
+    found = task_variants(name)
+    if isinstance(variant, bool) or not isinstance(variant, int) or not 0 <= variant < len(found):
+        objects = ", ".join(f"{t.variant}: {t.objects}" for t in found)
+        raise ValueError(f"task {name!r} has no variant {variant!r}; its variants are {objects}")
+    return found[variant]
 
 
 def tasks_for_code(code: MotionCode | str) -> tuple[Task, ...]:
@@ -431,11 +536,16 @@ def tasks_for_code(code: MotionCode | str) -> tuple[Task, ...]:
 
 
 def _check_registry() -> None:
-    """Each declared code must be a row of Table II listing the task's verb."""
+    """Each declared code must be a row of Table II listing the task's verb; a variant holds
+    its own tool (or its passive object, when the hand moves that)."""
     for task in _REGISTRY:
         rows = [r for r in VERB_TABLE if r.code == task.code]
         if not any(task.verb in r.verbs for r in rows):
             raise RuntimeError(f"task {task.name}: verb {task.verb!r} not in row {task.code}")
+    for name in _ALTERNATIVES:
+        for task in task_variants(name):
+            if task.start.held not in (task.tool, task.passive):
+                raise RuntimeError(f"task {name} variant {task.variant}: holds {task.start.held}")
 
 
 _check_registry()

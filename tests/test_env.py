@@ -179,7 +179,7 @@ def test_cut_separates_the_piece_and_it_falls_on_its_own() -> None:
 
 def test_grasp_lifts_the_cup_and_release_drops_it() -> None:
     env = _make(task="pick_place")
-    env.reset(seed=0)
+    env.reset(seed=0, options={"variant": 0})
     cup = env.data.body("cup").xpos.copy()
     _drive_to(env, cup + [0, 0, 0.06], grip=-1.0, steps=15)
     _drive_to(env, cup, grip=-1.0, steps=15)

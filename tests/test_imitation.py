@@ -11,7 +11,7 @@ from mcenv.imitation import choose_task, execute_code, loop_rate
 
 def test_a_table_code_runs_the_task_that_fits_the_nouns():
     door = MotionCode.parse("101-0-11-00-1")
-    assert choose_task(door, ["drawer"]) == ("open_drawer", False)
+    assert choose_task(door, ["drawer"]) == ("open_drawer", 0, False)
     assert choose_task(door, ["door"])[0] in ("open_door", "close_door")
     ex = execute_code("111-0-01-00-1", nouns=["knife", "bread"], seed=1, size=32)
     assert not ex.composed and ex.match and ex.hamming == 0

@@ -17,7 +17,7 @@ from mcenv.compose import (
 from mcenv.demos import motion_rng, run_episode
 from mcenv.env import MotionCodeKitchenEnv
 from mcenv.physics import ANGULAR_SPEED, LINEAR_SPEED
-from mcenv.tasks import TASKS, UnknownTask, get_task
+from mcenv.tasks import TASKS, UnknownTask, get_task, task_variants
 from mcenv.taxonomy import MotionCode
 
 DT = motions.DEFAULT_DT
@@ -111,13 +111,17 @@ def test_motion_for_unknown_task_names_the_valid_ones() -> None:
 # ----- every task against the labeller --------------------------------------------------------
 
 
-@pytest.mark.parametrize("task", TASKS)
-def test_scripted_motion_measures_as_declared(env, task: str) -> None:
-    declared = get_task(task).code
+VARIANTS = [(t, v.variant) for t in TASKS for v in task_variants(t)]
+
+
+@pytest.mark.parametrize(("task", "variant"), VARIANTS, ids=[f"{t}-{v}" for t, v in VARIANTS])
+def test_scripted_motion_measures_as_declared(env, task: str, variant: int) -> None:
+    declared = get_task(task, variant).code
     for seed in (0, 1):
-        info, actions, reward = run_episode(env, task, seed)
+        info, actions, reward = run_episode(env, task, seed, variant=variant)
+        assert info["variant"] == variant and info["passive"] == get_task(task, variant).passive
         measured = MotionCode.parse(info["executed_code"])
-        assert measured == declared, f"{task} seed {seed}: measured {measured}"
+        assert measured == declared, f"{task} variant {variant} seed {seed}: measured {measured}"
         assert reward == 1.0
         assert np.all(np.abs(actions) <= 1.0)
 
