@@ -9,6 +9,8 @@ the blade has passed through a cut plane, and measure the trajectory sample from
 
 from __future__ import annotations
 
+import functools
+
 import mujoco
 import numpy as np
 
@@ -55,6 +57,26 @@ START_JITTER = 0.004
 TOOL_SEATS: dict[str, tuple[float, float, float]] = {"turner": (0.125, 0.0, -0.010)}
 """Where an object rests on a held tool (m, tool frame): the top of the turner's blade, from
 assets/turner.xml; used by tasks that start with the passive object on the tool."""
+
+DOUGH_SETTLE_STEPS = 4000
+"""Physics steps (8 s) that settle the dough under gravity in a model of it alone: its node
+speeds fall below 1e-7 m/s by 3,700 (measured). Every episode starts from that shape, so
+deformation is measured from a shape at rest, not from one still sagging and ringing (from
+the unsettled grid, an untouched dough read 0.03-0.05, near SOFT_DEFORMATION)."""
+
+
+@functools.cache
+def settled_dough() -> dict[str, np.ndarray]:
+    """The dough's free node positions once settled: joint qpos per node body name."""
+    m = mujoco.MjModel.from_xml_string(scene.dough_xml())
+    d = mujoco.MjData(m)
+    mujoco.mj_step(m, d, nstep=DOUGH_SETTLE_STEPS)
+    out = {}
+    for b in range(1, m.nbody):
+        adr, num = m.body_jntadr[b], m.body_jntnum[b]
+        out[m.body(b).name] = d.qpos[m.jnt_qposadr[adr] : m.jnt_qposadr[adr] + num].copy()
+    return out
+
 
 SOFT_REGIONS: tuple[str, ...] = ("bowl_contents",)
 """Geoms with no collision that a tool can enter; depth inside them is penetration."""
@@ -113,6 +135,10 @@ class KitchenSim:
         self.cut_eqs = [m.equality(f"cut_{i}").id for i in range(len(scene.LOAF_SLICES) - 1)]
         self.slices = [m.body(f"loaf_{i}").id for i in range(len(scene.LOAF_SLICES))]
         self.dough_flex = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_FLEX, "dough")
+        self.dough_qpos = [
+            (int(m.jnt_qposadr[m.body_jntadr[m.body(name).id]]), qpos)
+            for name, qpos in settled_dough().items()
+        ]
         self.graspable = np.array([m.body(n).id for n in scene.GRASPABLE])
         self.handles = [(m.body(b).id, m.site(s).id) for b, s in scene.HANDLES.items()]
         self.finger_acts = [m.actuator("finger_l_act").id, m.actuator("finger_r_act").id]
@@ -137,6 +163,8 @@ class KitchenSim:
         pool), arrange the task's start pose, and let it settle."""
         m, d = self.model, self.data
         mujoco.mj_resetData(m, d)
+        for adr, qpos in self.dough_qpos:
+            d.qpos[adr : adr + len(qpos)] = qpos
         var = scene.draw_variation(m, rng, appearance)
         scene.apply_variation(m, self.base, var)
         self.task = task
