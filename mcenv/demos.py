@@ -338,12 +338,13 @@ def check_labels(
 ) -> CheckTable:
     """Run every task (or ``tasks``) over seeds 0..seeds-1 without rendering; tabulate agreement.
 
-    Each episode's objects (the task variant) are drawn by the env from its seed, as in the
-    generated data; the table counts the episodes per variant."""
+    Seed ``s`` of a task with ``n`` object sets uses variant ``s % n``, so every set is checked
+    on its share of the seeds (generated data lets the seed draw them); the table counts the
+    episodes per set."""
     from tqdm import tqdm
 
     from mcenv.env import MotionCodeKitchenEnv
-    from mcenv.tasks import TASKS, get_task
+    from mcenv.tasks import TASKS, get_task, task_variants
 
     if isinstance(seeds, bool) or not isinstance(seeds, int) or seeds < 1:
         raise ValueError(f"seeds must be a positive int, got {seeds!r}")
@@ -358,7 +359,8 @@ def check_labels(
             if current is None or current.task != task:
                 current = TaskAgreement(task, get_task(task).code)
                 rows.append(current)
-            info, _, _ = run_episode(env, task, seed, appearance)
+            variant = seed % len(task_variants(task))
+            info, _, _ = run_episode(env, task, seed, appearance, variant=variant)
             objects = get_task(task, info["variant"]).objects
             current.add(seed, MotionCode.parse(info["executed_code"]), objects)
     finally:

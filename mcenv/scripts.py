@@ -408,16 +408,24 @@ def _dry(rng: np.random.Generator) -> list[Segment]:
 
 
 def _dry_hands(rng: np.random.Generator) -> list[Segment]:
-    """Press the open hand into the towel and rub it along one axis while turning the hand about
-    the vertical: the soft towel is dragged along and twisted under it, not carried."""
+    """Press the open hand into the towel and rub it along its length (within RUB_SPREAD of x,
+    either way) while turning the hand about the vertical: the soft towel is dragged along and
+    twisted under it, not carried."""
     depth = rng.uniform(0.0115, 0.0135)
-    stroke = _axis(int(rng.integers(2)), rng.uniform(0.06, 0.08) * _sign(rng))
-    turn = (0.0, 0.0, rng.uniform(0.35, 0.5) * _sign(rng))
+    angle = rng.uniform(-RUB_SPREAD, RUB_SPREAD) + rng.choice((0.0, np.pi))
+    stroke = np.array([np.cos(angle), np.sin(angle), 0.0]) * rng.uniform(0.06, 0.08)
+    turn = (0.0, 0.0, rng.uniform(0.45, 0.6) * _sign(rng))
     return [
         move((0, 0, -depth), _steps(rng, 8, 12)),
         move(stroke, _steps(rng, 30, 40), turn, keep_height=True),
         hold(_steps(rng, 3, 6)),
     ]
+
+
+RUB_SPREAD = 0.5
+"""Largest angle (rad) between a dry_hands rub and the towel's length (x): rubbed across its
+width (y) the towel was dragged only 6.4-12 mm over 25 seeds, near PASSIVE_MIN_OWN (6 mm);
+within 0.5 rad of its length, 10.8 mm or more (median 22 mm)."""
 
 
 def _wash(rng: np.random.Generator) -> list[Segment]:
@@ -456,11 +464,11 @@ def _squeeze_twist(rng: np.random.Generator) -> list[Segment]:
 def _squeeze_fold(rng: np.random.Generator) -> list[Segment]:
     """Close the hand on the dough's top and fold it over: across, then down onto itself."""
     angle = rng.uniform(0, 2 * np.pi)
-    across = np.array([np.cos(angle), np.sin(angle), 0.0]) * rng.uniform(0.03, 0.036)
+    across = np.array([np.cos(angle), np.sin(angle), 0.0]) * rng.uniform(0.033, 0.039)
     return [
         grip(True, _steps(rng, 8, 12)),
         move(across, _steps(rng, 20, 28)),
-        move((0, 0, -rng.uniform(0.024, 0.03)), _steps(rng, 15, 22)),
+        move((0, 0, -rng.uniform(0.03, 0.036)), _steps(rng, 15, 22)),
         hold(_steps(rng, 4, 8)),
     ]
 

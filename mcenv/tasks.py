@@ -431,6 +431,7 @@ _REGISTRY: tuple[Task, ...] = (
 
 _SPOON_IN_BOWL = {"tip": (0.0, 0.0, -0.008), "euler": (0.0, 50.0, 0.0), "held": "spoon"}
 _WHISK_IN_BOWL = {"tip": (0.0, 0.0, -0.005), "euler": (0.0, 40.0, 0.0), "held": "whisk"}
+_SHAKER_OVER = {"tip": (0.0, 0.0, 0.1), "euler": (0.0, 180.0, 0.0), "held": "shaker"}
 _HELD_CUP = {"tip": (0.0, 0.0, 0.15), "held": "cup", "place": "hand"}
 _HELD_SHAKER = {"tip": (0.0, 0.0, 0.15), "held": "shaker", "place": "hand"}
 
@@ -440,22 +441,8 @@ _ALTERNATIVES: dict[str, tuple[_Alt, ...]] = {
         _alt("shaker", "bowl", ("shaker", "bowl"), tip=(0.0, -0.09, 0.2), held="shaker"),
     ),
     "sprinkle": (
-        _alt(
-            "shaker",
-            "plate",
-            ("shaker", "plate"),
-            tip=(0.0, 0.0, 0.1),
-            euler=(0.0, 180.0, 0.0),
-            held="shaker",
-        ),
-        _alt(
-            "shaker",
-            "patty",
-            ("shaker", "patty"),
-            tip=(0.0, 0.0, 0.1),
-            euler=(0.0, 180.0, 0.0),
-            held="shaker",
-        ),
+        _alt("shaker", "plate", ("shaker", "plate"), **_SHAKER_OVER),
+        _alt("shaker", "patty", ("shaker", "patty"), **_SHAKER_OVER),
     ),
     "rotate": (_alt(None, "plate", ("plate",), tip=(0.0, 0.0, 0.04)),),
     "push": (

@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 
 from mcenv.dataset import EPIC_COLUMNS, GenerateConfig, generate, plan_clips, validate
-from mcenv.tasks import TASKS
+from mcenv.tasks import TASKS, get_task, task_variants
 from predictor.data import read_annotations
 
 TASKS_SMALL = ("press", "cut", "stir", "pick_place")
@@ -54,6 +54,13 @@ def test_manifest_is_epic_style_and_reads_with_the_predictor_loader(one_worker):
     assert card["parameters"]["flow"] is True and card["generator_version"]
     assert len(list((one_worker / "flow").glob("*.npz"))) == 6
     assert validate(one_worker) == []
+    for row in rows:
+        task = get_task(
+            row["task"],
+            next(v.variant for v in task_variants(row["task"]) if v.objects == row["objects"]),
+        )
+        assert json.loads(row["all_nouns"].replace("'", '"')) == list(task.nouns)
+    assert sum(card["objects"].values()) == 6
 
 
 def test_same_arguments_same_bytes_whatever_the_workers(one_worker, tmp_path):

@@ -77,7 +77,7 @@ def test_record_demo_reports_its_objects_and_they_change_the_pixels() -> None:
 def test_check_labels_counts_episodes_per_object_set() -> None:
     table = check_labels(seeds=6, tasks=["mix"])
     (row,) = table.rows
-    assert sum(row.objects.values()) == 6 and set(row.objects) == {"spoon>bowl", "whisk>bowl"}
+    assert row.objects == {"spoon>bowl": 3, "whisk>bowl": 3}
     assert table.all_agree
     assert "whisk>bowl" in format_check_table(table)
 
