@@ -1,6 +1,6 @@
 <mujoco>
-  <!-- Fixture: a burner on the counter and a control panel with a damped knob (with a pointer
-       the hand can push) and a spring-loaded push button. Local frame: the panel centre. -->
+  <!-- Fixture: a burner on the counter and a control panel with two damped knobs (each with a
+       pointer the hand can push) and a spring-loaded push button. Local frame: the panel centre. -->
   <worldbody>
     <body name="stove" pos="0.62 -0.35 0.95">
       <geom name="stove_panel" type="box" size="0.03 0.15 0.05" material="metal"/>
@@ -14,6 +14,14 @@
               material="red" mass="0.005"/>
         <site name="knob_grip" pos="-0.03 0 0" size="0.005"/>
       </body>
+      <body name="knob_2" pos="-0.03 0.12 0.01">
+        <joint name="knob_2_hinge" type="hinge" axis="-1 0 0" damping="0.01" frictionloss="0.002"/>
+        <geom name="knob_2_cap" type="cylinder" pos="-0.012 0 0" size="0.022 0.012"
+              zaxis="1 0 0" material="black" mass="0.03"/>
+        <geom name="knob_2_pointer" type="box" pos="-0.028 0 0.014" size="0.006 0.004 0.014"
+              material="red" mass="0.005"/>
+        <site name="knob_2_grip" pos="-0.03 0 0" size="0.005"/>
+      </body>
       <body name="button" pos="-0.03 0.07 0.01">
         <joint name="button_slide" type="slide" axis="1 0 0" range="0 0.012" stiffness="400"
                springref="-0.004" damping="2" solreflimit="0.004 1"/>
@@ -26,5 +34,6 @@
   <contact>
     <exclude body1="stove" body2="knob"/>
     <exclude body1="stove" body2="button"/>
+    <exclude body1="stove" body2="knob_2"/>
   </contact>
 </mujoco>

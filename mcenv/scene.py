@@ -34,7 +34,12 @@ HANDLES: dict[str, str] = {"door": "door_grip", "drawer": "drawer_grip"}
 orientation while the part turns), by the site that marks the handle. The knob and the button
 are pushed, not grasped."""
 
-GRIP_SITES: dict[str, str] = {**HANDLES, "knob": "knob_grip", "button": "button_grip"}
+GRIP_SITES: dict[str, str] = {
+    **HANDLES,
+    "knob": "knob_grip",
+    "knob_2": "knob_2_grip",
+    "button": "button_grip",
+}
 """The site that marks each articulated part's handle: the anchor of a task's start pose."""
 
 LOAF_SLICES: tuple[float, ...] = (0.014, 0.03, 0.03, 0.03, 0.05)

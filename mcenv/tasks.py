@@ -445,6 +445,7 @@ _ALTERNATIVES: dict[str, tuple[_Alt, ...]] = {
         _alt("shaker", "patty", ("shaker", "patty"), **_SHAKER_OVER),
     ),
     "rotate": (_alt(None, "plate", ("plate",), tip=(0.0, 0.0, 0.04)),),
+    "turn_knob": (_alt(None, "knob_2", ("knob", "stove"), tip=(-0.01, 0.035, 0.02)),),
     "push": (
         _alt(
             None, "patty", ("patty",), tip=(0.0, -0.061, 0.009), euler=(90.0, 0.0, 0.0), closed=True

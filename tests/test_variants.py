@@ -30,7 +30,7 @@ def test_registry_has_object_variants_that_share_name_and_code() -> None:
         )
         for v in variants:
             assert v.start.held in (None, v.tool, v.passive)
-            assert v.passive in v.nouns or v.passive == "loaf"
+            assert v.passive.removesuffix("_2") in v.nouns or v.passive == "loaf"
 
 
 def test_a_bad_variant_names_the_task_and_its_objects(env) -> None:
