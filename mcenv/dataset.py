@@ -225,17 +225,26 @@ def _clip_files(out: Path, uid: str, cfg: GenerateConfig) -> list[Path]:
 
 
 def _check_same_request(out: Path, cfg: GenerateConfig) -> None:
-    """Refuse to resume into a folder that was started with other arguments."""
+    """Refuse to resume into a folder that was started with other arguments or by another
+    generator version (its clips would differ from the ones this version makes)."""
     req = out / "request.json"
     ident = json.dumps(cfg.identity(), sort_keys=True)
     if req.exists():
-        if req.read_text() != ident:
+        have = json.loads(req.read_text())
+        version = str(have.pop("generator_version", "1"))
+        if version != GENERATOR_VERSION:
             raise DatasetError(
-                f"{out} was generated with other arguments ({req.read_text()}); "
+                f"{out} was started by generator version {version}, this is version "
+                f"{GENERATOR_VERSION} (its clips would differ); use a new --out"
+            )
+        if json.dumps(have, sort_keys=True) != ident:
+            raise DatasetError(
+                f"{out} was generated with other arguments ({json.dumps(have, sort_keys=True)}); "
                 "use a new --out or the same arguments to resume"
             )
     else:
-        _atomic_write_text(req, ident)
+        request = {**cfg.identity(), "generator_version": GENERATOR_VERSION}
+        _atomic_write_text(req, json.dumps(request, sort_keys=True))
 
 
 def _make_dirs(out: Path, cfg: GenerateConfig) -> None:

@@ -135,3 +135,12 @@ def test_other_arguments_into_the_same_folder_are_refused(one_worker):
         generate(_cfg(one_worker, clips=7, flow=True), show_progress=False)
     with pytest.raises(ValueError, match="unknown task"):
         plan_clips(GenerateConfig(out="", clips=1, tasks=("juggle",)), TASKS)
+
+
+def test_a_folder_started_by_another_generator_version_is_refused(tmp_path):
+    cfg = _cfg(tmp_path, clips=1)
+    old = {**cfg.identity(), "tasks": list(cfg.tasks), "cameras": list(cfg.cameras)}
+    (tmp_path / "request.json").write_text(json.dumps(old, sort_keys=True))
+    with pytest.raises(ValueError, match="generator version 1, this is version"):
+        generate(cfg, show_progress=False)
+    assert not (tmp_path / "manifest.csv").exists()
