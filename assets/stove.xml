@@ -1,6 +1,7 @@
 <mujoco>
   <!-- Fixture: a burner on the counter and a control panel with two damped knobs (each with a
-       pointer the hand can push) and a spring-loaded push button. Local frame: the panel centre. -->
+       pointer the hand can push) and two spring-loaded push buttons.
+       Local frame: the panel centre. -->
   <worldbody>
     <body name="stove" pos="0.62 -0.35 0.95">
       <geom name="stove_panel" type="box" size="0.03 0.15 0.05" material="metal"/>
@@ -29,11 +30,19 @@
               zaxis="1 0 0" material="red" mass="0.02"/>
         <site name="button_grip" pos="-0.016 0 0" size="0.005"/>
       </body>
+      <body name="button_2" pos="-0.03 0.0 0.01">
+        <joint name="button_2_slide" type="slide" axis="1 0 0" range="0 0.012" stiffness="400"
+               springref="-0.004" damping="2" solreflimit="0.004 1"/>
+        <geom name="button_2_cap" type="cylinder" pos="-0.008 0 0" size="0.016 0.008"
+              zaxis="1 0 0" material="red" mass="0.02"/>
+        <site name="button_2_grip" pos="-0.016 0 0" size="0.005"/>
+      </body>
     </body>
   </worldbody>
   <contact>
     <exclude body1="stove" body2="knob"/>
     <exclude body1="stove" body2="button"/>
     <exclude body1="stove" body2="knob_2"/>
+    <exclude body1="stove" body2="button_2"/>
   </contact>
 </mujoco>

@@ -39,6 +39,7 @@ GRIP_SITES: dict[str, str] = {
     "knob": "knob_grip",
     "knob_2": "knob_2_grip",
     "button": "button_grip",
+    "button_2": "button_2_grip",
 }
 """The site that marks each articulated part's handle: the anchor of a task's start pose."""
 

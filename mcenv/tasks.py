@@ -445,6 +445,7 @@ _ALTERNATIVES: dict[str, tuple[_Alt, ...]] = {
         _alt("shaker", "patty", ("shaker", "patty"), **_SHAKER_OVER),
     ),
     "rotate": (_alt(None, "plate", ("plate",), tip=(0.0, 0.0, 0.04)),),
+    "press": (_alt(None, "button_2", ("button", "stove"), tip=(-0.04, 0.0, 0.017), closed=True),),
     "turn_knob": (_alt(None, "knob_2", ("knob", "stove"), tip=(-0.01, 0.035, 0.02)),),
     "push": (
         _alt(

@@ -199,7 +199,7 @@ def test_grasp_lifts_the_cup_and_release_drops_it() -> None:
 
 def test_rigid_contact_shallow_soft_contact_deep() -> None:
     env = _make(task="press")
-    env.reset(seed=0)
+    env.reset(seed=0, options={"variant": 0})
     button = env.data.site("button_grip").xpos.copy()
     _drive_to(env, button - [0.03, 0, 0], grip=1.0, steps=20)
     for _ in range(8):

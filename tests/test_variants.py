@@ -37,7 +37,7 @@ def test_a_bad_variant_names_the_task_and_its_objects(env) -> None:
     with pytest.raises(ValueError, match=r"task 'stir' has no variant 7.*1: whisk>bowl"):
         get_task("stir", 7)
     with pytest.raises(ValueError, match="no variant"):
-        env.reset(seed=0, options={"task": "press", "variant": 1})
+        env.reset(seed=0, options={"task": "wipe", "variant": 1})
 
 
 def test_the_seed_draws_the_objects_and_the_env_uses_them(env) -> None:
