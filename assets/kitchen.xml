@@ -29,6 +29,25 @@
     <texture name="floor_tex" type="2d" builtin="checker" width="64" height="64"
              rgb1="0.55 0.5 0.45" rgb2="0.45 0.4 0.36"/>
     <material name="floor" texture="floor_tex" texrepeat="6 6"/>
+    <!-- Surface textures drawn per seed (scene.TEXTURE_POOLS); grey, so the material's colour
+         (itself jittered per seed) tints them. tex_plain (white) stands for no pattern: a
+         material switched to no texture at all rendered with the texture state the previous
+         episode left (frames then depended on what the process rendered before). -->
+    <texture name="tex_plain" type="2d" builtin="flat" width="8" height="8" rgb1="1 1 1"/>
+    <texture name="tex_checker" type="2d" builtin="checker" width="64" height="64"
+             rgb1="1 1 1" rgb2="0.86 0.86 0.86"/>
+    <texture name="tex_speckle" type="2d" builtin="flat" width="128" height="128"
+             rgb1="1 1 1" mark="random" random="0.06" markrgb="0.72 0.72 0.72"/>
+    <texture name="tex_gradient" type="2d" builtin="gradient" width="64" height="64"
+             rgb1="1 1 1" rgb2="0.8 0.8 0.8"/>
+    <texture name="tex_grain" type="2d" builtin="flat" width="128" height="128"
+             rgb1="0.95 0.95 0.95" mark="random" random="0.25" markrgb="0.85 0.85 0.85"/>
+    <texture name="tex_tiles" type="2d" builtin="flat" width="64" height="64"
+             rgb1="1 1 1" mark="edge" markrgb="0.45 0.45 0.45"/>
+    <texture name="tex_cross" type="2d" builtin="flat" width="64" height="64"
+             rgb1="1 1 1" mark="cross" markrgb="0.5 0.5 0.5"/>
+    <texture name="tex_bold" type="2d" builtin="checker" width="64" height="64"
+             rgb1="1 1 1" rgb2="0.55 0.55 0.55"/>
     <material name="wall" rgba="0.85 0.84 0.8 1"/>
     <material name="counter" rgba="0.72 0.7 0.66 1" specular="0.2"/>
     <material name="wood" rgba="0.55 0.38 0.22 1"/>

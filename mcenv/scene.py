@@ -4,8 +4,9 @@ Composition follows dm_control's composer: fixtures, tools and items are small e
 an MJCF part under ``assets/`` (the loaf and the dough are generated here, since their shape is a
 parameter). :func:`compose_xml` merges them into one model; it draws nothing at random, so the
 same arguments always give the same bytes. :func:`draw_variation` draws a :class:`Variation`
-(placement, colours, lighting, camera jitter) from a ``numpy.random.Generator`` the caller passes
-in, and :func:`apply_variation` writes it into a compiled model without recompiling.
+(placement, colours, surface textures, lighting, camera jitter) from a
+``numpy.random.Generator`` the caller passes in, and :func:`apply_variation` writes it into a
+compiled model without recompiling.
 """
 
 from __future__ import annotations
@@ -284,11 +285,31 @@ class Variation:
     rest_offset: dict[str, np.ndarray]
     rest_yaw: dict[str, float]
     material_rgb: dict[str, np.ndarray]
+    surface_texture: dict[str, tuple[str, float]]
     light_offset: np.ndarray
     light_scale: np.ndarray
     camera_offset: np.ndarray
     camera_rotvec: np.ndarray
 
+
+SURFACES: tuple[str, ...] = ("counter", "wall", "floor", "board", "wood", "cloth")
+"""Materials whose texture is drawn per seed from the appearance's pool (TEXTURE_POOLS)."""
+
+TEXTURE_POOLS: dict[str, tuple[tuple[str, float], ...]] = {
+    "train": (
+        ("tex_plain", 1.0),
+        ("floor_tex", 6.0),
+        ("tex_checker", 10.0),
+        ("tex_speckle", 3.0),
+        ("tex_gradient", 1.0),
+        ("tex_grain", 4.0),
+    ),
+    "heldout": (("tex_tiles", 8.0), ("tex_cross", 6.0), ("tex_bold", 5.0)),
+}
+"""Per appearance: (texture name, repeats per metre) a surface may get; ``tex_plain`` is white
+(no pattern). The pools share no texture, so held-out clips show surface patterns training
+never sees. A surface always has a texture: one switched to none at run time was drawn with
+the texture state the previous episode left, so frames depended on the process's history."""
 
 APPEARANCES: tuple[str, ...] = ("train", "heldout")
 """Appearance pools. Colours, lights and camera poses are drawn as base + jitter * v, with
@@ -309,7 +330,7 @@ def _appearance_draw(
 def draw_variation(
     model: mujoco.MjModel, rng: np.random.Generator, appearance: str = "train"
 ) -> Variation:
-    """Draw placement, colour, lighting and camera jitter; uses only ``rng``."""
+    """Draw placement, colour, surface texture, lighting and camera jitter; uses only ``rng``."""
     if appearance not in APPEARANCES:
         raise ValueError(f"appearance must be one of {', '.join(APPEARANCES)}; got {appearance!r}")
     u = rng.uniform
@@ -326,15 +347,22 @@ def draw_variation(
         for i in range(model.nmat)
     }
     centre, half = (LIGHT_SCALE[0] + LIGHT_SCALE[1]) / 2, (LIGHT_SCALE[1] - LIGHT_SCALE[0]) / 2
+    light_offset = look((model.nlight, 3)) * LIGHT_POS_JITTER
+    light_scale = centre + half * look(model.nlight)
+    camera_offset = look((model.ncam, 3)) * CAMERA_POS_JITTER
+    camera_rotvec = look((model.ncam, 3)) * CAMERA_ANGLE_JITTER
+    pool = TEXTURE_POOLS[appearance]
+    textures = {n: pool[int(rng.integers(len(pool)))] for n in SURFACES}
     return Variation(
         fixture_offset=fixtures,
         rest_offset=rest,
         rest_yaw=yaw,
         material_rgb=materials,
-        light_offset=look((model.nlight, 3)) * LIGHT_POS_JITTER,
-        light_scale=centre + half * look(model.nlight),
-        camera_offset=look((model.ncam, 3)) * CAMERA_POS_JITTER,
-        camera_rotvec=look((model.ncam, 3)) * CAMERA_ANGLE_JITTER,
+        surface_texture=textures,
+        light_offset=light_offset,
+        light_scale=light_scale,
+        camera_offset=camera_offset,
+        camera_rotvec=camera_rotvec,
     )
 
 
@@ -379,7 +407,8 @@ def _rotvec_quat(rotvec: np.ndarray) -> np.ndarray:
 
 
 def apply_variation(model: mujoco.MjModel, base: SceneBase, var: Variation) -> None:
-    """Write a variation's fixture placement, colours, lights and cameras into ``model``."""
+    """Write a variation's fixture placement, colours, surface textures, lights and cameras into
+    ``model``."""
     model.body_pos[:] = base.body_pos
     for name, offset in var.fixture_offset.items():
         model.body_pos[model.body(name).id] += offset
@@ -387,6 +416,12 @@ def apply_variation(model: mujoco.MjModel, base: SceneBase, var: Variation) -> N
     for name, delta in var.material_rgb.items():
         i = model.material(name).id
         model.mat_rgba[i, :3] = np.clip(base.mat_rgba[i, :3] + delta, 0.0, 1.0)
+    rgb = int(mujoco.mjtTextureRole.mjTEXROLE_RGB)
+    for name, (texture, repeat) in var.surface_texture.items():
+        i = model.material(name).id
+        model.mat_texid[i, rgb] = model.texture(texture).id
+        model.mat_texrepeat[i] = repeat
+        model.mat_texuniform[i] = True
     model.light_pos[:] = base.light_pos + var.light_offset
     model.light_diffuse[:] = np.clip(base.light_diffuse * var.light_scale[:, None], 0.0, 1.0)
     model.cam_pos[:] = base.cam_pos + var.camera_offset

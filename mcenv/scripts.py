@@ -551,7 +551,7 @@ PLANS: dict[str, Plan] = {
     "press": _press,
     "turn_knob": _turn_knob,
     "push": _push((1.0, 0.0, 0.0), 0.004, 16.0),
-    "pull": _push((-1.0, 0.0, 0.0), 0.013, 16.0),
+    "pull": _push((-1.0, 0.0, 0.0), 0.013, 20.0),
     "wipe": _stroke((0.0, 0.0), 0.055),
     "spread": _stroke((-0.03, 0.0), 0.07),
     "shake_revolute": _shake_turn,
@@ -595,7 +595,7 @@ OBJECT_PLANS: dict[tuple[str, str, str], Plan] = {
     ("insert", "knife", "patty"): PLANS["pierce"],
     ("pierce", "knife", "loaf"): PLANS["insert"],
     ("rotate", "hand", "plate"): _rotate(PLATE_HALF_THICKNESS),
-    ("push", "hand", "patty"): _push((0.0, 1.0, 0.0), 0.004, 16.0),
+    ("push", "hand", "patty"): _push((0.0, 1.0, 0.0), 0.004, 20.0),
     ("pick_place", "hand", "shaker"): _pick(_carry_shaker_counter, above=SHAKER_GRASP_ABOVE),
     ("put_in", "hand", "shaker"): _pick(
         _carry_shaker_to_sink, (0.08, 0.09), SINK_FLOOR_ABOVE_COUNTER + 0.002, SHAKER_GRASP_ABOVE

@@ -321,3 +321,17 @@ def test_no_gl_backend_gives_one_clear_error(value: str) -> None:
     )
     assert out.stdout.startswith("ERR"), out.stderr
     assert f"MUJOCO_GL='{value}'" in out.stdout and "libegl1" in out.stdout
+
+
+def test_frames_do_not_depend_on_what_the_renderer_drew_before() -> None:
+    used = MotionCodeKitchenEnv(render_mode="rgb_array", width=32, height=32, camera="top")
+    frames = {}
+    for seed in range(8):
+        used.reset(seed=seed, options={"task": "cut"})
+        frames[seed] = used.render()
+    used.close()
+    for seed in (3, 7):
+        fresh = MotionCodeKitchenEnv(render_mode="rgb_array", width=32, height=32, camera="top")
+        fresh.reset(seed=seed, options={"task": "cut"})
+        np.testing.assert_array_equal(fresh.render(), frames[seed])
+        fresh.close()

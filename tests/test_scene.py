@@ -146,3 +146,24 @@ def test_heldout_appearance_is_disjoint_from_train(model: mujoco.MjModel) -> Non
     assert ((scales <= lo) | (scales >= hi)).all()
     with pytest.raises(ValueError, match="appearance must be one of train, heldout"):
         scene.draw_variation(model, np.random.default_rng(0), "test")
+
+
+def test_surface_textures_vary_per_seed_from_disjoint_pools(model: mujoco.MjModel) -> None:
+    train = {
+        scene.draw_variation(model, np.random.default_rng(s)).surface_texture["counter"]
+        for s in range(40)
+    }
+    heldout = {
+        scene.draw_variation(model, np.random.default_rng(s), "heldout").surface_texture["counter"]
+        for s in range(40)
+    }
+    assert len(train) >= 4 and len(heldout) >= 2 and not train & heldout
+    names = {t for t, _ in (*scene.TEXTURE_POOLS["train"], *scene.TEXTURE_POOLS["heldout"])}
+    assert all(model.texture(n).id >= 0 for n in names)
+    var = scene.draw_variation(model, np.random.default_rng(1), "heldout")
+    scene.apply_variation(model, scene.SceneBase(model), var)
+    rgb = int(mujoco.mjtTextureRole.mjTEXROLE_RGB)
+    for surface, (texture, repeat) in var.surface_texture.items():
+        i = model.material(surface).id
+        assert model.mat_texid[i, rgb] == model.texture(texture).id
+        assert model.mat_texrepeat[i, 0] == repeat
