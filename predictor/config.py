@@ -46,6 +46,9 @@ class TrainConfig:
     cache: bool = _f(True, "keep decoded clips in memory after the first epoch (~2 MB a clip)")
     bf16: bool = _f(False, "bf16 autocast and channels_last_3d on CPU (faster where AMX exists)")
     resume: bool = _f(False, "continue from the run's last checkpoint")
+    checkpoint_minutes: float = _f(
+        10.0, "also checkpoint within an epoch this often (minutes; 0: after every batch)"
+    )
 
     @property
     def stream_list(self) -> tuple[str, ...]:

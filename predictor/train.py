@@ -1,8 +1,10 @@
 """Train the motion-code model: the paper's recipe in one loop, read top to bottom.
 
 Runs single-process or under ``torchrun`` (torch DDP; gloo on CPU, nccl on GPU). A checkpoint
-(weights, optimizer, scheduler, epoch, config, data fingerprint) is written atomically after every
-epoch, so an interrupted run continues with ``--resume``.
+(weights, optimizer, scheduler, epoch, config, data fingerprint, random states) is written
+atomically after every epoch and, every ``checkpoint_minutes``, within one (with the batches it
+has done), so an interrupted run continues with ``--resume`` where it stopped, to the same
+weights an uninterrupted run reaches.
 """
 
 from __future__ import annotations
@@ -12,12 +14,13 @@ import hashlib
 import json
 import os
 import random
+import time
 from pathlib import Path
 
 import numpy as np
 import torch
 from torch import distributed as dist
-from torch.utils.data import DataLoader, DistributedSampler
+from torch.utils.data import DataLoader, DistributedSampler, Subset
 
 from predictor.config import TrainConfig
 from predictor.data import ClipDataset, read_annotations
@@ -108,16 +111,8 @@ def train_model(cfg: TrainConfig, use_nouns: bool) -> Path:
     sampler = (
         DistributedSampler(ds, num_replicas=world, rank=rank, seed=cfg.seed) if world > 1 else None
     )
-    gen = torch.Generator().manual_seed(cfg.seed)
-    loader = DataLoader(
-        ds,
-        batch_size=cfg.batch_size,
-        shuffle=sampler is None,
-        sampler=sampler,
-        num_workers=cfg.workers,
-        generator=gen,
-        drop_last=len(ds) > cfg.batch_size,
-    )
+    gen = torch.Generator().manual_seed(cfg.seed)  # the epochs' clip orders, nothing else
+    drop_last = len(ds) > cfg.batch_size
 
     # Model, optimizer (Adam; weight_decay adds the L2 term's gradient), step schedule.
     spec = ModelSpec(
@@ -136,6 +131,7 @@ def train_model(cfg: TrainConfig, use_nouns: bool) -> Path:
     )
     data_fp = fingerprint(records, cfg)
     start_epoch, history = 0, []
+    skip, skipped_losses = 0, []  # batches (and their losses) a mid-epoch checkpoint had done
 
     if cfg.resume and ckpt_path.exists():
         state = torch.load(ckpt_path, map_location=device, weights_only=False)
@@ -146,12 +142,41 @@ def train_model(cfg: TrainConfig, use_nouns: bool) -> Path:
         scheduler.load_state_dict(state["scheduler"])
         start_epoch, history = state["epoch"] + 1, state["history"]
         torch.set_rng_state(state["torch_rng"])
+        if "order_rng" in state:
+            gen.set_state(state["order_rng"])
+        partial = state.get("partial")
+        if partial:
+            start_epoch, skip = partial["epoch"], partial["batches"]
+            skipped_losses = partial["losses"]
     net = model
     if world > 1:
         net = torch.nn.parallel.DistributedDataParallel(model, find_unused_parameters=True)
 
     from tqdm import tqdm
 
+    def save(epoch_done: int, order_rng: torch.Tensor, partial: dict | None) -> None:
+        """Write the checkpoint: ``epoch_done`` is the last whole epoch; ``partial`` the batches
+        done of the next; ``order_rng`` the clip-order generator's state that epoch starts from."""
+        save_atomic(
+            {
+                "model": model.state_dict(),
+                "optimizer": optimizer.state_dict(),
+                "scheduler": scheduler.state_dict(),
+                "epoch": epoch_done,
+                "history": history,
+                "config": dataclasses.asdict(cfg),
+                "spec": spec.to_dict(),
+                "use_nouns": use_nouns,
+                "word_vectors": cfg.word_vectors,
+                "data_fingerprint": data_fp,
+                "torch_rng": torch.get_rng_state(),
+                "order_rng": order_rng,
+                "partial": partial,
+            },
+            ckpt_path,
+        )
+
+    last_save = time.monotonic()
     for epoch in range(start_epoch, cfg.epochs):
         frozen = epoch < cfg.freeze_epochs
         model.set_backbone_frozen(frozen)
@@ -159,12 +184,27 @@ def train_model(cfg: TrainConfig, use_nouns: bool) -> Path:
         if frozen:
             model.backbones_eval()
         ds.set_epoch(epoch)
+        epoch_rng = gen.get_state()
         if sampler is not None:
             sampler.set_epoch(epoch)
-        losses: list[float] = []
+            order = list(sampler)
+        else:
+            order = torch.randperm(len(ds), generator=gen).tolist()
+        per_epoch = len(order) // cfg.batch_size if drop_last else -(-len(order) // cfg.batch_size)
+        done, losses = (skip, list(skipped_losses)) if epoch == start_epoch else (0, [])
+        loader = DataLoader(
+            Subset(ds, order[done * cfg.batch_size :]),
+            batch_size=cfg.batch_size,
+            shuffle=False,
+            num_workers=cfg.workers,
+            drop_last=drop_last,
+            generator=torch.Generator().manual_seed(cfg.seed),  # leaves the global RNG alone
+        )
         bar = tqdm(
             loader,
             desc=f"{MODEL_NAMES[use_nouns]} epoch {epoch + 1}/{cfg.epochs}",
+            total=per_epoch,
+            initial=done,
             disable=rank != 0,
             leave=False,
         )
@@ -178,7 +218,13 @@ def train_model(cfg: TrainConfig, use_nouns: bool) -> Path:
             loss.backward()
             optimizer.step()
             losses.append(float(loss.detach()))
+            done += 1
             bar.set_postfix(loss=f"{np.mean(losses[-20:]):.3f}")
+            due = time.monotonic() - last_save >= 60.0 * cfg.checkpoint_minutes
+            if rank == 0 and due and done < per_epoch:
+                partial = {"epoch": epoch, "batches": done, "losses": losses}
+                save(epoch - 1, epoch_rng, partial)
+                last_save = time.monotonic()
         scheduler.step()
         mean_loss = _mean_across(np.mean(losses) if losses else float("nan"), world)
         history.append(
@@ -190,22 +236,8 @@ def train_model(cfg: TrainConfig, use_nouns: bool) -> Path:
             }
         )
         if rank == 0:
-            save_atomic(
-                {
-                    "model": model.state_dict(),
-                    "optimizer": optimizer.state_dict(),
-                    "scheduler": scheduler.state_dict(),
-                    "epoch": epoch,
-                    "history": history,
-                    "config": dataclasses.asdict(cfg),
-                    "spec": spec.to_dict(),
-                    "use_nouns": use_nouns,
-                    "word_vectors": cfg.word_vectors,
-                    "data_fingerprint": data_fp,
-                    "torch_rng": torch.get_rng_state(),
-                },
-                ckpt_path,
-            )
+            save(epoch, gen.get_state(), None)
+            last_save = time.monotonic()
             (out_dir / "history.json").write_text(json.dumps(history, indent=1))
             print(
                 f"{MODEL_NAMES[use_nouns]} epoch {epoch + 1}/{cfg.epochs} loss {mean_loss:.4f}",

@@ -107,6 +107,34 @@ def test_train_writes_resumable_checkpoints(run, dataset):
     assert changed, "resumed training did not update any weight"
 
 
+def test_a_run_killed_mid_epoch_resumes_to_the_same_weights(dataset, tmp_path, monkeypatch):
+    from predictor import train as trainer
+    from predictor.config import TrainConfig
+
+    recipe = dict(data=str(dataset), variant="tiny", frames=8, size=32, batch_size=4, threads=1,
+                  freeze_epochs=1, epochs=2, nouns="off", checkpoint_minutes=0.0)  # fmt: skip
+    (whole,) = trainer.train(TrainConfig(out=str(tmp_path / "whole"), **recipe))
+    real_save, saved = trainer.save_atomic, []
+
+    def save_then_die(obj: dict, path: Path) -> None:
+        real_save(obj, path)
+        saved.append(obj["partial"])
+        if len(saved) == 6:  # 4 batches an epoch: the 2nd mid-epoch save of epoch 2
+            raise KeyboardInterrupt
+
+    monkeypatch.setattr(trainer, "save_atomic", save_then_die)
+    with pytest.raises(KeyboardInterrupt):
+        trainer.train(TrainConfig(out=str(tmp_path / "cut"), **recipe))
+    monkeypatch.setattr(trainer, "save_atomic", real_save)
+    assert saved[3] is None and saved[5] == {"epoch": 1, "batches": 2, "losses": saved[5]["losses"]}
+    (cut,) = trainer.train(TrainConfig(out=str(tmp_path / "cut"), resume=True, **recipe))
+    a, b = (torch.load(p, weights_only=False) for p in (whole, cut))
+    assert b["partial"] is None and b["epoch"] == 1
+    assert [h["loss"] for h in a["history"]] == [h["loss"] for h in b["history"]]
+    for name, value in a["model"].items():
+        assert torch.equal(value, b["model"][name]), name
+
+
 def test_eval_writes_the_papers_table(run, dataset, tmp_path):
     r = _cli("eval", "--data", str(dataset), "--checkpoint", str(run), "--out", str(tmp_path))
     assert r.returncode == 0, r.stderr[-2000:]
