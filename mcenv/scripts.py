@@ -87,10 +87,12 @@ def _roll_to_dip(height: float, dip: float) -> float:
 def _rotate(top: float) -> Plan:
     """Hold the open hand over the passive object (its top ``top`` m above its centre) and roll
     it about x until one fingertip taps that top, then roll back and wait: a rotation with one
-    brief touch that leaves the object still."""
+    brief touch that leaves the object still. The hand hovers 2.9-3.3 cm over the top: from
+    3.37 cm or more, the larger roll swept the cup 6-7 mm aside (measured passive); below
+    2.9 cm, the smaller roll's fingertip lands beyond the cup's rim and misses it."""
 
     def plan(rng: np.random.Generator) -> list[Segment]:
-        height = rng.uniform(0.028, 0.034)
+        height = rng.uniform(0.029, 0.033)
         angle = _roll_to_dip(height, rng.uniform(0.0018, 0.0026)) * _sign(rng)
 
         def over(v: View) -> np.ndarray:
@@ -487,8 +489,10 @@ ABOVE_HANDLE = get_task("open_door").start.tip[2]
 
 
 def _door(sign: float) -> Plan:
-    """Come down to the door's handle, grasp it and swing it open (sign +1) or shut (-1) round
-    its hinge, the hand keeping its orientation (the grasp is a ball joint), then let go."""
+    """Come down to the door's handle (for as many steps as its speed needs: 14-20 steps left
+    the slowest draws 5 cm short, out of the grasp's reach), grasp it and swing it open (sign
+    +1) or shut (-1) round its hinge, the hand keeping its orientation (the grasp is a ball
+    joint), then let go."""
 
     def plan(rng: np.random.Generator) -> list[Segment]:
         angle = sign * rng.uniform(0.8, 1.0)
@@ -496,8 +500,10 @@ def _door(sign: float) -> Plan:
         def handle(v: View) -> np.ndarray:
             return v.first("tip_pos") - (0.0, 0.0, ABOVE_HANDLE)
 
+        speed = rng.uniform(0.12, 0.18)
+        reach = int(np.ceil(ABOVE_HANDLE / (speed * DEFAULT_DT))) + _steps(rng, 3, 6)
         return [
-            Reach(_steps(rng, 14, 20), None, handle, speed=rng.uniform(0.12, 0.18)),
+            Reach(reach, None, handle, speed=speed),
             grip(True, _steps(rng, 3, 6)),
             Orbit(_steps(rng, 40, 60), None, door_hinge, angle),
             hold(_steps(rng, 3, 6)),

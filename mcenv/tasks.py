@@ -141,6 +141,11 @@ _ABOVE_HANDLE = 0.12
 """Height (m) above the door's handle where the hand starts: it comes down to the handle, so its
 path spans a vertical axis as well as the door's arc (whose sagitta is small beside its chord)."""
 
+_BEFORE_HANDLE = -0.005
+"""x offset (m, door frame) of the grasp point from the door's handle at the start: the hand
+comes down onto the handle cleanly for offsets from -0.016 to 0.004 (measured without start
+jitter; beyond, a finger lands on the handle's top), so the 4 mm jitter stays inside."""
+
 _OPEN_DRAWER = -0.15
 """Drawer slide (m) when a task starts with it open."""
 
@@ -222,7 +227,7 @@ _REGISTRY: tuple[Task, ...] = (
         "door",
         ("door", "cupboard"),
         _DOOR,
-        tip=(-0.01, 0.0, _ABOVE_HANDLE),
+        tip=(_BEFORE_HANDLE, 0.0, _ABOVE_HANDLE),
         euler=(0.0, _FINGERS_FORWARD, 0.0),
     ),
     _t(
@@ -232,7 +237,7 @@ _REGISTRY: tuple[Task, ...] = (
         "door",
         ("door", "cupboard"),
         _DOOR,
-        tip=(-0.01, 0.0, _ABOVE_HANDLE),
+        tip=(_BEFORE_HANDLE, 0.0, _ABOVE_HANDLE),
         frame="passive",
         euler=(math.degrees(_OPEN_DOOR), _FINGERS_FORWARD, 0.0),
         joints=(("door_hinge", _OPEN_DOOR),),
