@@ -283,9 +283,12 @@ def _carry_out_of_sink(rng: np.random.Generator) -> list[np.ndarray]:
 
 
 def _carry_counter(rng: np.random.Generator) -> list[np.ndarray]:
-    """A carry on the counter towards -y, where nothing stands in the way of a lifted cup."""
-    angle = rng.uniform(-0.75 * np.pi, -0.35 * np.pi)
-    return [np.array([np.cos(angle), np.sin(angle), 0.0]) * rng.uniform(0.1, 0.15)]
+    """A carry on the counter towards +x and a little -y, set down 2 cm or more from the board's
+    edge, the dough and the counter's front edge. Towards -y (as before) the cup could land
+    with its rim on the board (the hand turned: 1 in 120 random seeds) or, carried far
+    towards -x, past the counter's edge."""
+    angle = rng.uniform(-0.3 * np.pi, -0.1 * np.pi)
+    return [np.array([np.cos(angle), np.sin(angle), 0.0]) * rng.uniform(0.09, 0.12)]
 
 
 def _carry_shaker_to_sink(rng: np.random.Generator) -> list[np.ndarray]:
