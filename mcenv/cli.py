@@ -226,7 +226,9 @@ def _cmd_tasks(args: argparse.Namespace) -> int:
 def _cmd_check_labels(args: argparse.Namespace) -> int:
     from mcenv.demos import check_labels, format_check_table
 
-    table = check_labels(seeds=args.seeds, tasks=_csv_list(args.tasks) or None, progress=True)
+    table = check_labels(
+        seeds=args.seeds, tasks=_csv_list(args.tasks) or None, progress=True, start=args.start
+    )
     print(format_check_table(table))
     return 0 if table.all_agree else 1
 
@@ -329,7 +331,8 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("tasks", help="list the tasks, their codes and their object variants")
     s.set_defaults(func=_cmd_tasks)
     s = sub.add_parser("check-labels", help="measured vs declared code for every task and seed")
-    s.add_argument("--seeds", type=int, default=25, help="episodes per task (seeds 0..N-1)")
+    s.add_argument("--seeds", type=int, default=25, help="episodes per task (seeds S..S+N-1)")
+    s.add_argument("--start", type=int, default=0, help="first seed S (default 0)")
     s.add_argument("--tasks", default="", help="comma-separated task names (default: all)")
     s.set_defaults(func=_cmd_check_labels)
     s = sub.add_parser("compose", help="codes beyond the table reached by composed motions")

@@ -335,8 +335,10 @@ def check_labels(
     tasks: Sequence[str] | None = None,
     appearance: str = "train",
     progress: bool = False,
+    start: int = 0,
 ) -> CheckTable:
-    """Run every task (or ``tasks``) over seeds 0..seeds-1 without rendering; tabulate agreement.
+    """Run every task (or ``tasks``) over seeds start..start+seeds-1 without rendering; tabulate
+    agreement. A large ``start`` checks seeds like the generator's (drawn from 0..2^32).
 
     Seed ``s`` of a task with ``n`` object sets uses variant ``s % n``, so every set is checked
     on its share of the seeds (generated data lets the seed draw them); the table counts the
@@ -348,11 +350,12 @@ def check_labels(
 
     if isinstance(seeds, bool) or not isinstance(seeds, int) or seeds < 1:
         raise ValueError(f"seeds must be a positive int, got {seeds!r}")
+    start = _check_seed(start)
     names = [get_task(t).name for t in (tasks or TASKS)]
     env = MotionCodeKitchenEnv()
     rows = []
     try:
-        jobs = [(t, s) for t in names for s in range(seeds)]
+        jobs = [(t, s) for t in names for s in range(start, start + seeds)]
         bar = tqdm(jobs, desc="check-labels", unit="ep", disable=not progress)
         current: TaskAgreement | None = None
         for task, seed in bar:

@@ -88,3 +88,10 @@ def test_the_loop_executes_with_the_objects_the_nouns_name() -> None:
     assert not composed and "whisk" in get_task(name, variant).nouns
     name, variant, _ = choose_task(mix, ["shaker"])
     assert variant is None, "no shared noun: the seed picks the objects"
+
+
+def test_check_labels_runs_seeds_like_the_generators() -> None:
+    table = check_labels(seeds=2, tasks=["rotate"], start=3_000_000_000)
+    assert table.rows[0].objects == {"hand>cup": 1, "hand>plate": 1} and table.all_agree
+    with pytest.raises(ValueError, match="seed must be a non-negative int"):
+        check_labels(seeds=1, tasks=["rotate"], start=-1)
