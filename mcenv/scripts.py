@@ -449,9 +449,19 @@ def _wash(rng: np.random.Generator) -> list[Segment]:
     ]
 
 
+def _over_dough(view: View) -> np.ndarray:
+    """The tip's height, centred over the dough: fingers closing off-centre (by the 4 mm start
+    jitter) pushed the dough's centre 6.5 mm aside (1 seed in 20: passive motion measured);
+    centred, at most 4.1 mm over 56 seeds."""
+    return np.array([*view["passive_pos"][:2], view["tip_pos"][2]])
+
+
 def _squeeze_in_hand(rng: np.random.Generator) -> list[Segment]:
-    """Close the open hand on the dough and keep squeezing it, the hand still."""
-    return [hold(_steps(rng, 3, 8)), grip(True, _steps(rng, 50, 80))]
+    """Centre the open hand on the dough, close it and keep squeezing, the hand still."""
+    return [
+        Reach(_steps(rng, 6, 9), None, _over_dough, speed=0.03),
+        grip(True, _steps(rng, 50, 80)),
+    ]
 
 
 def _squeeze_twist(rng: np.random.Generator) -> list[Segment]:
