@@ -405,27 +405,22 @@ def _write_manifest(path: Path, rows: Iterable[dict]) -> None:
 def _write_card(
     out: Path, cfg: GenerateConfig, plans: Sequence[ClipPlan], rows: list[dict]
 ) -> None:
+    clips = [r for r in rows if r["camera"] == cfg.cameras[0]]  # one row per clip
+
+    def counts(values: Iterable[str]) -> dict[str, int]:
+        return dict(sorted(Counter(values).items()))
+
     card = {
         "generator": "mcenv.generate",
         "generator_version": GENERATOR_VERSION,
         "parameters": cfg.identity(),
         "clips": len(plans),
         "rows": len(rows),
-        "splits": dict(sorted(Counter(p.split for p in plans).items())),
-        "tasks": dict(sorted(Counter(p.task for p in plans).items())),
-        "objects": dict(
-            sorted(
-                Counter(
-                    f"{r['task']} {r['objects']}" for r in rows if r["camera"] == cfg.cameras[0]
-                ).items()
-            )
-        ),
-        "declared_differs": sum(
-            r["motion_code"] != r["declared_code"] for r in rows if r["camera"] == cfg.cameras[0]
-        ),
-        "code_histogram": dict(
-            sorted(Counter(r["motion_code"] for r in rows if r["camera"] == cfg.cameras[0]).items())
-        ),
+        "splits": counts(p.split for p in plans),
+        "tasks": counts(p.task for p in plans),
+        "objects": counts(f"{r['task']} {r['objects']}" for r in clips),
+        "declared_differs": sum(r["motion_code"] != r["declared_code"] for r in clips),
+        "code_histogram": counts(r["motion_code"] for r in clips),
         "manifest_sha1": hashlib.sha1((out / MANIFEST).read_bytes()).hexdigest(),
     }
     _atomic_write_text(out / CARD, json.dumps(card, indent=1, sort_keys=True))

@@ -276,8 +276,9 @@ class MotionCodeKitchenEnv(gym.Env):
         """The episode so far, one sample per control step (and one at reset)."""
         if self._recorder is None or self.task is None:
             raise RuntimeError("call reset() before trajectory()")
-        meta = {"task": self.task.name, "variant": str(self.task.variant)}
-        return self._recorder.finish(meta={**meta, "objects": self.task.objects})
+        task = self.task
+        meta = {"task": task.name, "variant": str(task.variant), "objects": task.objects}
+        return self._recorder.finish(meta=meta)
 
     # ----- observation -------------------------------------------------------------------
 
