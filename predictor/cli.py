@@ -10,37 +10,108 @@ from mcenv.commandline import OneLineParser, UsageError, run_command
 from predictor.config import TrainConfig, add_dataclass_args, from_namespace
 
 
+class _SourceAction(argparse.Action):
+    """``--data`` starts a data source; ``--codes``, ``--frames-root``, ``--layout`` and
+    ``--video-info`` belong to the ``--data`` before them."""
+
+    def __call__(self, parser, namespace, values, option_string=None):  # noqa: ANN001
+        sources = list(getattr(namespace, "sources", None) or [])
+        if self.dest == "data":
+            sources.append({"data": values})
+        elif not sources:
+            raise UsageError(f"{parser.prog}: {option_string} must follow the --data it is for")
+        elif self.dest in sources[-1]:
+            raise UsageError(
+                f"{parser.prog}: {option_string} given twice for --data {sources[-1]['data']}"
+            )
+        elif self.dest == "layout":
+            name, *patterns = values
+            sources[-1].update(layout=name, patterns=tuple(patterns))
+        else:
+            sources[-1][self.dest] = values
+        namespace.sources = sources
+
+
+def _add_source_args(p: argparse.ArgumentParser, required: bool) -> None:
+    """The per-source flags shared by train and eval."""
+    need = "" if required else " (default: the sources the run was trained on)"
+    p.add_argument(
+        "--data",
+        action=_SourceAction,
+        help="dataset folder (manifest.csv) or annotation CSV; repeat for several sources" + need,
+    )
+    p.add_argument("--codes", action=_SourceAction, help="uid,motion_code CSV for that --data")
+    p.add_argument("--frames-root", action=_SourceAction, help="where that --data's frames are")
+    p.add_argument(
+        "--layout",
+        action=_SourceAction,
+        nargs="+",
+        metavar="NAME",
+        help="frame layout: generated, epic55, epic100, or custom RGB_PATTERN [FLOW_PATTERN] "
+        "(str.format fields: video_id, participant_id, frame, axis); default: detected",
+    )
+    p.add_argument(
+        "--video-info", action=_SourceAction, help="EPIC video info CSV (frame rates) for it"
+    )
+    p.set_defaults(sources=None)
+
+
+def _sources(args: argparse.Namespace) -> list:
+    from predictor.sources import DataSource
+
+    try:
+        return [DataSource(**s) for s in args.sources or []]
+    except ValueError as err:
+        raise UsageError(f"predictor {args.command}: {err}") from err
+
+
 def _cmd_train(args: argparse.Namespace) -> int:
     from predictor.train import train
 
-    cfg = from_namespace(TrainConfig, args)
-    if not cfg.data:
+    sources = _sources(args)
+    if not sources:
         raise UsageError("predictor train: --data is required")
-    for path in train(cfg):
+    cfg = from_namespace(TrainConfig, args, data=sources[0].data)
+    for path in train(cfg, sources):
         print(f"checkpoint: {path}")
     return 0
 
 
+def _cmd_epic_codes(args: argparse.Namespace) -> int:
+    from predictor.epic import coverage_report, label_file
+
+    cov = label_file(args.annotations, args.out, args.verb_classes, args.verb_map, args.labels)
+    print(f"{args.annotations}: {cov.segments} segments")
+    print(coverage_report(cov, 0 if args.show_all else 25))
+    print(f"written: {args.out}")
+    return 0
+
+
 def _cmd_eval(args: argparse.Namespace) -> int:
-    from predictor.evaluate import evaluate
+    from predictor.evaluate import evaluate_sources
     from predictor.metrics import table_markdown
 
     out = args.out or f"{args.checkpoint.rstrip('/')}/eval-{args.split}"
-    result = evaluate(
+    results = evaluate_sources(
         args.checkpoint,
-        args.data,
+        _sources(args) or None,
         split=args.split,
         out=out,
         batch_size=args.batch_size,
         seed=args.seed,
         max_clips=args.max_clips,
     )
-    print(table_markdown(result["table"], result["n_clips"]))
-    if result["top_confusions"]:
-        print("most frequent confusions (true -> predicted, clips):")
-        for c in result["top_confusions"][:5]:
-            print(f"  {c['true']} -> {c['predicted']}: {c['count']}")
-    print(f"written under {out}: results.md, results.json, results.csv, confusion_*.png")
+    for name, result in results.items():
+        videos = result["videos"]
+        shown = ", ".join(videos[:8]) + (" ..." if len(videos) > 8 else "")
+        print(f"## {name}: split {args.split}, {result['n_clips']} clips, videos {shown}")
+        print(table_markdown(result["table"], result["n_clips"]))
+        if result["top_confusions"]:
+            print("most frequent confusions (true -> predicted, clips):")
+            for c in result["top_confusions"][:5]:
+                print(f"  {c['true']} -> {c['predicted']}: {c['count']}")
+    where = f"{out}/NAME" if len(results) > 1 else out
+    print(f"written under {where}: results.md, results.json, results.csv, confusion_*.png")
     return 0
 
 
@@ -66,11 +137,28 @@ def build_parser() -> argparse.ArgumentParser:
         help="train the two-stream model (the paper's recipe by default)",
         description=TrainConfig.__doc__,
     )
-    add_dataclass_args(s, TrainConfig)
+    add_dataclass_args(s, TrainConfig, skip=("data",))
+    _add_source_args(s, required=True)
     s.set_defaults(func=_cmd_train)
 
+    s = sub.add_parser(
+        "epic-codes",
+        help="weak motion-code labels for EPIC segments from their verbs (Table II)",
+        description="Write uid,motion_code,source for every segment whose verb maps to exactly "
+        "one code; print the coverage and the verbs left out.",
+    )
+    s.add_argument("annotations", help="EPIC-55 or EPIC-100 annotation CSV")
+    s.add_argument("--out", required=True, help="codes CSV to write")
+    s.add_argument("--verb-map", help="verb,motion_code CSV overriding or extending Table II")
+    s.add_argument(
+        "--verb-classes", help="EPIC verb classes CSV (default: the one beside the annotations)"
+    )
+    s.add_argument("--labels", help="hand-made uid,motion_code labels; they take precedence")
+    s.add_argument("--show-all", action="store_true", help="list every verb class left out")
+    s.set_defaults(func=_cmd_epic_codes)
+
     s = sub.add_parser("eval", help="the paper's accuracy table for a trained run on a split")
-    s.add_argument("--data", required=True, help="dataset folder (manifest.csv) or annotation CSV")
+    _add_source_args(s, required=False)
     s.add_argument("--checkpoint", required=True, help="run folder (or one checkpoint.pt)")
     s.add_argument("--split", default="test", help="split to evaluate (default: test)")
     s.add_argument("--out", default="", help="where to write tables and pictures")

@@ -39,7 +39,11 @@ class TrainConfig:
     size: int = _f(112, "frame side in pixels")
     fps: float = _f(6.0, "frames sampled per second of video")
     split: str = _f("train", "manifest split to train on")
-    max_clips: int = _f(0, "use at most this many training clips (0 = all)")
+    split_by: str = _f(
+        "video", "without a split column: split 80/10/10 by video or participant (recorded)"
+    )
+    mix: str = _f("", "sampling weight per --data source, comma-separated (e.g. 0.5,0.5)")
+    max_clips: int = _f(0, "use at most this many training clips per source (0 = all)")
     seed: int = _f(0, "seed for weights, sampling and augmentation")
     workers: int = _f(0, "DataLoader worker processes")
     threads: int = _f(0, "torch CPU threads (0 = torch's default)")

@@ -7,15 +7,24 @@ separate ``uid,motion_code`` CSV. Frames come from one of two layouts (:class:`F
 - generated (``mcenv generate``): ``videos/{video_id}.mp4`` holds one whole clip, and the
   optional ``flow/{video_id}.npz`` (``predictor.flow.save_flow``) holds the flow between its
   consecutive frames at the video's resolution;
-- EPIC-KITCHENS: RGB JPEGs ``rgb/{participant_id}/{video_id}/frame_{frame:010d}.jpg`` for the
-  frames ``start_frame..stop_frame`` (1-based), and flow JPEGs in ``u/`` and ``v/`` folders.
+- EPIC-KITCHENS as downloaded: EPIC-55 ``rgb/{train,test}/P01/P01_01/frame_0000000001.jpg`` and
+  ``flow/{train,test}/P01/P01_01/{u,v}/...`` (:data:`EPIC55_LAYOUT`; :data:`EPIC_LAYOUT` is the
+  same without the ``train``/``test`` level), EPIC-100 ``P01/rgb_frames/P01_01/`` and
+  ``P01/flow_frames/P01_01/{u,v}/`` (:data:`EPIC100_LAYOUT`), for the frames
+  ``start_frame..stop_frame`` (1-based).
 
-EPIC-55 computed flow at half the RGB rate: flow frame k runs from RGB frame
-``1 + (k - 1) * stride`` to ``dilation`` frames later, with stride 2 and dilation 3 (its
-``epic_kitchens.time.flow_frame_count``). RGB frame ``r`` reads the flow frame that starts at
-or just before it, ``k = ceil(r / stride)``; a video's last RGB frames have no flow frame of
-their own, so they read the last one there is (at most ``ceil(dilation / stride)`` back).
-EPIC-100's flow is indexed like its RGB (stride 1, dilation 1: :data:`EPIC100_LAYOUT`).
+EPIC computed flow of its 2018 recordings (all of EPIC-55, and EPIC-100's ``PXX_YY`` videos) at
+half the RGB rate: flow frame k runs from RGB frame ``1 + (k - 1) * stride`` to ``dilation``
+frames later, with stride 2 and dilation 3 (``epic_kitchens.time.flow_frame_count``). RGB frame
+``r`` reads flow frame ``k = ceil(r / stride)`` (EPIC-55's ``FlowModalityIterator``; EPIC-100's
+``convert_rgb_to_flow_frame_idxs.py`` writes it ``(r - 1) // stride + 1``, the same number); a
+video's last RGB frames have no flow frame of their own, so they read the last one there is (at
+most ``ceil(dilation / stride)`` back). EPIC-100's 2020 recordings (``PXX_1YY``) have flow at the
+RGB rate (stride 1, dilation 1).
+
+Source frame rates: EPIC-100 has 59.94 fps (2018) and mostly 50 fps (2020) recordings, with a few
+at 29.97, 47.95 and 90; the loader takes each video's rate from EPIC's ``video_info`` file when
+given (``source_fps``), else from the row's stop frame and time.
 """
 
 from __future__ import annotations
@@ -26,7 +35,7 @@ import hashlib
 import math
 import os
 import re
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -287,7 +296,8 @@ def replace_nouns(
 @dataclass(frozen=True)
 class FrameLayout:
     """Where a clip's frames live under the dataset root; each pattern is a ``str.format``
-    template over the record's columns (plus ``frame`` and, for flow JPEGs, ``axis``)."""
+    template over the record's columns (plus ``frame``, for flow JPEGs ``axis``, and
+    ``subset``: the first of ``subsets`` under which the video's folder exists)."""
 
     video: str | None = "videos/{video_id}.mp4"
     flow_file: str | None = "flow/{video_id}.npz"
@@ -296,54 +306,96 @@ class FrameLayout:
     flow_stride: int = 2
     flow_dilation: int = 3
     fps: float | None = None
+    flow_2020: tuple[int, int] | None = None
+    """(stride, dilation) of EPIC-100's 2020 recordings (``PXX_1YY``); None: as every video."""
+    subsets: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         if (self.video is None) == (self.rgb_frame is None):
             raise ValueError("a FrameLayout needs exactly one of video and rgb_frame")
-        if self.flow_stride < 1 or self.flow_dilation < 1:
-            raise ValueError(
-                f"flow stride and dilation must be at least 1, got "
-                f"{self.flow_stride}, {self.flow_dilation}"
-            )
+        strides = [(self.flow_stride, self.flow_dilation)]
+        strides += [tuple(self.flow_2020)] if self.flow_2020 is not None else []
+        if any(s < 1 or d < 1 for s, d in strides):
+            raise ValueError(f"flow stride and dilation must be at least 1, got {strides}")
 
-    def flow_frames_for(self, rgb_frame: int) -> list[int]:
+    def flow_params(self, video_id: str | None = None) -> tuple[int, int]:
+        """(stride, dilation) of a video's flow; EPIC-100 tells 2020 recordings by their
+        three-digit number, as its own conversion script does."""
+        if self.flow_2020 is not None and video_id and len(video_id.split("_")[-1]) == 3:
+            return self.flow_2020
+        return self.flow_stride, self.flow_dilation
+
+    def flow_frames_for(self, rgb_frame: int, video_id: str | None = None) -> list[int]:
         """Flow frame numbers for an RGB frame, best first: the one starting at or just
         before it, then earlier ones for the end of a video, where flow frames run out."""
-        first = max(1, math.ceil(rgb_frame / self.flow_stride))
-        back = math.ceil(self.flow_dilation / self.flow_stride)
+        stride, dilation = self.flow_params(video_id)
+        first = max(1, math.ceil(rgb_frame / stride))
+        back = math.ceil(dilation / stride)
         return list(range(first, max(0, first - back - 1), -1))
 
 
 GENERATED_LAYOUT = FrameLayout()
 """``mcenv generate``'s layout: one mp4 per clip, optional precomputed flow npz."""
 
-EPIC_LAYOUT = FrameLayout(
+EPIC55_LAYOUT = FrameLayout(
     video=None,
     flow_file=None,
+    rgb_frame="rgb/{subset}/{participant_id}/{video_id}/frame_{frame:010d}.jpg",
+    flow_frame="flow/{subset}/{participant_id}/{video_id}/{axis}/frame_{frame:010d}.jpg",
+    subsets=("train", "test"),
+)
+"""EPIC-KITCHENS-55's ``frames_rgb_flow`` download, untarred in place (flow at stride 2,
+dilation 3); the rate comes from each row's frames and timestamps or the video info file."""
+
+EPIC_LAYOUT = replace(
+    EPIC55_LAYOUT,
     rgb_frame="rgb/{participant_id}/{video_id}/frame_{frame:010d}.jpg",
     flow_frame="flow/{participant_id}/{video_id}/{axis}/frame_{frame:010d}.jpg",
+    subsets=(),
 )
-"""EPIC-KITCHENS-55's frame JPEGs (flow at stride 2, dilation 3); the rate comes from each
-row's frames and timestamps."""
+"""EPIC-55's frames without the ``train``/``test`` level."""
 
 EPIC100_LAYOUT = FrameLayout(
     video=None,
     flow_file=None,
     rgb_frame="{participant_id}/rgb_frames/{video_id}/frame_{frame:010d}.jpg",
     flow_frame="{participant_id}/flow_frames/{video_id}/{axis}/frame_{frame:010d}.jpg",
-    flow_stride=1,
-    flow_dilation=1,
+    flow_2020=(1, 1),
 )
-"""EPIC-KITCHENS-100's download layout; its flow frames share the RGB frame numbers (as the
-official EPIC-100 TSN code's gulp adapter reads them)."""
+"""EPIC-KITCHENS-100's download layout: flow at stride 2 for its 2018 videos (``PXX_YY``) and
+at the RGB rate for its 2020 ones (``PXX_1YY``), as in the official TSN/TSM code."""
+
+LAYOUTS = {"generated": GENERATED_LAYOUT, "epic55": EPIC55_LAYOUT, "epic100": EPIC100_LAYOUT}
+"""The ``--layout`` names; ``custom`` takes patterns instead (:func:`custom_layout`)."""
+
+
+def custom_layout(rgb_pattern: str, flow_pattern: str | None = None) -> FrameLayout:
+    """Frames at ``rgb_pattern`` (``{video_id}``, ``{frame}``, ... fields), flow JPEGs at
+    ``flow_pattern`` (with ``{axis}``) numbered like the RGB frames, else flow computed."""
+    for pattern in (rgb_pattern, flow_pattern):
+        if pattern is not None and "{frame" not in pattern:
+            raise ValueError(f"layout pattern {pattern!r}: needs a {{frame}} field")
+    if flow_pattern is not None and "{axis}" not in flow_pattern:
+        raise ValueError(f"flow pattern {flow_pattern!r}: needs an {{axis}} field (u, v)")
+    return FrameLayout(
+        video=None,
+        flow_file=None,
+        rgb_frame=rgb_pattern,
+        flow_frame=flow_pattern,
+        flow_stride=1,
+        flow_dilation=1,
+    )
 
 
 def detect_layout(root: str | os.PathLike) -> FrameLayout:
-    """GENERATED_LAYOUT when ``root/videos`` exists, EPIC_LAYOUT when ``root/rgb`` does,
-    EPIC100_LAYOUT when ``root/*/rgb_frames`` does."""
+    """GENERATED_LAYOUT when ``root/videos`` exists, EPIC55_LAYOUT when ``root/rgb/train`` or
+    ``root/rgb/test`` does (EPIC_LAYOUT for a plain ``root/rgb``), EPIC100_LAYOUT when
+    ``root/*/rgb_frames`` does."""
     root = Path(root)
     if (root / "videos").is_dir():
         return GENERATED_LAYOUT
+    if any((root / "rgb" / s).is_dir() for s in EPIC55_LAYOUT.subsets):
+        return EPIC55_LAYOUT
     if (root / "rgb").is_dir():
         return EPIC_LAYOUT
     if any(p.is_dir() for p in root.glob("*/rgb_frames")):
@@ -443,6 +495,8 @@ class ClipDataset(Dataset):
     clip, padded with the last frame for a shorter one); flow frames likewise. Eval resizes
     the short side to ``size`` and crops the centre; ``train=True`` crops at random from a
     ``TRAIN_SCALE`` larger frame and mirrors half the clips, seeded by (seed, epoch, index).
+    ``source_fps`` maps a video id to its recorded rate (EPIC's video info file) for frame
+    layouts; without it the rate comes from each row's frames and timestamps.
     Flow without a precomputed file is computed on the sampled frames, through ``flow_cache``
     when given. ``cache=True`` keeps every decoded clip in memory after its first read (about
     2 MB per 112 px clip with flow), so later epochs skip decoding (per worker process).
@@ -462,6 +516,7 @@ class ClipDataset(Dataset):
         seed: int = 0,
         layout: FrameLayout | None = None,
         cache: bool = False,
+        source_fps: Mapping[str, float] | None = None,
     ) -> None:
         unknown = sorted(set(streams) - {"rgb", "flow"})
         if unknown or not streams:
@@ -474,6 +529,8 @@ class ClipDataset(Dataset):
         self.records = list(records)
         self.root = Path(root)
         self.layout = layout or detect_layout(self.root)
+        self.source_fps = dict(source_fps or {})
+        self._subsets: dict[tuple[str, str], str] = {}
         self.frames, self.size, self.fps = frames, size, fps
         self.streams = tuple(streams)
         self.flow_cache = flow_cache
@@ -522,9 +579,30 @@ class ClipDataset(Dataset):
     def _path(self, pattern: str, record: ClipRecord, **more: object) -> Path:
         """A pattern filled in from the record; a column the pattern names must exist."""
         try:
+            if "{subset}" in pattern:
+                more["subset"] = self._subset(pattern, record)
             return self.root / pattern.format(**record.fields(), **more)
         except (KeyError, IndexError, ValueError) as err:
             raise AnnotationError(f"clip {record.uid}: pattern {pattern!r}: {err}") from err
+
+    def _subset(self, pattern: str, record: ClipRecord) -> str:
+        """The first of the layout's subsets (EPIC-55: train, test) holding the video's folder."""
+        key = (pattern, record.video_id)
+        if key not in self._subsets:
+            folder = Path(pattern).parent.parent if "{axis}" in pattern else Path(pattern).parent
+            tried = []
+            for subset in self.layout.subsets:
+                path = self.root / str(folder).format(**record.fields(), subset=subset)
+                if path.is_dir():
+                    self._subsets[key] = subset
+                    break
+                tried.append(str(path))
+            else:
+                raise VideoError(
+                    f"segment {record.uid}: no folder for video {record.video_id}: "
+                    f"tried {' and '.join(tried)}"
+                )
+        return self._subsets[key]
 
     def _load_video(self, record: ClipRecord, want_flow: bool):
         path = self._path(self.layout.video, record)
@@ -561,8 +639,16 @@ class ClipDataset(Dataset):
         return self.flow_cache.get(key, rgb)
 
     def _load_epic(self, record: ClipRecord, want_flow: bool):
+        try:
+            return self._read_epic(record, want_flow)
+        except VideoError as err:
+            if str(err).startswith("segment "):
+                raise
+            raise VideoError(f"segment {record.uid}: {err}") from err
+
+    def _read_epic(self, record: ClipRecord, want_flow: bool):
         count = record.stop_frame - record.start_frame + 1
-        src_fps = self.layout.fps or record_fps(record)
+        src_fps = self.layout.fps or self.source_fps.get(record.video_id) or record_fps(record)
         numbers = record.start_frame + sample_indices(count, src_fps, self.fps)
         rgb = None
         if "rgb" in self.streams or (want_flow and self.layout.flow_frame is None):
@@ -574,7 +660,7 @@ class ClipDataset(Dataset):
             return rgb, self._computed_flow(record, rgb, self.root / record.video_id)
         u, v = [], []
         for n in numbers:
-            candidates = self.layout.flow_frames_for(int(n))
+            candidates = self.layout.flow_frames_for(int(n), record.video_id)
             found = next(
                 (k for k in candidates if self._flow_path(record, k, "u").is_file()), candidates[0]
             )

@@ -1,5 +1,9 @@
 """Evaluate a run on a dataset split: the paper's table (Baseline, Nouns, Nouns with 20% wrong
-nouns, plus a nouns-only row), per-task accuracy, frequent confusions and confusion pictures."""
+nouns, plus a nouns-only row), per-task accuracy, frequent confusions and confusion pictures,
+one table per data source.
+
+The split is the run's own (``splits.json``): a source split by video is split again exactly as
+the run recorded it, and a clip the run trained on is refused, whatever split is asked for."""
 
 from __future__ import annotations
 
@@ -11,7 +15,7 @@ import numpy as np
 import torch
 from torch.utils.data import DataLoader
 
-from predictor.data import ClipDataset, read_annotations
+from predictor.data import ClipDataset, FrameLayout
 from predictor.metrics import (
     code_metrics,
     confusion_matrices,
@@ -24,7 +28,14 @@ from predictor.metrics import (
 from predictor.model import NOUNS_ONLY, decode, probabilities
 from predictor.nouns import corrupt_nouns
 from predictor.runs import LoadedModel, load_run
-from predictor.train import dataset_source
+from predictor.sources import (
+    DataSource,
+    OpenSource,
+    assign_splits,
+    open_source,
+    read_splits,
+    source_names,
+)
 
 STREAM_COLUMNS = {"rgb": "RGB", "flow": "Flow", "fused": "Fused"}
 NOISE_FRACTION = 0.2
@@ -48,6 +59,8 @@ def predict_dataset(
     batch_size: int = 8,
     workers: int = 0,
     desc: str = "eval",
+    layout: FrameLayout | None = None,
+    source_fps: dict[str, float] | None = None,
 ) -> Predictions:
     """Run ``model`` over ``records`` (eval mode, no grad) and decode every stream."""
     from tqdm import tqdm
@@ -62,6 +75,8 @@ def predict_dataset(
         streams=model.spec.streams,
         noun_encoder=model.encoder,
         train=False,
+        layout=layout,
+        source_fps=source_fps,
     )
     loader = DataLoader(ds, batch_size=batch_size, shuffle=False, num_workers=workers)
     model.net.eval()
@@ -86,6 +101,69 @@ def _block(p: Predictions) -> dict[str, dict[str, float]]:
     }
 
 
+class LeakError(ValueError):
+    """Evaluation asked on clips the run trained on."""
+
+
+def _run_entry(record: dict | None, opened: OpenSource) -> dict | None:
+    """The run's split record of this source (matched by its annotation file), if any."""
+    for entry in (record or {}).get("sources", []):
+        if Path(entry["csv"]) == opened.csv:
+            return entry
+    return None
+
+
+def eval_clips(run: str | Path, opened: OpenSource, split: str | None) -> list:
+    """The source's clips of ``split`` (None: all) as the run split them; LeakError when any of
+    them is a clip the run trained on."""
+    entry = _run_entry(read_splits(run), opened)
+    if entry is None or entry["split_by"] == "column":
+        assign_splits(opened)
+    else:
+        assign_splits(opened, entry["split_by"], recorded=entry["groups"])
+    records = opened.split(split)
+    trained = set(entry["trained_uids"]) if entry else set()
+    leaked = [r.uid for r in records if r.uid in trained]
+    if leaked:
+        raise LeakError(
+            f"run {run} trained on {len(leaked)} of the {len(records)} clips of split "
+            f"{split or 'all'!r} in {opened.csv} (e.g. {leaked[0]}): evaluate on its test "
+            "split or on clips it never saw"
+        )
+    return records
+
+
+def run_sources(run: str | Path) -> list[tuple[str, DataSource]]:
+    """The (name, source) pairs a run was trained on, from its ``splits.json``."""
+    record = read_splits(run)
+    if not record:
+        raise ValueError(f"{run}: no splits.json (trained before runs recorded them): give --data")
+    return [(e["name"], DataSource.from_dict(e["source"])) for e in record["sources"]]
+
+
+def evaluate_sources(
+    run: str | Path,
+    sources: Sequence[DataSource] | None = None,
+    split: str | None = "test",
+    out: str | Path | None = None,
+    batch_size: int = 8,
+    seed: int = 0,
+    max_clips: int = 0,
+) -> dict[str, dict]:
+    """:func:`evaluate` per source (the run's own when ``sources`` is None), by source name;
+    with several sources each one's files go under ``out/NAME``."""
+    named = (
+        list(zip(source_names(sources), sources, strict=True)) if sources else run_sources(run)
+    )
+    results = {}
+    for name, source in named:
+        where = None if out is None else Path(out) / name if len(named) > 1 else Path(out)
+        results[name] = _evaluate_open(
+            run, open_source(source, name), split, where, batch_size, seed, max_clips
+        )
+    return results
+
+
 def evaluate(
     run: str | Path,
     data: str | Path,
@@ -95,24 +173,40 @@ def evaluate(
     seed: int = 0,
     max_clips: int = 0,
 ) -> dict:
-    """The paper's table for every model in ``run`` on ``split`` (None: every clip); written
-    under ``out`` if given."""
+    """The paper's table for every model in ``run`` on ``split`` (None: every clip) of one
+    dataset folder or annotation CSV; written under ``out`` if given."""
+    opened = open_source(DataSource(str(data)))
+    return _evaluate_open(run, opened, split, out, batch_size, seed, max_clips)
+
+
+def _evaluate_open(
+    run: str | Path,
+    opened: OpenSource,
+    split: str | None,
+    out: str | Path | None,
+    batch_size: int,
+    seed: int,
+    max_clips: int,
+) -> dict:
     models = load_run(run)
-    root, csv = dataset_source(str(data))
-    records = [r for r in read_annotations(csv) if split is None or (r.split or "test") == split]
+    records = eval_clips(run, opened, split)
     if max_clips:
         records = records[:max_clips]
     if not records:
-        raise ValueError(f"{csv}: no clips in split {split!r}")
+        raise ValueError(f"{opened.csv}: no clips in split {split!r}")
+    root = opened.root
+    where = {"layout": opened.layout, "source_fps": opened.source_fps}
     table: dict[str, dict[str, dict[str, float]]] = {}
     headline: Predictions | None = None
     if "baseline" in models:
-        p = predict_dataset(models["baseline"], records, root, batch_size, desc="baseline")
+        p = predict_dataset(
+            models["baseline"], records, root, batch_size, desc="baseline", **where
+        )
         table["Baseline"] = _block(p)
         headline = p
     if "nouns" in models:
         m = models["nouns"]
-        p = predict_dataset(m, records, root, batch_size, desc="nouns")
+        p = predict_dataset(m, records, root, batch_size, desc="nouns", **where)
         table["Nouns"] = _block(p)
         headline = p
         rng = np.random.default_rng(seed)
@@ -124,7 +218,7 @@ def evaluate(
         )
         noisy = [replace(r, nouns=tuple(n)) for r, n in zip(records, noisy_nouns, strict=True)]
         table["Nouns (20% noise)"] = _block(
-            predict_dataset(m, noisy, root, batch_size, desc="nouns 20% noise")
+            predict_dataset(m, noisy, root, batch_size, desc="nouns 20% noise", **where)
         )
         if NOUNS_ONLY in p.by_stream:
             table["Nouns only"] = {"Fused": code_metrics(p.by_stream[NOUNS_ONLY], p.true)}
@@ -133,6 +227,8 @@ def evaluate(
     result = {
         "n_clips": len(records),
         "split": split,
+        "source": opened.name,
+        "videos": sorted({r.video_id for r in records}),
         "table": table,
         "per_task": per_task,
         "top_confusions": [

@@ -15,43 +15,70 @@ import json
 import os
 import random
 import time
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 import torch
 from torch import distributed as dist
-from torch.utils.data import DataLoader, DistributedSampler, Subset
+from torch.utils.data import ConcatDataset, DataLoader, DistributedSampler, Subset
 
 from predictor.config import TrainConfig
-from predictor.data import ClipDataset, read_annotations
+from predictor.data import ClipDataset
 from predictor.model import ModelSpec, MotionCodeNet, code_loss
 from predictor.nouns import NounEncoder, load_word_vectors
 from predictor.runs import CHECKPOINT
+from predictor.sources import (
+    DataSource,
+    OpenSource,
+    assign_splits,
+    dataset_source,
+    mix_weights,
+    mixed_order,
+    open_source,
+    source_names,
+    split_record,
+    write_splits,
+)
+
+__all__ = ["dataset_source", "fingerprint", "open_sources", "train", "train_model"]
 
 MODEL_NAMES = {False: "baseline", True: "nouns"}
 """Sub-folder of the run for the model trained without / with noun vectors."""
 
 
-def dataset_source(data: str) -> tuple[Path, Path]:
-    """(root folder, annotation CSV) from a dataset folder or a CSV path."""
-    p = Path(data)
-    if p.is_dir():
-        csv = p / "manifest.csv"
-        if not csv.exists():
-            raise FileNotFoundError(f"{p}: no manifest.csv in the dataset folder")
-        return p, csv
-    if p.suffix == ".csv" and p.exists():
-        return p.parent, p
-    raise FileNotFoundError(f"{data}: not a dataset folder or annotation CSV")
-
-
-def fingerprint(records: list, cfg: TrainConfig) -> str:
-    """Hash of the training clips and their labels plus the input shape: resume checks it."""
+def fingerprint(records: list, cfg: TrainConfig, names: Sequence[str] = ()) -> str:
+    """Hash of the training clips and their labels plus the input shape: resume checks it.
+    With several sources each clip is keyed by its source's name (``names``, one per record),
+    and the mixing weights count too."""
     h = hashlib.sha1()
-    for r in sorted(records, key=lambda r: r.uid):
-        h.update(f"{r.uid}|{r.motion_code}|".encode())
+    keyed = zip(names, records, strict=True) if names else (("", r) for r in records)
+    for name, r in sorted(keyed, key=lambda nr: (nr[0], nr[1].uid)):
+        h.update(f"{name + '/' if name else ''}{r.uid}|{r.motion_code}|".encode())
     h.update(f"{cfg.frames}|{cfg.size}|{cfg.fps}|{cfg.streams}".encode())
+    if cfg.mix:
+        h.update(f"|mix {cfg.mix}".encode())
     return h.hexdigest()[:16]
+
+
+def open_sources(cfg: TrainConfig, sources: Sequence[DataSource] | None = None) -> list[OpenSource]:
+    """The run's sources (``cfg.data`` alone when none are given), read and split."""
+    sources = list(sources) if sources else [DataSource(cfg.data)]
+    names = source_names(sources)
+    return [
+        assign_splits(open_source(s, n), cfg.split_by)
+        for s, n in zip(sources, names, strict=True)
+    ]
+
+
+def training_clips(opened: OpenSource, cfg: TrainConfig) -> list:
+    """A source's clips of the training split, at most ``cfg.max_clips`` of them."""
+    records = opened.split(cfg.split)
+    if cfg.max_clips:
+        records = records[: cfg.max_clips]
+    if not records:
+        raise ValueError(f"{opened.csv}: no clips in split {cfg.split!r}")
+    return records
 
 
 def seed_everything(seed: int) -> None:
@@ -72,8 +99,11 @@ def _dist_info() -> tuple[int, int]:
     return int(os.environ.get("RANK", 0)), int(os.environ.get("WORLD_SIZE", 1))
 
 
-def train_model(cfg: TrainConfig, use_nouns: bool) -> Path:
-    """Train one model (with or without nouns) under ``cfg.out``; return its checkpoint path."""
+def train_model(
+    cfg: TrainConfig, use_nouns: bool, opened: Sequence[OpenSource] | None = None
+) -> Path:
+    """Train one model (with or without nouns) under ``cfg.out`` on the sources ``opened``
+    (:func:`open_sources`; ``cfg.data`` when None); return its checkpoint path."""
     rank, world = _dist_info()
     if world > 1 and not dist.is_initialized():
         dist.init_process_group("nccl" if torch.cuda.is_available() else "gloo")
@@ -88,28 +118,36 @@ def train_model(cfg: TrainConfig, use_nouns: bool) -> Path:
     out_dir.mkdir(parents=True, exist_ok=True)
     ckpt_path = out_dir / CHECKPOINT
 
-    # Data: the split's clips, noun vectors when asked, a sampler that shards under DDP.
-    root, csv = dataset_source(cfg.data)
-    records = [r for r in read_annotations(csv) if (r.split or "train") == cfg.split]
-    if cfg.max_clips:
-        records = records[: cfg.max_clips]
-    if not records:
-        raise ValueError(f"{csv}: no clips in split {cfg.split!r}")
+    # Data: each source's training clips, noun vectors when asked, one concatenated dataset.
+    opened = list(opened) if opened else open_sources(cfg)
+    per_source = [training_clips(o, cfg) for o in opened]
+    records = [r for rs in per_source for r in rs]
+    names = [o.name for o, rs in zip(opened, per_source, strict=True) for _ in rs]
+    names = names if len(opened) > 1 else []
+    weights = mix_weights(cfg.mix, len(opened))
     encoder = NounEncoder(load_word_vectors(cfg.word_vectors or None)) if use_nouns else None
-    ds = ClipDataset(
-        records,
-        root,
-        frames=cfg.frames,
-        size=cfg.size,
-        fps=cfg.fps,
-        streams=cfg.stream_list,
-        noun_encoder=encoder,
-        train=True,
-        seed=cfg.seed,
-        cache=cfg.cache,
-    )
+    parts = [
+        ClipDataset(
+            rs,
+            o.root,
+            frames=cfg.frames,
+            size=cfg.size,
+            fps=cfg.fps,
+            streams=cfg.stream_list,
+            noun_encoder=encoder,
+            train=True,
+            seed=cfg.seed,
+            layout=o.layout,
+            cache=cfg.cache,
+            source_fps=o.source_fps,
+        )
+        for o, rs in zip(opened, per_source, strict=True)
+    ]
+    ds = parts[0] if len(parts) == 1 else ConcatDataset(parts)
     sampler = (
-        DistributedSampler(ds, num_replicas=world, rank=rank, seed=cfg.seed) if world > 1 else None
+        DistributedSampler(ds, num_replicas=world, rank=rank, seed=cfg.seed)
+        if world > 1 and weights is None
+        else None
     )
     gen = torch.Generator().manual_seed(cfg.seed)  # the epochs' clip orders, nothing else
     drop_last = len(ds) > cfg.batch_size
@@ -129,7 +167,7 @@ def train_model(cfg: TrainConfig, use_nouns: bool) -> Path:
     scheduler = torch.optim.lr_scheduler.StepLR(
         optimizer, step_size=cfg.lr_step, gamma=cfg.lr_decay
     )
-    data_fp = fingerprint(records, cfg)
+    data_fp = fingerprint(records, cfg, names)
     start_epoch, history = 0, []
     skip, skipped_losses = 0, []  # batches (and their losses) a mid-epoch checkpoint had done
 
@@ -183,9 +221,13 @@ def train_model(cfg: TrainConfig, use_nouns: bool) -> Path:
         model.train()
         if frozen:
             model.backbones_eval()
-        ds.set_epoch(epoch)
+        for part in parts:
+            part.set_epoch(epoch)
         epoch_rng = gen.get_state()
-        if sampler is not None:
+        if weights is not None:
+            order = mixed_order([len(p) for p in parts], weights, gen)
+            order = (order + order[: -len(order) % world])[rank::world]  # equal shards
+        elif sampler is not None:
             sampler.set_epoch(epoch)
             order = list(sampler)
         else:
@@ -257,8 +299,16 @@ def _mean_across(value: float, world: int) -> float:
     return float(t.item() / world)
 
 
-def train(cfg: TrainConfig) -> list[Path]:
-    """Train every model the config asks for (baseline and/or nouns); return checkpoint paths."""
+def train(cfg: TrainConfig, sources: Sequence[DataSource] | None = None) -> list[Path]:
+    """Train every model the config asks for (baseline and/or nouns) on ``sources`` (``cfg.data``
+    when None); record the config and each source's split; return checkpoint paths."""
+    rank, _ = _dist_info()
+    opened = open_sources(cfg, sources)
+    trained = [training_clips(o, cfg) for o in opened]
+    mix_weights(cfg.mix, len(opened))  # a bad --mix fails before any file is written
     Path(cfg.out).mkdir(parents=True, exist_ok=True)
-    (Path(cfg.out) / "config.json").write_text(json.dumps(dataclasses.asdict(cfg), indent=1))
-    return [train_model(cfg, use_nouns) for use_nouns in cfg.noun_settings]
+    if rank == 0:
+        (Path(cfg.out) / "config.json").write_text(json.dumps(dataclasses.asdict(cfg), indent=1))
+        entries = [split_record(o, t) for o, t in zip(opened, trained, strict=True)]
+        write_splits(cfg.out, entries, mix_weights(cfg.mix, len(opened)))
+    return [train_model(cfg, use_nouns, opened) for use_nouns in cfg.noun_settings]

@@ -332,7 +332,8 @@ def test_flow_frame_mapping_and_the_end_of_a_video(epic):
     assert EPIC_LAYOUT.flow_frames_for(1) == [1]
     assert EPIC_LAYOUT.flow_frames_for(12) == [6, 5, 4]
     assert EPIC_LAYOUT.flow_frames_for(13) == [7, 6, 5]
-    assert EPIC100_LAYOUT.flow_frames_for(12) == [12, 11]
+    assert EPIC100_LAYOUT.flow_frames_for(12, "P01_101") == [12, 11]
+    assert EPIC100_LAYOUT.flow_frames_for(12, "P01_01") == [6, 5, 4]
     records = read_annotations(epic / "EPIC_100_train.csv", epic / "codes.csv")
     # Frames 31..79 sample 31, 41, 51, 61, 71 -> flow 16, 21, 26, 31, 36; drop 36 (as if the
     # video ended): frame 71 reads flow 35.
