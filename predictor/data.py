@@ -578,9 +578,9 @@ class ClipDataset(Dataset):
 
     def _path(self, pattern: str, record: ClipRecord, **more: object) -> Path:
         """A pattern filled in from the record; a column the pattern names must exist."""
+        if "{subset}" in pattern:
+            more["subset"] = self._subset(pattern, record)
         try:
-            if "{subset}" in pattern:
-                more["subset"] = self._subset(pattern, record)
             return self.root / pattern.format(**record.fields(), **more)
         except (KeyError, IndexError, ValueError) as err:
             raise AnnotationError(f"clip {record.uid}: pattern {pattern!r}: {err}") from err

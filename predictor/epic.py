@@ -30,11 +30,12 @@ from mcenv.taxonomy import MotionCode
 from mcenv.verbs import VERB_TABLE, codes_for, normalise_verb
 from predictor.data import ID_COLUMNS, AnnotationError, _read_csv, read_codes
 
-VERB_CLASS_FILES = ("EPIC_100_verb_classes.csv", "EPIC_verb_classes.csv")
-"""The verb-class files EPIC publishes beside its annotations (EPIC-100's, then EPIC-55's)."""
-
-VIDEO_INFO_FILES = ("EPIC_100_video_info.csv", "EPIC_video_info.csv")
-"""EPIC's per-video metadata (frame rate among it), beside the annotations."""
+COMPANIONS = {
+    "verb_classes": {"epic100": "EPIC_100_verb_classes.csv", "epic55": "EPIC_verb_classes.csv"},
+    "video_info": {"epic100": "EPIC_100_video_info.csv", "epic55": "EPIC_video_info.csv"},
+}
+"""The files EPIC publishes beside its annotations, per release: verb classes (numbered
+differently in the two releases) and per-video metadata (the frame rate among it)."""
 
 NO_CODE = ("", "none", "-")
 """``--verb-map`` codes that leave a verb out on purpose."""
@@ -157,10 +158,14 @@ def read_verb_map(path: str | os.PathLike) -> dict[str, MotionCode | None]:
     return out
 
 
-def find_beside(annotations: str | os.PathLike, names: Sequence[str]) -> Path | None:
-    """The first of ``names`` in the annotation file's folder, or None."""
-    folder = Path(annotations).parent
-    return next((folder / n for n in names if (folder / n).is_file()), None)
+def companion(annotations: str | os.PathLike, kind: str) -> Path | None:
+    """EPIC's ``kind`` file (:data:`COMPANIONS`) beside an annotation CSV, of its release
+    (EPIC-100 names segments ``narration_id``, EPIC-55 ``uid``), or None."""
+    path = Path(annotations)
+    header, _ = _read_csv(path)
+    release = "epic100" if "narration_id" in header else "epic55"
+    candidate = path.parent / COMPANIONS[kind][release]
+    return candidate if candidate.is_file() else None
 
 
 def _table_text(codes: Sequence[MotionCode]) -> str:
@@ -323,9 +328,7 @@ def label_file(
     """
     header, _ = _read_csv(Path(annotations))
     if verb_classes is None:
-        # Class numbers differ between EPIC-55 and EPIC-100: only the matching file will do.
-        names = VERB_CLASS_FILES[:1] if "narration_id" in header else VERB_CLASS_FILES[1:]
-        verb_classes = find_beside(annotations, names)
+        verb_classes = companion(annotations, "verb_classes")
     classes = read_verb_classes(verb_classes) if verb_classes is not None else {}
     mapping = read_verb_map(verb_map) if verb_map is not None else {}
     hand = read_codes(hand_labels) if hand_labels is not None else {}

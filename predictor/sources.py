@@ -31,7 +31,7 @@ from predictor.data import (
     detect_layout,
     read_annotations,
 )
-from predictor.epic import VIDEO_INFO_FILES, find_beside
+from predictor.epic import companion
 
 SPLITS_FILE = "splits.json"
 SPLIT_FRACTIONS = {"train": 0.8, "val": 0.1, "test": 0.1}
@@ -140,7 +140,7 @@ def open_source(source: DataSource, name: str = "") -> OpenSource:
         layout = LAYOUTS[source.layout]
     else:
         layout = detect_layout(root)
-    info = Path(source.video_info) if source.video_info else find_beside(path, VIDEO_INFO_FILES)
+    info = Path(source.video_info) if source.video_info else companion(path, "video_info")
     fps = read_video_fps(info) if info is not None else {}
     return OpenSource(
         source,
