@@ -95,7 +95,7 @@ def _cmd_eval(args: argparse.Namespace) -> int:
     results = evaluate_sources(
         args.checkpoint,
         _sources(args) or None,
-        split=args.split,
+        split=None if args.split == "all" else args.split,
         out=out,
         batch_size=args.batch_size,
         seed=args.seed,
@@ -160,7 +160,11 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("eval", help="the paper's accuracy table for a trained run on a split")
     _add_source_args(s, required=False)
     s.add_argument("--checkpoint", required=True, help="run folder (or one checkpoint.pt)")
-    s.add_argument("--split", default="test", help="split to evaluate (default: test)")
+    s.add_argument(
+        "--split",
+        default="test",
+        help="split to evaluate, or 'all' (default: test; clips the run trained on are refused)",
+    )
     s.add_argument("--out", default="", help="where to write tables and pictures")
     s.add_argument("--batch-size", type=int, default=8)
     s.add_argument("--max-clips", type=int, default=0, help="evaluate at most this many clips")
