@@ -97,6 +97,12 @@ def test_train_and_eval_on_epic55_layout_split_by_video(epic, tmp_path, capsys):
     assert main(["eval", "--checkpoint", str(run), "--split", "train"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and f"trained on {2 * len(trained)} of the" in err[0]
+    # The same annotations named again: split as the run recorded it; all of them: refused.
+    again = ["eval", "--checkpoint", str(run), *_epic_args(epic)]
+    assert main([*again, "--out", str(tmp_path / "ev2")]) == 0
+    assert f"{n} clips, videos {test_videos}" in capsys.readouterr().out
+    assert main([*again, "--split", "all"]) == 2
+    assert "split 'all'" in capsys.readouterr().err
 
 
 def test_mix_of_epic_and_generated_sources(epic, generated, tmp_path, capsys):
