@@ -1,13 +1,11 @@
 """Export a generated dataset's episodes as a Minari dataset, for offline RL in the kitchen.
 
-A generated dataset keeps each clip's trajectory (poses, contacts), not the env's observations or
-actions. A scripted episode is fixed by its task, episode seed and appearance, so the export runs
-every clip's episode again in ``MotionCodeKitchen-v0`` through :class:`EpisodeRecorder` and stores
-what the env returned: observations (the Dict of ``state`` and ``target_code``), actions, rewards
-(0 until the last step, then the labeller's code reward), terminations (never) and truncations
-(the last step). Each episode's seed and reset options are stored with it, with the clip's uid,
-split and codes, so ``dataset.recover_environment(max_steps=...)`` reset with them and stepped
-with the stored actions gives the stored observations again.
+The export runs every clip's episode again in ``MotionCodeKitchen-v0`` (``mcenv.clip_replay``) and
+stores what the env returned: observations (the Dict of ``state`` and ``target_code``), actions,
+rewards (0 until the last step, then the labeller's code reward), terminations (never) and
+truncations (the last step). Each episode's seed and reset options are stored with it, with the
+clip's uid, split and codes, so ``dataset.recover_environment(max_steps=...)`` reset with them
+and stepped with the stored actions gives the stored observations again.
 
 Minari's ``DataCollector`` needs jax (``minari[create]``) to grow its buffers; the episodes are
 built whole here and written with ``minari.create_dataset_from_buffers`` instead.
@@ -15,18 +13,16 @@ built whole here and written with ``minari.create_dataset_from_buffers`` instead
 
 from __future__ import annotations
 
-import csv
-import json
 import warnings
 from collections.abc import Sequence
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 
-from mcenv.dataset import CARD, MANIFEST, GenerateConfig, plan_clips
+from mcenv import clip_replay
+from mcenv.clip_replay import ACTION_SPACE, ClipEpisode, ExportError, clip_episodes, replay_clip
 
 MINARI_FORMAT = "arrow"
 """Minari's storage format: pyarrow is already a dependency, hdf5 would add h5py."""
@@ -34,77 +30,16 @@ MINARI_FORMAT = "arrow"
 EXPORT_CHUNK = 64
 """Episodes held in memory before they are written (each is ~40 KB of observations)."""
 
-ACTION_SPACE = gym.spaces.Box(-1.0, 1.0, (7,), np.float64)
-"""The stored actions' space: the env's bounds and shape, in float64, the precision the scripted
-motions act in and the env computes in; rounding them to the env's declared float32 would make
-the stored episodes differ from the clips' (contacts amplify the difference)."""
-
 QUIET_METADATA = ("author_email", "code_permalink", "eval_env")
 """Minari fields this export has no value for, whose "is set to None" warnings are silenced."""
 
 
-class MinariExportError(ValueError):
+class MinariExportError(ExportError):
     """A dataset that cannot be exported, or a Minari name that cannot be used; says why."""
 
 
-@dataclass(frozen=True)
-class ClipEpisode:
-    """What fixes one clip's episode (task, seed, appearance) and the labels it carries."""
-
-    uid: str
-    task: str
-    seed: int
-    appearance: str
-    split: str
-    motion_code: str
-    declared_code: str
-
-
-class EpisodeRecorder(gym.Wrapper):
-    """Records every observation, action, reward, termination and truncation of one episode.
-
-    It also passes through the kitchen's ``state_layout``, ``dt`` and ``max_steps`` (settable),
-    which ``mcenv.demos.run_episode`` reads and sets on the env it drives.
-    """
-
-    def __init__(self, env: gym.Env) -> None:
-        super().__init__(env)
-        self.observations: list[dict[str, np.ndarray]] = []
-        self.actions: list[np.ndarray] = []
-        self.rewards: list[float] = []
-        self.terminations: list[bool] = []
-        self.truncations: list[bool] = []
-
-    @property
-    def state_layout(self) -> dict[str, slice]:
-        return self.env.unwrapped.state_layout
-
-    @property
-    def dt(self) -> float:
-        return self.env.unwrapped.dt
-
-    @property
-    def max_steps(self) -> int:
-        return self.env.unwrapped.max_steps
-
-    @max_steps.setter
-    def max_steps(self, value: int) -> None:
-        self.env.unwrapped.max_steps = value
-
-    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
-        obs, info = self.env.reset(seed=seed, options=options)
-        self.observations = [_copy(obs)]
-        self.actions, self.rewards, self.terminations, self.truncations = [], [], [], []
-        return obs, info
-
-    def step(self, action: np.ndarray):
-        obs, reward, terminated, truncated, info = self.env.step(action)
-        self.observations.append(_copy(obs))
-        self.actions.append(np.array(action, dtype=ACTION_SPACE.dtype))
-        self.rewards.append(float(reward))
-        self.terminations.append(bool(terminated))
-        self.truncations.append(bool(truncated))
-        return obs, reward, terminated, truncated, info
+class EpisodeRecorder(clip_replay.EpisodeRecorder):
+    """:class:`mcenv.clip_replay.EpisodeRecorder` that hands its episode to Minari."""
 
     def buffer(self, seed: int, options: dict[str, Any]) -> Any:
         """The recorded episode as a Minari ``EpisodeBuffer``."""
@@ -122,69 +57,9 @@ class EpisodeRecorder(gym.Wrapper):
         )
 
 
-def _copy(obs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-    return {k: np.array(v, copy=True) for k, v in obs.items()}
-
-
-def clip_episodes(dataset_dir: str | Path) -> list[ClipEpisode]:
-    """One entry per clip of a generated dataset, in manifest order: task and seed from the
-    manifest, appearance from the generator's plan for the card's parameters (checked to agree)."""
-    from mcenv.tasks import TASKS
-
-    root = Path(dataset_dir)
-    try:
-        with (root / MANIFEST).open(newline="") as f:
-            rows = list(csv.DictReader(f))
-        params = json.loads((root / CARD).read_text())["parameters"]
-    except (OSError, ValueError, KeyError) as err:
-        raise MinariExportError(
-            f"{root}: not a finished generated dataset ({MANIFEST} and {CARD}): {err}"
-        ) from err
-    try:
-        cfg = GenerateConfig(
-            out=str(root), **{k: tuple(v) if isinstance(v, list) else v for k, v in params.items()}
-        )
-    except TypeError as err:
-        raise MinariExportError(
-            f"{root / CARD}: parameters this generator does not know: {err}"
-        ) from err
-    plans = {p.uid: p for p in plan_clips(cfg, TASKS)}
-    clips: dict[str, ClipEpisode] = {}
-    for r in rows:
-        uid = r["video_id"][: -len(r["camera"]) - 1]
-        plan = plans.get(uid)
-        if plan is None or plan.task != r["task"] or plan.seed != int(r["seed"]):
-            raise MinariExportError(
-                f"{root / MANIFEST}: clip {uid} ({r['task']}, seed {r['seed']}) is not in the "
-                f"plan for the card's parameters; the manifest or the card was edited"
-            )
-        clips.setdefault(
-            uid,
-            ClipEpisode(
-                uid,
-                plan.task,
-                plan.seed,
-                plan.appearance,
-                plan.split,
-                r["motion_code"],
-                r["declared_code"],
-            ),
-        )
-    if not clips:
-        raise MinariExportError(f"{root / MANIFEST}: no clips")
-    return list(clips.values())
-
-
 def record_episode(recorder: EpisodeRecorder, clip: ClipEpisode) -> Any:
     """Run ``clip``'s scripted episode again; its ``EpisodeBuffer``, checked against the label."""
-    from mcenv.demos import run_episode
-
-    info, _, _ = run_episode(recorder, clip.task, clip.seed, clip.appearance)
-    if info.get("executed_code") != clip.motion_code:
-        raise MinariExportError(
-            f"clip {clip.uid}: its episode measures {info.get('executed_code')} now, the dataset "
-            f"says {clip.motion_code} (made by another version of the kitchen?)"
-        )
+    replay_clip(recorder, clip)
     return recorder.buffer(clip.seed, {"task": clip.task, "appearance": clip.appearance})
 
 
