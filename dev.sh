@@ -3,6 +3,7 @@
 # before the project so no CUDA build is pulled, then runs what you ask.
 #   ./dev.sh main [args]   the main job on a small default
 #   ./dev.sh test [args]   the whole test suite
+#   ./dev.sh test-lerobot  the LeRobot export's test, in .venv-lerobot (see setup_lerobot)
 set -euo pipefail
 cd "$(dirname "$0")"
 VENV=${VENV:-.venv}
@@ -22,6 +23,29 @@ setup() {
     fi
 }
 
+# LeRobot's dataset code imports torchvision, whose PyPI wheels are CUDA builds that do not load
+# beside .venv's CPU torch, so the export's test skips there. This venv takes PyPI's own
+# torch==2.13.0 (the CUDA build, ~3 GB, runs on a CPU; --isolated skips a machine's local CPU
+# wheels), the extra 'lerobot', and needs FFmpeg's shared libraries for torchcodec.
+setup_lerobot() {
+    local venv=.venv-lerobot
+    if ! ldconfig -p | grep -q libavcodec; then
+        echo "test-lerobot: torchcodec needs FFmpeg's libraries (Debian: apt-get install ffmpeg)" >&2
+        exit 2
+    fi
+    if [ ! -x "$venv/bin/python" ]; then
+        "$PY" -m venv "$venv"
+    fi
+    local stamp="$venv/.installed" want
+    want=$(cat pyproject.toml | sha1sum | cut -c1-12)
+    if [ "$(cat "$stamp" 2>/dev/null)" != "$want" ]; then
+        local pip=("$venv/bin/python" -m pip --isolated ${PIP_CERT:+--cert "$PIP_CERT"})
+        "${pip[@]}" install -q "torch==2.13.0" "torchvision==0.28.0"
+        "${pip[@]}" install -q -e ".[test,lerobot]" "torch==2.13.0" "torchvision==0.28.0"
+        echo "$want" >"$stamp"
+    fi
+}
+
 cmd=${1:-}
 shift || true
 case "$cmd" in
@@ -33,12 +57,16 @@ case "$cmd" in
         setup
         exec "$VENV/bin/python" -m pytest "$@"
         ;;
+    test-lerobot)
+        setup_lerobot
+        exec .venv-lerobot/bin/python -m pytest tests/test_lerobot_export.py "$@"
+        ;;
     lint)
         setup
         exec "$VENV/bin/ruff" check .
         ;;
     *)
-        echo "usage: ./dev.sh main|test|lint [args]" >&2
+        echo "usage: ./dev.sh main|test|test-lerobot|lint [args]" >&2
         exit 2
         ;;
 esac

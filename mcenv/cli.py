@@ -65,6 +65,21 @@ def _cmd_export_minari(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_export_lerobot(args: argparse.Namespace) -> int:
+    from mcenv.lerobot_export import export_lerobot
+
+    done = export_lerobot(args.dir, args.repo_id, args.root, _csv_list(args.cameras))
+    made = done.episodes - done.resumed_clips
+    kept = done.resumed_clips
+    print(
+        f"wrote LeRobot dataset {args.repo_id} at {done.root}: {done.episodes} episodes, "
+        f"{done.frames} frames, cameras {','.join(done.cameras)}; {done.seconds:.1f} s"
+        + (f", {done.seconds / made:.2f} s per clip" if made else "")
+        + (f" ({kept} clips kept from a partial export)" if kept else "")
+    )
+    return 0
+
+
 def _model_predict_fn(checkpoint: str):
     """(frames, nouns) -> MotionCode from a trained run, for the loop commands."""
     import predictor
@@ -300,6 +315,14 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("dir", help="dataset folder written by 'mcenv generate'")
     s.add_argument("name", help="Minari dataset id, (namespace/)name-vN, e.g. mcenv/kitchen-v0")
     s.set_defaults(func=_cmd_export_minari)
+    s = sub.add_parser(
+        "export-lerobot", help="write a generated dataset as a LeRobot dataset (format v3)"
+    )
+    s.add_argument("dir", help="dataset folder written by 'mcenv generate'")
+    s.add_argument("--repo-id", required=True, help="LeRobot repo id, owner/name: mcenv/kitchen")
+    s.add_argument("--root", required=True, help="folder to write (must not exist)")
+    s.add_argument("--cameras", default="", help="comma-separated (default: the dataset's all)")
+    s.set_defaults(func=_cmd_export_lerobot)
     s = sub.add_parser("score", help="score a trained predictor on simulated demos")
     s.add_argument("--checkpoint", required=True, help="run folder from 'predictor train'")
     s.add_argument("--clips", type=int, default=72, help="fresh demos to generate")
