@@ -25,6 +25,8 @@ LeRobot dataset made under a temporary name and renamed when finished, in ``ROOT
 started again with the same arguments keeps the finished parts. LeRobot's own writer appends each
 episode to shared parquet and mp4 files, so a part cut short cannot be continued and is made
 again. The parts are then joined with LeRobot's ``aggregate_datasets`` and renamed to ``ROOT``.
+Bad input found part-way (an unreadable video, a replay that measures another code) removes the
+partial export: running again would meet it again.
 """
 
 from __future__ import annotations
