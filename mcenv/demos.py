@@ -127,14 +127,13 @@ def frame_steps(steps: int, dt: float, fps: float) -> np.ndarray:
 
 
 def _cameras(camera: str, cameras: Sequence[str] | None) -> tuple[str, ...]:
-    from mcenv.scene import CAMERA_NAMES
+    from mcenv.scene import parse_view
 
     chosen = tuple(cameras) if cameras else (camera,)
     if not chosen:
         raise ValueError("cameras must name at least one camera")
     for name in chosen:
-        if name not in CAMERA_NAMES:
-            raise ValueError(f"camera must be one of {', '.join(CAMERA_NAMES)}; got {name!r}")
+        parse_view(name)
     if len(set(chosen)) != len(chosen):
         raise ValueError(f"cameras repeat a camera: {list(chosen)}")
     return chosen

@@ -101,7 +101,10 @@ class MotionCodeKitchenEnv(gym.Env):
     Args:
         render_mode: ``"rgb_array"`` (uint8 HxWx3), ``"depth_array"`` (float32 metres) or None.
         width, height: image size in pixels, for render() and the ``"image"`` observation.
-        camera: ``"ego"`` (head-mounted), ``"third"`` (across the counter) or ``"top"``.
+        camera: a view (``scene.parse_view``): ``"ego"`` (head-mounted, drawn per episode from
+            ``scene.VIEW_RANGES["train"]``), ``"ego-heldout"`` (from the held-out range),
+            ``"third"`` (across the counter), ``"top"``, or a pose between two of them
+            (``"ego-third-50"``).
         obs_mode: ``"state"``, or ``"rgb"`` to add the camera image to the observation.
         quality: ``"fast"`` or ``"high"`` (see ``QUALITY_PRESETS``).
         max_steps: control steps per episode; the episode truncates after them.
@@ -128,7 +131,7 @@ class MotionCodeKitchenEnv(gym.Env):
         self.render_mode = render_mode
         self.width = _check_positive("width", width)
         self.height = _check_positive("height", height)
-        self.camera = _check_choice("camera", camera, scene.CAMERA_NAMES)
+        self.camera = scene.parse_view(camera).name
         self.obs_mode = _check_choice("obs_mode", obs_mode, OBS_MODES)
         self.quality = _check_choice("quality", quality, QUALITIES)
         self.max_steps = _check_positive("max_steps", max_steps)
@@ -139,7 +142,8 @@ class MotionCodeKitchenEnv(gym.Env):
         self.model, self.data = self.sim.model, self.sim.data
         self.metadata = {**self.metadata, "render_fps": int(round(1.0 / self.dt))}
         self._renderer: mujoco.Renderer | None = None
-        self._camera_id = self.model.camera(self.camera).id
+        self._ego_views: dict[str, scene.EgoView] = {}
+        self._gaze = np.zeros(3)
 
         self.state_layout: dict[str, slice] = {}
         start = 0
@@ -225,6 +229,7 @@ class MotionCodeKitchenEnv(gym.Env):
         _check_choice("appearance", appearance, scene.APPEARANCES)
         self.task = task
         self.sim.reset(task, self.np_random, appearance)
+        self._draw_views()
         self._steps = 0
         self._recorder = TrajectoryRecorder(self.dt, task.active, task.passive)
         self._recorder.append(**self.sim.sample())
@@ -329,6 +334,61 @@ class MotionCodeKitchenEnv(gym.Env):
 
     # ----- rendering ---------------------------------------------------------------------
 
+    def _draw_views(self) -> None:
+        """Draw the episode's ego views (train and held-out range) from a child of the
+        episode's RNG, so the physics' draws stay as they were; gaze at the hand and the
+        passive object, as ``scene.aim_ego`` aims the model's own ego camera."""
+        rng = self.np_random.spawn(1)[0]
+        self._ego_views = {v: scene.draw_ego_view(rng, v) for v in scene.VIEW_RANGES}
+        self._gaze = (self.data.xpos[self.sim.hand] + self.sim.passive_pose()[0]) / 2
+
+    @property
+    def ego_views(self) -> dict[str, scene.EgoView]:
+        """This episode's ego views by range name (``train`` for ``ego``, ``heldout`` for
+        ``ego-heldout``)."""
+        return dict(self._ego_views)
+
+    def view_pose(self, view: str) -> scene.CameraPose:
+        """Where view ``view`` is at the current step: an ego view moves with the head."""
+        spec = scene.parse_view(view)
+        first = self._base_pose(spec.first)
+        if spec.second is None:
+            return first
+        return scene.blend_poses(first, self._base_pose(spec.second), spec.fraction)
+
+    def _base_pose(self, name: str) -> scene.CameraPose:
+        if name in ("ego", scene.HELDOUT_EGO):
+            ego = self._ego_views["train" if name == "ego" else "heldout"]
+            return ego.pose(self._gaze, self._steps * self.dt)
+        cam = self.model.camera(name).id
+        xmat = self.data.cam_xmat[cam].reshape(3, 3).copy()
+        fovy = float(self.model.cam_fovy[cam])
+        return scene.CameraPose(self.data.cam_xpos[cam].copy(), xmat, fovy)
+
+    def _update_scene(self, view: str) -> mujoco.Renderer:
+        """The renderer with its scene updated for ``view``: a scene camera as MuJoCo places it,
+        any other view by writing its pose into the scene's GL cameras and its headlight (which
+        MuJoCo puts at the camera), leaving the model and the data untouched."""
+        renderer = self._get_renderer()
+        spec = scene.parse_view(view)
+        if spec.second is None and spec.first in scene.CAMERA_NAMES and spec.first != "ego":
+            renderer.update_scene(self.data, camera=self.model.camera(spec.first).id)
+            return renderer
+        renderer.update_scene(self.data, camera=self.model.camera("ego").id)
+        pose = self.view_pose(view)
+        for gl_cam in renderer.scene.camera:
+            half = gl_cam.frustum_near * np.tan(np.radians(pose.fovy) / 2)
+            gl_cam.pos[:] = pose.pos
+            gl_cam.forward[:] = pose.forward
+            gl_cam.up[:] = pose.up
+            gl_cam.frustum_bottom, gl_cam.frustum_top = -half, half
+        for i in range(renderer.scene.nlight):
+            light = renderer.scene.lights[i]
+            if light.headlight:
+                light.pos[:] = pose.pos
+                light.dir[:] = pose.forward
+        return renderer
+
     def _get_renderer(self) -> mujoco.Renderer:
         """Create the renderer on first use, with the quality preset applied to the model."""
         if self._renderer is None:
@@ -346,19 +406,15 @@ class MotionCodeKitchenEnv(gym.Env):
         return self._renderer
 
     def _render_rgb(self) -> np.ndarray:
-        renderer = self._get_renderer()
-        renderer.update_scene(self.data, camera=self._camera_id)
-        return renderer.render()
+        return self._update_scene(self.camera).render()
 
     def render_camera(self, camera: str) -> np.ndarray:
-        """uint8 HxWx3 from any named camera (``ego``, ``third``, ``top``) of the current state,
-        so one episode can be recorded from several views."""
+        """uint8 HxWx3 from any view (``scene.parse_view``: ``ego``, ``third``, ``top``,
+        ``ego-heldout``, ``ego-third-50``...) of the current state, so one episode can be
+        recorded from several views."""
         if self.task is None:
             raise RuntimeError("call reset() before render_camera()")
-        _check_choice("camera", camera, scene.CAMERA_NAMES)
-        renderer = self._get_renderer()
-        renderer.update_scene(self.data, camera=self.model.camera(camera).id)
-        return renderer.render().copy()
+        return self._update_scene(camera).render().copy()
 
     def render(self) -> np.ndarray | None:
         """The camera image: uint8 HxWx3 for ``rgb_array``, float32 metres for ``depth_array``."""
@@ -372,7 +428,7 @@ class MotionCodeKitchenEnv(gym.Env):
         renderer = self._get_renderer()
         renderer.enable_depth_rendering()
         try:
-            renderer.update_scene(self.data, camera=self._camera_id)
+            renderer = self._update_scene(self.camera)
             depth = renderer.render().astype(np.float32)
         finally:
             renderer.disable_depth_rendering()

@@ -429,3 +429,198 @@ def apply_variation(model: mujoco.MjModel, base: SceneBase, var: Variation) -> N
         quat = np.zeros(4)
         mujoco.mju_mulQuat(quat, _rotvec_quat(var.camera_rotvec[i]), base.cam_quat[i])
         model.cam_quat[i] = quat
+
+
+# ----- views: the ego camera drawn from ranges, and poses between the scene's cameras ---------
+
+EGO_BASE_AZIMUTH = 180.0
+"""World yaw (degrees) from the looked-at point to the head at azimuth 0: the person stands on
+the counter's -x side, as the base ``ego`` camera does (CAMERAS)."""
+
+
+@dataclass(frozen=True)
+class ViewRange:
+    """Ranges an ego view is drawn from; each is (low, high), and a ``symmetric`` one is drawn
+    as a magnitude in it with a random sign (so a held-out range can surround train's)."""
+
+    distance: tuple[float, float]
+    """Metres from the head to the looked-at point (the hand and the passive object)."""
+    azimuth: tuple[float, float]
+    """Degrees about the vertical, from the person's facing direction."""
+    elevation: tuple[float, float]
+    """Degrees of the head above the looked-at point's horizontal plane."""
+    roll: tuple[float, float]
+    """Degrees the head tilts about its viewing axis."""
+    sway: tuple[float, float] = (0.0, 2.5)
+    """Head motion during the clip: amplitude (degrees) of its azimuth and elevation swing."""
+    bob: tuple[float, float] = (0.0, 0.012)
+    """Head motion during the clip: amplitude (m) of its up-down bob."""
+    period: tuple[float, float] = (1.5, 4.0)
+    """Seconds per cycle of the head's motion."""
+    symmetric: tuple[str, ...] = ()
+    """Fields drawn as +-magnitude (azimuth, roll), the rest as a plain uniform value."""
+
+
+VIEW_RANGES: dict[str, ViewRange] = {
+    "train": ViewRange(
+        distance=(0.40, 0.60),
+        azimuth=(-25.0, 25.0),
+        elevation=(35.0, 58.0),
+        roll=(-6.0, 6.0),
+    ),
+    "heldout": ViewRange(
+        distance=(0.60, 0.72),
+        azimuth=(25.0, 38.0),
+        elevation=(58.0, 68.0),
+        roll=(6.0, 10.0),
+        symmetric=("azimuth", "roll"),
+    ),
+}
+"""Ego view ranges. ``heldout`` shares no distance, azimuth, elevation or roll with ``train``
+(it lies just beyond each of train's edges: farther, more to the side, higher, more tilted), so
+a held-out-view split shows head poses training never sees; head motion is drawn alike."""
+
+HELDOUT_EGO = "ego-heldout"
+"""The view name of the ego camera drawn from VIEW_RANGES['heldout'] (the same episode)."""
+
+
+@dataclass(frozen=True)
+class CameraPose:
+    """A camera in the world: position, axes as the columns of ``xmat`` (x right, y up, looking
+    along -z, MuJoCo's convention) and vertical field of view (degrees)."""
+
+    pos: np.ndarray
+    xmat: np.ndarray
+    fovy: float
+
+    @classmethod
+    def look_at(
+        cls, pos: np.ndarray, target: np.ndarray, roll: float, fovy: float
+    ) -> CameraPose:
+        """A camera at ``pos`` looking at ``target``, rolled by ``roll`` degrees."""
+        x, y = look_at_xyaxes(tuple(pos), tuple(target)).reshape(2, 3)
+        c, s = np.cos(np.radians(roll)), np.sin(np.radians(roll))
+        x, y = c * x + s * y, -s * x + c * y
+        return cls(np.asarray(pos, float), np.stack([x, y, np.cross(x, y)], axis=1), float(fovy))
+
+    @property
+    def forward(self) -> np.ndarray:
+        return -self.xmat[:, 2]
+
+    @property
+    def up(self) -> np.ndarray:
+        return self.xmat[:, 1]
+
+
+def _mat_quat(xmat: np.ndarray) -> np.ndarray:
+    quat = np.zeros(4)
+    mujoco.mju_mat2Quat(quat, np.ascontiguousarray(xmat, float).reshape(9))
+    return quat
+
+
+def blend_poses(a: CameraPose, b: CameraPose, t: float) -> CameraPose:
+    """The pose ``t`` of the way from ``a`` to ``b``: position and field of view linearly,
+    orientation along the shortest rotation (slerp)."""
+    qa, qb = _mat_quat(a.xmat), _mat_quat(b.xmat)
+    if qa @ qb < 0:
+        qb = -qb
+    angle = float(np.arccos(np.clip(qa @ qb, -1.0, 1.0)))
+    if angle < 1e-9:
+        q = qa
+    else:
+        q = (np.sin((1 - t) * angle) * qa + np.sin(t * angle) * qb) / np.sin(angle)
+    mat = np.zeros(9)
+    mujoco.mju_quat2Mat(mat, q / np.linalg.norm(q))
+    return CameraPose(
+        (1 - t) * a.pos + t * b.pos, mat.reshape(3, 3), (1 - t) * a.fovy + t * b.fovy
+    )
+
+
+@dataclass(frozen=True)
+class EgoView:
+    """One episode's head camera: where it is around the looked-at point and how it moves."""
+
+    distance: float
+    azimuth: float
+    elevation: float
+    roll: float
+    sway: float
+    bob: float
+    period: float
+    phase: tuple[float, float, float]
+    fovy: float = EGO_FOVY
+
+    def pose(self, target: np.ndarray, t: float) -> CameraPose:
+        """The camera at ``t`` seconds into the clip, looking at ``target`` (the gaze stays on
+        the work while the head swings and bobs)."""
+        w = 2 * np.pi * t / self.period
+        az = np.radians(EGO_BASE_AZIMUTH + self.azimuth + self.sway * np.sin(w + self.phase[0]))
+        el = np.radians(self.elevation + self.sway * np.sin(w + self.phase[1]))
+        back = np.array([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)])
+        pos = np.asarray(target, float) + self.distance * back
+        pos = pos + np.array([0.0, 0.0, self.bob * np.sin(w + self.phase[2])])
+        return CameraPose.look_at(pos, target, self.roll, self.fovy)
+
+
+def draw_ego_view(rng: np.random.Generator, views: str = "train") -> EgoView:
+    """An ego view from VIEW_RANGES[views]; uses only ``rng``."""
+    if views not in VIEW_RANGES:
+        raise ValueError(f"views must be one of {', '.join(VIEW_RANGES)}; got {views!r}")
+    spec = VIEW_RANGES[views]
+
+    def draw(name: str) -> float:
+        lo, hi = getattr(spec, name)
+        value = float(rng.uniform(lo, hi))
+        if name in spec.symmetric:
+            value *= float(rng.choice((-1.0, 1.0)))
+        return value
+
+    values = {n: draw(n) for n in ("distance", "azimuth", "elevation", "roll", "sway", "bob")}
+    period = float(rng.uniform(*spec.period))
+    phase = tuple(float(p) for p in rng.uniform(0.0, 2 * np.pi, 3))
+    return EgoView(**values, period=period, phase=phase)  # type: ignore[arg-type]
+
+
+def in_range(view: EgoView, views: str) -> bool:
+    """Whether ``view``'s distance and angles lie in VIEW_RANGES[views]."""
+    spec = VIEW_RANGES[views]
+    for name in ("distance", "azimuth", "elevation", "roll"):
+        lo, hi = getattr(spec, name)
+        value = getattr(view, name)
+        value = abs(value) if name in spec.symmetric else value
+        if not lo <= value <= hi:
+            return False
+    return True
+
+
+@dataclass(frozen=True)
+class ViewSpec:
+    """A view to render: a scene camera, the held-out-range ego, or a pose ``fraction`` of the
+    way from camera ``first`` to camera ``second`` (named ``first-second-PERCENT``)."""
+
+    name: str
+    first: str
+    second: str | None = None
+    fraction: float = 0.0
+
+
+BASE_VIEWS: tuple[str, ...] = (*CAMERA_NAMES, HELDOUT_EGO)
+"""Views with a pose of their own; a blend names two of them and a percentage."""
+
+
+def parse_view(name: str) -> ViewSpec:
+    """``ego``, ``third``, ``top``, ``ego-heldout``, or ``A-B-P``: the pose P% of the way from
+    view A to view B (e.g. ``ego-third-50``); ValueError saying what is allowed otherwise."""
+    if name in BASE_VIEWS:
+        return ViewSpec(name, name)
+    for first in BASE_VIEWS:
+        for second in BASE_VIEWS:
+            prefix = f"{first}-{second}-"
+            if first != second and name.startswith(prefix) and name[len(prefix) :].isdigit():
+                percent = int(name[len(prefix) :])
+                if 1 <= percent <= 99 and name[len(prefix)] != "0":
+                    return ViewSpec(name, first, second, percent / 100.0)
+    raise ValueError(
+        f"camera must be one of {', '.join(BASE_VIEWS)} or A-B-P (the pose P% of the way from "
+        f"view A to view B, P in 1..99, e.g. ego-third-50); got {name!r}"
+    )

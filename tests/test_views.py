@@ -1,0 +1,143 @@
+"""Views: the ego camera drawn per episode from ranges, its head motion, the held-out range,
+and poses between the scene's cameras, checked against MuJoCo's own camera rendering."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import mujoco
+import numpy as np
+import pytest
+
+from mcenv import scene
+from mcenv.env import MotionCodeKitchenEnv
+
+SIZE = 48
+
+
+@pytest.fixture(scope="module")
+def env() -> MotionCodeKitchenEnv:
+    e = MotionCodeKitchenEnv(render_mode="rgb_array", width=SIZE, height=SIZE, task="cut")
+    yield e
+    e.close()
+
+
+def _value_in(value: float, bounds: tuple[float, float], symmetric: bool) -> bool:
+    lo, hi = bounds
+    return lo <= (abs(value) if symmetric else value) <= hi
+
+
+def test_views_are_drawn_inside_their_range_and_the_heldout_range_is_disjoint() -> None:
+    for pool in ("train", "heldout"):
+        spec = scene.VIEW_RANGES[pool]
+        for seed in range(30):
+            view = scene.draw_ego_view(np.random.default_rng(seed), pool)
+            for name in ("distance", "azimuth", "elevation", "roll", "sway", "bob"):
+                bounds = getattr(spec, name)
+                assert _value_in(getattr(view, name), bounds, name in spec.symmetric), name
+            assert scene.in_range(view, pool)
+            assert not scene.in_range(view, "heldout" if pool == "train" else "train")
+    assert scene.draw_ego_view(np.random.default_rng(4)) == scene.draw_ego_view(
+        np.random.default_rng(4)
+    )
+    with pytest.raises(ValueError, match="views must be one of train, heldout"):
+        scene.draw_ego_view(np.random.default_rng(0), "side")
+
+
+def test_an_ego_pose_looks_at_the_gaze_from_its_distance_and_angles() -> None:
+    view = scene.EgoView(0.5, 30.0, 45.0, 0.0, 0.0, 0.0, 2.0, (0.0, 0.0, 0.0))
+    gaze = np.array([0.2, 0.1, 0.95])
+    pose = view.pose(gaze, 0.7)
+    offset = pose.pos - gaze
+    assert np.linalg.norm(offset) == pytest.approx(0.5)
+    assert np.degrees(np.arcsin(offset[2] / 0.5)) == pytest.approx(45.0)
+    # azimuth 0 is behind the counter (-x); +30 degrees turns the head anticlockwise about z
+    assert np.degrees(np.arctan2(offset[1], offset[0])) == pytest.approx(180.0 + 30.0 - 360.0)
+    np.testing.assert_allclose(pose.forward, -offset / 0.5, atol=1e-12)
+    np.testing.assert_allclose(pose.xmat.T @ pose.xmat, np.eye(3), atol=1e-12)
+    rolled = dataclasses.replace(view, roll=20.0).pose(gaze, 0.7)
+    np.testing.assert_allclose(rolled.forward, pose.forward, atol=1e-12)
+    assert np.degrees(np.arccos(rolled.up @ pose.up)) == pytest.approx(20.0)
+    moving = dataclasses.replace(view, sway=2.0, bob=0.01)
+    assert not np.allclose(moving.pose(gaze, 0.0).pos, moving.pose(gaze, 0.5).pos)
+    np.testing.assert_allclose(moving.pose(gaze, 0.0).pos, moving.pose(gaze, 2.0).pos)
+
+
+def test_blend_runs_from_one_pose_to_the_other() -> None:
+    a = scene.CameraPose.look_at(np.array([0.0, 0, 2]), np.zeros(3), 0.0, 40.0)
+    b = scene.CameraPose.look_at(np.array([2.0, 0, 1]), np.zeros(3), 10.0, 60.0)
+    for t, want in ((0.0, a), (1.0, b)):
+        got = scene.blend_poses(a, b, t)
+        np.testing.assert_allclose(got.pos, want.pos, atol=1e-12)
+        np.testing.assert_allclose(got.xmat, want.xmat, atol=1e-9)
+    mid = scene.blend_poses(a, b, 0.5)
+    np.testing.assert_allclose(mid.pos, [1.0, 0, 1.5])
+    assert mid.fovy == pytest.approx(50.0)
+    angle = lambda p, q: np.arccos(np.clip((np.trace(p.xmat.T @ q.xmat) - 1) / 2, -1, 1))  # noqa: E731
+    assert angle(a, mid) == pytest.approx(angle(mid, b)) and angle(a, mid) > 0
+
+
+def test_view_names_parse_and_bad_ones_say_what_is_allowed() -> None:
+    assert scene.parse_view("ego-third-30") == scene.ViewSpec("ego-third-30", "ego", "third", 0.3)
+    assert scene.parse_view("ego-heldout-top-5").second == "top"
+    assert scene.parse_view("ego-heldout") == scene.ViewSpec("ego-heldout", "ego-heldout")
+    for bad in ("side", "ego-ego-50", "ego-third-0", "ego-third-100", "ego-third-05", "ego-third"):
+        with pytest.raises(ValueError, match="camera must be one of ego, third, top"):
+            scene.parse_view(bad)
+
+
+def _render_from_model_camera(env: MotionCodeKitchenEnv, pose: scene.CameraPose) -> np.ndarray:
+    """Render ``pose`` the ordinary MuJoCo way: a model camera placed there (on a copy)."""
+    model = mujoco.MjModel.from_xml_string(env.sim.xml)
+    model.vis.global_.offwidth, model.vis.global_.offheight = SIZE, SIZE
+    model.mat_rgba[:] = env.model.mat_rgba
+    model.mat_texid[:] = env.model.mat_texid
+    model.mat_texrepeat[:] = env.model.mat_texrepeat
+    model.mat_texuniform[:] = env.model.mat_texuniform
+    model.light_pos[:] = env.model.light_pos
+    model.light_diffuse[:] = env.model.light_diffuse
+    model.light_castshadow[:] = False
+    model.body_pos[:] = env.model.body_pos
+    cam = model.camera("top").id
+    model.cam_pos[cam] = pose.pos
+    quat = np.zeros(4)
+    mujoco.mju_mat2Quat(quat, pose.xmat.reshape(9))
+    model.cam_quat[cam] = quat
+    model.cam_fovy[cam] = pose.fovy
+    data = mujoco.MjData(model)
+    data.qpos[:] = env.data.qpos
+    data.mocap_pos[:], data.mocap_quat[:] = env.data.mocap_pos, env.data.mocap_quat
+    mujoco.mj_forward(model, data)
+    with mujoco.Renderer(model, SIZE, SIZE) as renderer:
+        renderer.update_scene(data, camera=cam)
+        return renderer.render().copy()
+
+
+@pytest.mark.parametrize("view", ["ego", "ego-heldout", "ego-third-40"])
+def test_a_drawn_view_renders_as_a_model_camera_at_its_pose(env, view) -> None:
+    env.reset(seed=2)
+    for _ in range(3):
+        env.step(np.zeros(7))
+    got = env.render_camera(view)
+    want = _render_from_model_camera(env, env.view_pose(view))
+    assert np.abs(got.astype(int) - want.astype(int)).mean() < 1.0
+    assert (got == want).mean() > 0.97
+    assert np.abs(got.astype(int) - env.render_camera("third").astype(int)).mean() > 5
+
+
+def test_ego_is_drawn_per_episode_moves_with_the_head_and_leaves_physics_alone(env) -> None:
+    obs_a, _ = env.reset(seed=7)
+    views_a, start_a = env.ego_views, env.view_pose("ego")
+    third_a = env.view_pose("third")
+    env.step(np.zeros(7))
+    env.step(np.zeros(7))
+    moved = env.view_pose("ego")
+    assert not np.allclose(moved.pos, start_a.pos)
+    np.testing.assert_array_equal(env.view_pose("third").pos, third_a.pos)
+    obs_b, _ = env.reset(seed=7)
+    assert env.ego_views == views_a
+    np.testing.assert_array_equal(obs_a["state"], obs_b["state"])
+    env.reset(seed=8)
+    assert env.ego_views["train"] != views_a["train"]
+    assert scene.in_range(views_a["train"], "train")
+    assert scene.in_range(views_a["heldout"], "heldout")
