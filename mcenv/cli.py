@@ -48,6 +48,9 @@ def _cmd_generate(args: argparse.Namespace) -> int:
         tasks=_csv_list(args.tasks),
         flow=args.flow,
         split_appearance=args.split_appearance,
+        holdout_codes=args.holdout_codes,
+        holdout_objects=args.holdout_objects,
+        holdout_views=args.holdout_views,
     )
     manifest = generate(cfg, workers=args.workers, backend=args.backend)
     print(f"wrote {manifest}")
@@ -285,13 +288,37 @@ def build_parser() -> argparse.ArgumentParser:
     )
     s.add_argument("--size", type=int, default=112, help="frame side in pixels")
     s.add_argument("--fps", type=float, default=6.0, help="frames per second of the videos")
-    s.add_argument("--cameras", default="ego", help="comma-separated: ego,third,top")
+    s.add_argument(
+        "--cameras",
+        default="ego",
+        help="comma-separated views of each episode: ego, third, top, ego-heldout, or A-B-P "
+        "(the pose P%% of the way from view A to view B, e.g. ego-third-50)",
+    )
     s.add_argument("--tasks", default="", help="comma-separated task names (default: all)")
     s.add_argument("--flow", action="store_true", help="also store optical flow per video")
     s.add_argument(
         "--split-appearance",
         action="store_true",
-        help="val/test use textures, colours, lighting and camera poses train never sees",
+        help="split heldout_appearance (seed %% 10 == 2): textures, colours, lighting and "
+        "camera jitter train never sees",
+    )
+    s.add_argument(
+        "--holdout-codes",
+        default="",
+        metavar="LIST|K",
+        help="split heldout_codes: these codes (comma-separated) or K codes drawn from the "
+        "seed never appear in train or val",
+    )
+    s.add_argument(
+        "--holdout-objects",
+        action="store_true",
+        help="split heldout_objects: per code, one object set never seen with it in train",
+    )
+    s.add_argument(
+        "--holdout-views",
+        action="store_true",
+        help="split heldout_views: the test episodes also from ego-heldout, a head-camera "
+        "range (angles and distances) train never uses",
     )
     s.set_defaults(func=_cmd_generate)
     s = sub.add_parser(

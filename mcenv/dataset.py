@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import functools
 import hashlib
 import json
 import os
@@ -23,7 +24,7 @@ import numpy as np
 
 from mcenv.taxonomy import COMPONENTS, MotionCode
 
-GENERATOR_VERSION = "2"
+GENERATOR_VERSION = "3"
 """Bumped whenever the same arguments would give different bytes."""
 
 EPIC_COLUMNS: tuple[str, ...] = (
@@ -43,7 +44,19 @@ which ``mcenv check-labels`` exists to catch; the card counts such clips)."""
 MANIFEST_COLUMNS = EPIC_COLUMNS + EXTRA_COLUMNS
 
 SPLIT_MODULUS = 10
-"""Episode seed % 10: 0 -> test, 1 -> val, else train (80/10/10 by seed)."""
+"""Episode seed % 10: 0 -> test, 1 -> val, else train (80/10/10 by seed); with
+``split_appearance`` 2 -> heldout_appearance (70/10/10/10)."""
+
+HELDOUT_SPLITS: tuple[str, ...] = (
+    "heldout_codes",
+    "heldout_objects",
+    "heldout_appearance",
+    "heldout_views",
+)
+"""Splits that hold something out of train and val, beside the in-distribution ``test``."""
+
+HOLDOUT_CODE_STREAM = 0x686F6C64
+"""Entropy mixed with the dataset seed to draw the held-out codes and object-and-code pairs."""
 
 MANIFEST = "manifest.csv"
 CARD = "dataset_card.json"
@@ -68,6 +81,9 @@ class GenerateConfig:
     flow: bool = False
     split_appearance: bool = False
     heldout_appearance: bool = False
+    holdout_codes: str = ""
+    holdout_objects: bool = False
+    holdout_views: bool = False
 
     def identity(self) -> dict:
         """The parameters that fix the content (``out`` and worker counts do not)."""
@@ -78,7 +94,9 @@ class GenerateConfig:
 
 @dataclass(frozen=True)
 class ClipPlan:
-    """One clip to make: its index, uid, task, episode seed, split and appearance pool."""
+    """One clip to make: its index, uid, task, episode seed, split, appearance pool and the
+    views to render. ``split`` is final except that a clip whose objects and code (drawn by the
+    env from the seed) form a held-out pair moves to ``heldout_objects`` (``route_split``)."""
 
     index: int
     uid: str
@@ -86,24 +104,153 @@ class ClipPlan:
     seed: int
     split: str
     appearance: str
+    views: tuple[str, ...] = ("ego",)
 
 
-def split_for_seed(seed: int) -> str:
+@dataclass(frozen=True)
+class Holdouts:
+    """What the held-out splits hold out of train and val, resolved from a config."""
+
+    codes: tuple[str, ...] = ()
+    pairs: tuple[tuple[str, str], ...] = ()
+    """(objects, code): ``("cup>plate", "000-0-00-01-0")``."""
+
+
+def split_for_seed(seed: int, split_appearance: bool = False) -> str:
     """The split a clip belongs to, from its episode seed alone."""
     r = seed % SPLIT_MODULUS
+    if r == 2 and split_appearance:
+        return "heldout_appearance"
     return "test" if r == 0 else "val" if r == 1 else "train"
 
 
-def plan_clips(cfg: GenerateConfig, all_tasks: Sequence[str]) -> list[ClipPlan]:
-    """The deterministic plan: tasks balanced by shuffled rounds, one seed per clip."""
+def _chosen_tasks(cfg: GenerateConfig, all_tasks: Sequence[str]) -> list[str]:
     tasks = list(cfg.tasks or all_tasks)
     unknown = [t for t in tasks if t not in all_tasks]
     if unknown:
         raise DatasetError(f"unknown task(s) {unknown}; known: {', '.join(all_tasks)}")
+    return tasks
+
+
+def _component_values(codes: Iterable[str]) -> set[tuple[int, int]]:
+    """(component, value) pairs the codes cover."""
+    return {(i, v) for c in codes for i, v in enumerate(MotionCode.parse(c).components)}
+
+
+def draw_heldout_codes(candidates: Sequence[str], k: int, seed: int) -> tuple[str, ...]:
+    """``k`` codes drawn from the seed, each only if the codes left still cover every value of
+    every component the candidates cover: a held-out code is a new combination of parts the
+    model has seen, never a part it could not know."""
+    pool = sorted(set(candidates))
+    if not 0 < k < len(pool):
+        raise DatasetError(f"--holdout-codes K: K must be in 1..{len(pool) - 1}, got {k}")
+    need = _component_values(pool)
+    rng = np.random.default_rng([HOLDOUT_CODE_STREAM, seed])
+    held: list[str] = []
+    for i in rng.permutation(len(pool)):
+        rest = [c for c in pool if c not in held and c != pool[i]]
+        if len(held) < k and _component_values(rest) == need:
+            held.append(pool[i])
+    if len(held) < k:
+        raise DatasetError(
+            f"--holdout-codes {k}: only {len(held)} of the {len(pool)} codes can be held out "
+            "while the rest still show every value of every component"
+        )
+    return tuple(sorted(held))
+
+
+def _parse_code_list(spec: str, candidates: Sequence[str]) -> tuple[str, ...]:
+    codes = []
+    for text in spec.split(","):
+        try:
+            code = str(MotionCode.parse(text.strip()))
+        except ValueError as err:
+            raise DatasetError(f"--holdout-codes: {err}") from err
+        if code not in candidates:
+            raise DatasetError(f"--holdout-codes: no chosen task declares code {code}")
+        codes.append(code)
+    if set(codes) >= set(candidates):
+        raise DatasetError("--holdout-codes: that holds out every code; leave some for train")
+    return tuple(sorted(set(codes)))
+
+
+def draw_heldout_pairs(
+    pairs: Iterable[tuple[str, str]], seed: int
+) -> tuple[tuple[str, str], ...]:
+    """Per code done with several object sets, one (objects, code) pair drawn from the seed
+    whose active and passive objects both stay in train in other pairs: train sees the code
+    and the objects, never the two together."""
+    left = sorted(set(pairs))
+    rng = np.random.default_rng([HOLDOUT_CODE_STREAM, seed, 1])
+    held = []
+    for code in sorted({c for _, c in left}):
+        eligible = []
+        for objects, c in left:
+            if c != code or sum(c2 == code for _, c2 in left) < 2:
+                continue
+            rest = [o for o, c2 in left if (o, c2) != (objects, c)]
+            seen = {part for o in rest for part in o.split(">")}
+            if set(objects.split(">")) <= seen:
+                eligible.append((objects, c))
+        if eligible:
+            pick = eligible[int(rng.integers(len(eligible)))]
+            held.append(pick)
+            left.remove(pick)
+    return tuple(sorted(held))
+
+
+@functools.lru_cache(maxsize=16)
+def resolve_holdouts(cfg: GenerateConfig) -> Holdouts:
+    """The codes and object-and-code pairs a config holds out (from its seed)."""
+    from mcenv.tasks import TASKS, get_task, task_variants
+
+    tasks = _chosen_tasks(cfg, TASKS)
+    candidates = sorted({str(get_task(t).code) for t in tasks})
+    spec = cfg.holdout_codes.strip()
+    if not spec:
+        codes: tuple[str, ...] = ()
+    elif spec.isdigit():
+        codes = draw_heldout_codes(candidates, int(spec), cfg.seed)
+    else:
+        codes = _parse_code_list(spec, candidates)
+    pairs: tuple[tuple[str, str], ...] = ()
+    if cfg.holdout_objects:
+        variants = [v for t in tasks for v in task_variants(t) if str(v.code) not in codes]
+        pairs = draw_heldout_pairs(((v.objects, str(v.code)) for v in variants), cfg.seed)
+    return Holdouts(codes, pairs)
+
+
+def route_split(
+    planned: str, holdouts: Holdouts, declared: str, measured: str, objects: str
+) -> str:
+    """A recorded clip's split: ``heldout_codes`` when its declared or measured code is held
+    out (so no held-out code reaches train or val), ``heldout_objects`` when its objects and
+    code are a held-out pair, else the planned split."""
+    if declared in holdouts.codes or measured in holdouts.codes:
+        return "heldout_codes"
+    if (objects, declared) in holdouts.pairs or (objects, measured) in holdouts.pairs:
+        return "heldout_objects"
+    return planned
+
+
+def plan_clips(cfg: GenerateConfig, all_tasks: Sequence[str]) -> list[ClipPlan]:
+    """The deterministic plan: tasks balanced by shuffled rounds, one seed per clip."""
+    from mcenv.scene import HELDOUT_EGO, parse_view
+    from mcenv.tasks import get_task
+
+    tasks = _chosen_tasks(cfg, all_tasks)
     if cfg.clips < 1:
         raise DatasetError(f"--clips must be at least 1, got {cfg.clips}")
     if cfg.size < 16 or cfg.size % 2:
         raise DatasetError(f"--size must be even and at least 16 (mp4 frames), got {cfg.size}")
+    for view in cfg.cameras:
+        try:
+            parse_view(view)
+        except ValueError as err:
+            raise DatasetError(f"--cameras: {err}") from err
+    if cfg.holdout_views and HELDOUT_EGO in cfg.cameras:
+        raise DatasetError(f"--holdout-views: {HELDOUT_EGO} cannot also be a training camera")
+    held = resolve_holdouts(cfg)
     plans = []
     order: list[int] = []
     for i in range(cfg.clips):
@@ -111,11 +258,18 @@ def plan_clips(cfg: GenerateConfig, all_tasks: Sequence[str]) -> list[ClipPlan]:
         if pos == 0:
             order = list(np.random.default_rng([cfg.seed, rnd]).permutation(len(tasks)))
         ep_seed = int(np.random.SeedSequence([cfg.seed, i]).generate_state(1)[0])
-        split = split_for_seed(ep_seed)
-        heldout = cfg.heldout_appearance or (cfg.split_appearance and split != "train")
-        appearance = "heldout" if heldout else "train"
         task = tasks[order[pos]]
-        plans.append(ClipPlan(i, f"sim{cfg.seed}_{i:06d}", task, ep_seed, split, appearance))
+        split = split_for_seed(ep_seed, cfg.split_appearance)
+        if str(get_task(task).code) in held.codes:
+            split = "heldout_codes"
+        heldout = cfg.heldout_appearance or split == "heldout_appearance"
+        appearance = "heldout" if heldout else "train"
+        views = tuple(cfg.cameras)
+        if cfg.holdout_views and split == "test":
+            views += (HELDOUT_EGO,)
+        plans.append(
+            ClipPlan(i, f"sim{cfg.seed}_{i:06d}", task, ep_seed, split, appearance, views)
+        )
     return plans
 
 
@@ -145,6 +299,7 @@ def vocabularies(all_tasks: Sequence[str]) -> tuple[list[str], list[str]]:
 def make_clip(cfg: GenerateConfig, plan: ClipPlan) -> list[dict]:
     """Record one clip, write its files atomically, return its manifest rows (one per camera)."""
     from mcenv.demos import record_demo
+    from mcenv.scene import HELDOUT_EGO
     from mcenv.tasks import TASKS, get_task
     from predictor.video import write_video
 
@@ -154,7 +309,7 @@ def make_clip(cfg: GenerateConfig, plan: ClipPlan) -> list[dict]:
         seed=plan.seed,
         width=cfg.size,
         height=cfg.size,
-        cameras=cfg.cameras,
+        cameras=plan.views,
         fps=cfg.fps,
         appearance=plan.appearance,
     )
@@ -167,8 +322,13 @@ def make_clip(cfg: GenerateConfig, plan: ClipPlan) -> list[dict]:
     demo.trajectory.save(out / "trajectories" / f"{plan.uid}.npz")
     task = get_task(plan.task, demo.variant)
     verbs, nouns = vocabularies(TASKS)
+    split = route_split(
+        plan.split, resolve_holdouts(cfg), str(demo.declared), str(demo.measured), task.objects
+    )
     rows = []
-    for camera in cfg.cameras:
+    for camera in plan.views:
+        if camera == HELDOUT_EGO and split != "test":
+            continue  # only in-distribution test episodes are shown from held-out views
         frames = demo.frames[camera]
         video_id = f"{plan.uid}_{camera}"
         write_video(out / "videos" / f"{video_id}.mp4", frames, cfg.fps)
@@ -201,7 +361,7 @@ def make_clip(cfg: GenerateConfig, plan: ClipPlan) -> list[dict]:
                 "objects": task.objects,
                 "seed": plan.seed,
                 "camera": camera,
-                "split": plan.split,
+                "split": "heldout_views" if camera == HELDOUT_EGO else split,
             }
         )
     _atomic_write_text(out / ROWS_DIR / f"{plan.uid}.json", json.dumps(rows, sort_keys=True))
@@ -213,14 +373,15 @@ def _done(out: Path, plan: ClipPlan, cfg: GenerateConfig) -> bool:
     row_file = out / ROWS_DIR / f"{plan.uid}.json"
     if not row_file.exists():
         return False
-    return all(p.exists() for p in _clip_files(out, plan.uid, cfg))
+    cameras = [r["camera"] for r in json.loads(row_file.read_text())]
+    return all(p.exists() for p in _clip_files(out, plan.uid, cameras, cfg.flow))
 
 
-def _clip_files(out: Path, uid: str, cfg: GenerateConfig) -> list[Path]:
+def _clip_files(out: Path, uid: str, cameras: Sequence[str], flow: bool) -> list[Path]:
     files = [out / "trajectories" / f"{uid}.npz"]
-    files += [out / "videos" / f"{uid}_{c}.mp4" for c in cfg.cameras]
-    if cfg.flow:
-        files += [out / "flow" / f"{uid}_{c}.npz" for c in cfg.cameras]
+    files += [out / "videos" / f"{uid}_{c}.mp4" for c in cameras]
+    if flow:
+        files += [out / "flow" / f"{uid}_{c}.npz" for c in cameras]
     return files
 
 
@@ -402,10 +563,52 @@ def _write_manifest(path: Path, rows: Iterable[dict]) -> None:
     os.replace(tmp, path)
 
 
+def describe_holdouts(cfg: GenerateConfig, rows: Sequence[dict]) -> dict[str, dict]:
+    """For the card: per held-out split present, what it holds out of train and val."""
+    from mcenv import scene
+
+    held = resolve_holdouts(cfg)
+    out: dict[str, dict] = {
+        "test": {"holds_out": "nothing: episode seeds never trained on (seed % 10 == 0)"}
+    }
+    if held.codes:
+        out["heldout_codes"] = {
+            "holds_out": "motion codes that no train or val clip shows (declared or measured); "
+            "every value of every component still appears in train",
+            "codes": list(held.codes),
+            "request": cfg.holdout_codes,
+        }
+    if held.pairs:
+        out["heldout_objects"] = {
+            "holds_out": "object-and-code pairs never in train; each code and each object "
+            "appears in train in other pairs",
+            "pairs": [f"{o} {c}" for o, c in held.pairs],
+        }
+    if cfg.split_appearance:
+        out["heldout_appearance"] = {
+            "holds_out": "surface textures, colours, lighting and third/top camera jitter "
+            "from pools train never uses (seed % 10 == 2)",
+            "textures": [t for t, _ in scene.TEXTURE_POOLS["heldout"]],
+        }
+    if cfg.holdout_views:
+        out["heldout_views"] = {
+            "holds_out": f"head-camera poses never trained on: the test episodes rendered by "
+            f"the {scene.HELDOUT_EGO} view, whose distance, azimuth, elevation and roll lie "
+            "outside train's ego range",
+            "camera": scene.HELDOUT_EGO,
+            "range": dataclasses.asdict(scene.VIEW_RANGES["heldout"]),
+            "train_range": dataclasses.asdict(scene.VIEW_RANGES["train"]),
+        }
+    for split, entry in out.items():
+        entry["rows"] = sum(r["split"] == split for r in rows)
+    return out
+
+
 def _write_card(
     out: Path, cfg: GenerateConfig, plans: Sequence[ClipPlan], rows: list[dict]
 ) -> None:
     clips = [r for r in rows if r["camera"] == cfg.cameras[0]]  # one row per clip
+    views = [r for r in rows if r["split"] == "heldout_views"]  # test clips seen anew
 
     def counts(values: Iterable[str]) -> dict[str, int]:
         return dict(sorted(Counter(values).items()))
@@ -416,7 +619,13 @@ def _write_card(
         "parameters": cfg.identity(),
         "clips": len(plans),
         "rows": len(rows),
-        "splits": counts(p.split for p in plans),
+        "splits": counts([r["split"] for r in clips] + [r["split"] for r in views]),
+        "rows_per_split": counts(r["split"] for r in rows),
+        "holdouts": describe_holdouts(cfg, rows),
+        "codes_per_split": {
+            split: counts(r["motion_code"] for r in rows if r["split"] == split)
+            for split in sorted({r["split"] for r in rows})
+        },
         "tasks": counts(p.task for p in plans),
         "objects": counts(f"{r['task']} {r['objects']}" for r in clips),
         "declared_differs": sum(r["motion_code"] != r["declared_code"] for r in clips),

@@ -40,6 +40,11 @@ class TrainConfig:
     fps: float = _f(6.0, "frames sampled per second of video")
     split: str = _f("train", "manifest split to train on")
     max_clips: int = _f(0, "use at most this many training clips (0 = all)")
+    augment: bool = _f(
+        False, "augment training clips: resized crop, colour jitter, temporal jitter, speed"
+    )
+    balance: str = _f("none", "clip sampling: none, or components (balanced per component)")
+    noun_noise: float = _f(0.0, "train the nouns model with this fraction of wrong nouns")
     seed: int = _f(0, "seed for weights, sampling and augmentation")
     workers: int = _f(0, "DataLoader worker processes")
     threads: int = _f(0, "torch CPU threads (0 = torch's default)")

@@ -36,6 +36,7 @@ import torch
 from torch.utils.data import Dataset
 
 from mcenv.taxonomy import COMPONENTS, MotionCode
+from predictor.augment import AugmentConfig, augment_clip
 from predictor.flow import FlowCache, compute_flow, default_method, load_flow, read_flow_frames
 from predictor.nouns import NounEncoder
 from predictor.video import (
@@ -46,6 +47,10 @@ from predictor.video import (
     sample_indices,
     to_model_rgb,
 )
+
+AUGMENT_STREAM = 0x617567
+"""Entropy that gives augmentation its own generator per (seed, epoch, clip), so turning it on
+leaves the crops and flips of a run without it as they were."""
 
 TRAIN_SCALE = 1.15
 """Train-time crops come from frames resized to 1.15x the crop (I3D's 256 -> 224 is 1.14x)."""
@@ -446,6 +451,7 @@ class ClipDataset(Dataset):
     Flow without a precomputed file is computed on the sampled frames, through ``flow_cache``
     when given. ``cache=True`` keeps every decoded clip in memory after its first read (about
     2 MB per 112 px clip with flow), so later epochs skip decoding (per worker process).
+    ``augment`` (training only) adds ``predictor.augment`` on top: crop, colour, tempo.
     """
 
     def __init__(
@@ -462,6 +468,7 @@ class ClipDataset(Dataset):
         seed: int = 0,
         layout: FrameLayout | None = None,
         cache: bool = False,
+        augment: AugmentConfig | None = None,
     ) -> None:
         unknown = sorted(set(streams) - {"rgb", "flow"})
         if unknown or not streams:
@@ -481,6 +488,7 @@ class ClipDataset(Dataset):
             {} if cache else None
         )
         self.train, self.seed, self.epoch = train, seed, 0
+        self.augment = augment if train else None
         self.noun_vectors = (
             np.stack([noun_encoder.encode(r.nouns) for r in self.records])
             if noun_encoder is not None and self.records
@@ -502,6 +510,9 @@ class ClipDataset(Dataset):
             if index not in self._memory:
                 self._memory[index] = self._load(record)
             rgb, flow = self._memory[index]
+        if self.augment is not None:
+            aug_rng = np.random.default_rng([self.seed, self.epoch, index, AUGMENT_STREAM])
+            rgb, flow = augment_clip(rgb, flow, aug_rng, self.augment)
         rng = np.random.default_rng([self.seed, self.epoch, index]) if self.train else None
         box = _crop_box(rng)
         flip = bool(rng.random() < 0.5) if rng is not None else False

@@ -22,14 +22,57 @@ import torch
 from torch import distributed as dist
 from torch.utils.data import DataLoader, DistributedSampler, Subset
 
+from predictor.augment import AugmentConfig
 from predictor.config import TrainConfig
-from predictor.data import ClipDataset, read_annotations
+from predictor.data import ClipDataset, read_annotations, replace_nouns
 from predictor.model import ModelSpec, MotionCodeNet, code_loss
-from predictor.nouns import NounEncoder, load_word_vectors
+from predictor.nouns import NounEncoder, corrupt_nouns, load_word_vectors
 from predictor.runs import CHECKPOINT
 
 MODEL_NAMES = {False: "baseline", True: "nouns"}
 """Sub-folder of the run for the model trained without / with noun vectors."""
+
+BALANCE_MODES = ("none", "components")
+
+NOUN_NOISE_STREAM = 0x6E6F6973
+"""Entropy mixed with the run's seed to draw which training clips get wrong nouns."""
+
+
+RAKING_ROUNDS = 100
+"""Rounds of iterative proportional fitting in component_weights: each round rescales every
+component's values to equal shares; the shares converge geometrically where they can be met."""
+
+
+def component_weights(targets: np.ndarray) -> np.ndarray:
+    """Sampling weight per clip (summing to 1) under which every component whose value varies
+    shows each of its values equally often: found by raking (iterative proportional fitting),
+    which among such weightings stays closest to uniform. Uniform when nothing varies."""
+    targets = np.asarray(targets)
+    weights = np.full(len(targets), 1.0 / len(targets))
+    groups = []
+    for c in range(targets.shape[1]):
+        values, inverse = np.unique(targets[:, c], return_inverse=True)
+        if len(values) > 1:
+            groups.append((len(values), inverse))
+    for _ in range(RAKING_ROUNDS if groups else 0):
+        for k, inverse in groups:
+            share = np.bincount(inverse, weights=weights, minlength=k)
+            weights = weights / (k * share[inverse])
+    return weights / weights.sum()
+
+
+def balanced_order(targets: np.ndarray, gen: torch.Generator) -> list[int]:
+    """One epoch's clip order (as many draws as clips, with replacement) by component_weights."""
+    w = torch.as_tensor(component_weights(targets), dtype=torch.float64)
+    return torch.multinomial(w, len(w), replacement=True, generator=gen).tolist()
+
+
+def noisy_noun_records(records: list, fraction: float, seed: int) -> list:
+    """The paper's noisy nouns as training data: ``fraction`` of the clips, drawn from the
+    seed, get wrong nouns from the split's own vocabulary (``nouns.corrupt_nouns``)."""
+    vocab = sorted({n for r in records for n in r.nouns})
+    rng = np.random.default_rng([NOUN_NOISE_STREAM, seed])
+    return replace_nouns(records, corrupt_nouns([r.nouns for r in records], fraction, vocab, rng))
 
 
 def dataset_source(data: str) -> tuple[Path, Path]:
@@ -95,6 +138,12 @@ def train_model(cfg: TrainConfig, use_nouns: bool) -> Path:
         records = records[: cfg.max_clips]
     if not records:
         raise ValueError(f"{csv}: no clips in split {cfg.split!r}")
+    if cfg.balance not in BALANCE_MODES:
+        raise ValueError(f"balance must be one of {', '.join(BALANCE_MODES)}, got {cfg.balance!r}")
+    if not 0.0 <= cfg.noun_noise < 1.0:
+        raise ValueError(f"noun_noise must be in [0, 1), got {cfg.noun_noise}")
+    if use_nouns and cfg.noun_noise > 0:
+        records = noisy_noun_records(records, cfg.noun_noise, cfg.seed)
     encoder = NounEncoder(load_word_vectors(cfg.word_vectors or None)) if use_nouns else None
     ds = ClipDataset(
         records,
@@ -107,6 +156,7 @@ def train_model(cfg: TrainConfig, use_nouns: bool) -> Path:
         train=True,
         seed=cfg.seed,
         cache=cfg.cache,
+        augment=AugmentConfig() if cfg.augment else None,
     )
     sampler = (
         DistributedSampler(ds, num_replicas=world, rank=rank, seed=cfg.seed) if world > 1 else None
@@ -185,7 +235,9 @@ def train_model(cfg: TrainConfig, use_nouns: bool) -> Path:
             model.backbones_eval()
         ds.set_epoch(epoch)
         epoch_rng = gen.get_state()
-        if sampler is not None:
+        if cfg.balance == "components":
+            order = balanced_order(np.array([r.target for r in records]), gen)[rank::world]
+        elif sampler is not None:
             sampler.set_epoch(epoch)
             order = list(sampler)
         else:

@@ -14,8 +14,22 @@ from pathlib import Path
 
 import pytest
 
-from mcenv.dataset import EPIC_COLUMNS, GenerateConfig, generate, plan_clips, validate
+from mcenv.dataset import (
+    EPIC_COLUMNS,
+    DatasetError,
+    GenerateConfig,
+    Holdouts,
+    draw_heldout_codes,
+    draw_heldout_pairs,
+    generate,
+    plan_clips,
+    resolve_holdouts,
+    route_split,
+    validate,
+)
+from mcenv.scene import VIEW_RANGES
 from mcenv.tasks import TASKS, get_task, task_variants
+from mcenv.taxonomy import MotionCode
 from predictor.data import read_annotations
 
 TASKS_SMALL = ("press", "cut", "stir", "pick_place")
@@ -76,7 +90,9 @@ def test_plan_is_balanced_and_split_by_seed():
     again = plan_clips(GenerateConfig(out="", clips=2 * len(TASKS), seed=1), TASKS)
     assert plans == again
     held = plan_clips(GenerateConfig(out="", clips=40, seed=1, split_appearance=True), TASKS)
-    assert all((p.appearance == "heldout") == (p.split != "train") for p in held)
+    assert all((p.appearance == "heldout") == (p.seed % 10 == 2) for p in held)
+    assert all((p.split == "heldout_appearance") == (p.seed % 10 == 2) for p in held)
+    assert {p.split for p in held} == {"train", "val", "test", "heldout_appearance"}
 
 
 def test_sigkill_then_rerun_finishes_exactly_once(one_worker, tmp_path):
@@ -144,3 +160,111 @@ def test_a_folder_started_by_another_generator_version_is_refused(tmp_path):
     with pytest.raises(ValueError, match="generator version 1, this is version"):
         generate(cfg, show_progress=False)
     assert not (tmp_path / "manifest.csv").exists()
+
+
+def _values(codes) -> set[tuple[int, int]]:
+    return {(i, v) for c in codes for i, v in enumerate(MotionCode.parse(c).components)}
+
+
+def test_heldout_codes_leave_every_component_value_in_train():
+    table = sorted({str(get_task(t).code) for t in TASKS})
+    held = draw_heldout_codes(table, 6, seed=4)
+    assert len(held) == 6 and set(held) <= set(table)
+    assert _values([c for c in table if c not in held]) == _values(table)
+    assert draw_heldout_codes(table, 6, seed=4) == held != draw_heldout_codes(table, 6, seed=5)
+    with pytest.raises(DatasetError, match="K must be in 1"):
+        draw_heldout_codes(table, len(table), seed=0)
+    with pytest.raises(DatasetError, match="can be held out while the rest still show"):
+        draw_heldout_codes(table, len(table) - 1, seed=0)
+    cfg = GenerateConfig(out="", clips=1, holdout_codes="101-0-01-01-0, 000-0-00-01-0")
+    assert resolve_holdouts(cfg).codes == ("000-0-00-01-0", "101-0-01-01-0")
+    with pytest.raises(DatasetError, match="no chosen task declares code 110-0-00-00-0"):
+        resolve_holdouts(GenerateConfig(out="", clips=1, holdout_codes="110-0-00-00-0"))
+    with pytest.raises(DatasetError, match="interaction"):
+        resolve_holdouts(GenerateConfig(out="", clips=1, holdout_codes="010-0-00-00-0"))
+
+
+def test_heldout_pairs_keep_their_code_and_their_objects_in_train():
+    pairs = {(v.objects, str(v.code)) for t in TASKS for v in task_variants(t)}
+    held = draw_heldout_pairs(pairs, seed=2)
+    assert held and len({c for _, c in held}) == len(held)
+    train = pairs - set(held)
+    seen = {part for o, _ in train for part in o.split(">")}
+    for objects, code in held:
+        assert any(c == code for _, c in train), code
+        assert set(objects.split(">")) <= seen, objects
+    h = Holdouts(codes=("100-0-01-00-1",), pairs=(("cup>bowl", "000-0-00-01-0"),))
+    assert route_split("train", h, "100-0-01-00-1", "100-0-01-00-1", "hand>button") == (
+        "heldout_codes"
+    )
+    assert route_split("val", h, "101-0-01-00-0", "100-0-01-00-1", "hand>patty") == (
+        "heldout_codes"
+    )
+    assert route_split("test", h, "000-0-00-01-0", "000-0-00-01-0", "cup>bowl") == (
+        "heldout_objects"
+    )
+    assert route_split("test", h, "000-0-00-01-0", "000-0-00-01-0", "cup>plate") == "test"
+
+
+HELD_TASKS = ("pour", "press", "cut")
+
+
+def _held_cfg(out: Path) -> GenerateConfig:
+    return GenerateConfig(
+        out=str(out),
+        clips=6,
+        seed=6,
+        size=32,
+        tasks=HELD_TASKS,
+        cameras=("ego", "ego-third-50"),
+        split_appearance=True,
+        holdout_codes="100-0-01-00-1",
+        holdout_objects=True,
+        holdout_views=True,
+    )
+
+
+def test_heldout_splits_are_written_and_named_in_the_card(tmp_path):
+    out = tmp_path / "held"
+    generate(_held_cfg(out), show_progress=False)
+    with (out / "manifest.csv").open(newline="") as f:
+        rows = list(csv.DictReader(f))
+    by_split: dict[str, list[dict]] = {}
+    for r in rows:
+        by_split.setdefault(r["split"], []).append(r)
+    trained = by_split.get("train", []) + by_split.get("val", [])
+    assert trained and all(r["motion_code"] != "100-0-01-00-1" for r in trained)
+    assert by_split["heldout_codes"] and all(
+        r["declared_code"] == "100-0-01-00-1" for r in by_split["heldout_codes"]
+    )
+    assert not any(
+        (r["objects"], r["declared_code"]) == ("cup>bowl", "000-0-00-01-0") for r in trained
+    )
+    test_clips = {r["uid"][: -len("_ego")] for r in by_split["test"] if r["camera"] == "ego"}
+    views = by_split["heldout_views"]
+    assert views and {r["camera"] for r in views} == {"ego-heldout"}
+    assert {r["uid"][: -len("_ego-heldout")] for r in views} == test_clips
+    assert {r["camera"] for r in rows if r["split"] != "heldout_views"} == {"ego", "ego-third-50"}
+    card = json.loads((out / "dataset_card.json").read_text())
+    holds = card["holdouts"]
+    assert holds["heldout_codes"]["codes"] == ["100-0-01-00-1"]
+    assert holds["heldout_objects"]["pairs"] == ["cup>bowl 000-0-00-01-0"]
+    assert holds["heldout_views"]["range"]["distance"] == list(VIEW_RANGES["heldout"].distance)
+    assert "heldout_appearance" in holds and holds["test"]["rows"] == len(by_split["test"])
+    assert card["rows_per_split"] == {k: len(v) for k, v in sorted(by_split.items())}
+    assert validate(out) == []
+    # resume: a clip's row file gone, the same command finishes it to the same bytes
+    before = _files(out)
+    sorted((out / "rows").glob("*.json"))[-1].unlink()
+    (out / "manifest.csv").unlink()
+    generate(_held_cfg(out), show_progress=False)
+    assert _files(out) == before
+
+
+def test_bad_views_and_holdout_requests_are_refused():
+    with pytest.raises(DatasetError, match="--cameras: camera must be one of"):
+        plan_clips(GenerateConfig(out="", clips=1, cameras=("side",)), TASKS)
+    with pytest.raises(DatasetError, match="ego-heldout cannot also be a training camera"):
+        plan_clips(
+            GenerateConfig(out="", clips=1, cameras=("ego-heldout",), holdout_views=True), TASKS
+        )
