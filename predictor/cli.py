@@ -22,10 +22,25 @@ def _cmd_train(args: argparse.Namespace) -> int:
 
 
 def _cmd_eval(args: argparse.Namespace) -> int:
-    from predictor.evaluate import evaluate
+    from predictor.evaluate import evaluate, evaluate_splits, summary_markdown
     from predictor.metrics import table_markdown
 
     out = args.out or f"{args.checkpoint.rstrip('/')}/eval-{args.split}"
+    if args.split == "auto":
+        results = evaluate_splits(
+            args.checkpoint,
+            args.data,
+            out=out,
+            batch_size=args.batch_size,
+            seed=args.seed,
+            max_clips=args.max_clips,
+        )
+        for split, result in results.items():
+            print(f"## {split}")
+            print(table_markdown(result["table"], result["n_clips"]))
+        print(summary_markdown(results))
+        print(f"written under {out}: results.* and per_code.md per split, summary.md")
+        return 0
     result = evaluate(
         args.checkpoint,
         args.data,
@@ -72,7 +87,12 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("eval", help="the paper's accuracy table for a trained run on a split")
     s.add_argument("--data", required=True, help="dataset folder (manifest.csv) or annotation CSV")
     s.add_argument("--checkpoint", required=True, help="run folder (or one checkpoint.pt)")
-    s.add_argument("--split", default="test", help="split to evaluate (default: test)")
+    s.add_argument(
+        "--split",
+        default="auto",
+        help="split to evaluate; auto (default): test and every held-out split found "
+        "(heldout_codes, heldout_objects, heldout_appearance, heldout_views), side by side",
+    )
     s.add_argument("--out", default="", help="where to write tables and pictures")
     s.add_argument("--batch-size", type=int, default=8)
     s.add_argument("--max-clips", type=int, default=0, help="evaluate at most this many clips")
