@@ -10,7 +10,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from mcenv.commandline import OneLineParser, run_command
+from mcenv.commandline import OneLineParser, UsageError, run_command
 from mcenv.taxonomy import MotionCode
 from mcenv.verbs import VERB_TABLE, rows_for
 
@@ -143,6 +143,9 @@ def _cmd_main(args: argparse.Namespace) -> int:
         seed=args.seed,
         workers=args.workers,
         epochs=args.epochs,
+        holdout_codes=args.holdout_codes,
+        holdout_views=args.holdout_views,
+        augment=args.augment,
     )
     run_main(cfg)
     return 0
@@ -150,12 +153,19 @@ def _cmd_main(args: argparse.Namespace) -> int:
 
 def _cmd_score(args: argparse.Namespace) -> int:
     from mcenv.dataset import GenerateConfig, generate
+    from mcenv.scoring import tasks_for_codes
     from predictor.evaluate import evaluate
     from predictor.metrics import table_markdown
 
     out = Path(args.out or f"{args.checkpoint.rstrip('/')}/score-seed{args.seed}")
+    tasks = _csv_list(args.tasks)
+    if args.codes and tasks:
+        raise UsageError("mcenv score: give --tasks or --codes, not both")
+    if args.codes:
+        tasks = tasks_for_codes(_csv_list(args.codes))
     if args.data is None:
         data, split = out / "demos", None
+        heldout = args.appearance == "heldout" or args.split == "appearance"
         generate(
             GenerateConfig(
                 out=str(data),
@@ -163,9 +173,9 @@ def _cmd_score(args: argparse.Namespace) -> int:
                 seed=args.seed,
                 size=args.size,
                 cameras=(args.camera,),
-                tasks=_csv_list(args.tasks),
+                tasks=tasks,
                 flow=True,
-                heldout_appearance=args.split == "appearance",
+                heldout_appearance=heldout,
             ),
             workers=args.workers,
         )
@@ -178,6 +188,12 @@ def _cmd_score(args: argparse.Namespace) -> int:
         print(
             f"  {task:<18} {m['clips']:4d} clips  {m['entire_code']:5.1f}  "
             f"{m['within_one_bit']:5.1f}"
+        )
+    print("per true code (entire code / within one bit, %):")
+    for code, m in next(iter(result["per_code"].values())).items():
+        print(
+            f"  {code:<18} {m['clips']:4d} clips  {m['Entire code']:5.1f}  "
+            f"{m['Entire code with 1 bit off']:5.1f}"
         )
     print("most frequent confusions (true -> predicted: clips):")
     for c in result["top_confusions"]:
@@ -271,6 +287,24 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--epochs", type=int, default=d.epochs, help="training epochs")
     s.add_argument("--workers", type=int, default=d.workers, help="generator worker processes")
     s.add_argument("--seed", type=int, default=d.seed)
+    s.add_argument(
+        "--holdout-codes",
+        default=d.holdout_codes,
+        metavar="LIST|K",
+        help="codes never trained on: K drawn from the seed or a comma-separated list",
+    )
+    s.add_argument(
+        "--holdout-views",
+        action=argparse.BooleanOptionalAction,
+        default=d.holdout_views,
+        help="also evaluate the test episodes from the held-out head-camera range",
+    )
+    s.add_argument(
+        "--augment",
+        action=argparse.BooleanOptionalAction,
+        default=d.augment,
+        help="train with crop, colour and tempo augmentation",
+    )
     s.set_defaults(func=_cmd_main)
     s = sub.add_parser("explain", help="explain a motion code component by component")
     s.add_argument("code", help="a code such as 101-0-01-01-0 or 101001010")
@@ -334,11 +368,23 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument(
         "--split",
         default="all",
-        help="'appearance': demos in held-out appearances; with --data: a split name",
+        help="with --data: a split name (or all); 'appearance': like --appearance heldout",
+    )
+    s.add_argument("--codes", default="", help="comma-separated codes: demos of the tasks "
+                   "declaring them (default: all tasks)")
+    s.add_argument(
+        "--appearance",
+        choices=("train", "heldout"),
+        default="train",
+        help="heldout: textures, colours and lighting training never sees",
     )
     s.add_argument("--data", default=None, help="score on this generated dataset instead")
     s.add_argument("--tasks", default="", help="comma-separated task names (default: all)")
-    s.add_argument("--camera", default="ego")
+    s.add_argument(
+        "--camera",
+        default="ego",
+        help="view of the fresh demos: ego, ego-heldout, third, top or A-B-P (ego-third-50)",
+    )
     s.add_argument("--size", type=int, default=112, help="frame side of the fresh demos")
     s.add_argument("--workers", type=int, default=2)
     s.add_argument("--out", default="", help="where to write the tables (default: in the run)")

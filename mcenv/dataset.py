@@ -536,8 +536,8 @@ def generate(
     from mcenv.tasks import TASKS
 
     out = Path(cfg.out)
-    _make_dirs(out, cfg)
     plans = plan_clips(cfg, TASKS)
+    _make_dirs(out, cfg)
     _check_same_request(out, cfg)
     todo = [p for p in plans if not _done(out, p, cfg)]
     with tqdm(

@@ -1,5 +1,7 @@
-"""The main job, end to end on a small default: generate a dataset, train a small predictor,
-evaluate it, score it on fresh demos from unseen seeds, and write every result under one folder."""
+"""The main job, end to end on a small default: generate a dataset with held-out codes and a
+held-out head-camera range, train a small predictor, evaluate it on the in-distribution test and
+on each held-out split, score it on fresh demos of the trained codes from unseen seeds, and
+write every result under one folder."""
 
 from __future__ import annotations
 
@@ -26,6 +28,14 @@ class MainConfig:
     lr: float = 1e-3
     """Higher than the paper's 3e-4: a tiny I3D from scratch in a few epochs (no pretrained
     backbone to preserve); the paper's recipe stays the ``predictor train`` default."""
+    holdout_codes: str = "3"
+    """Codes never trained on (``mcenv generate --holdout-codes``): K drawn from the seed, or a
+    comma-separated list. 3 of the table's 20 keeps most of the tasks for training while every
+    component value stays in train (the draw guarantees it)."""
+    holdout_views: bool = True
+    """Also show the test episodes from the held-out head-camera range (``ego-heldout``)."""
+    augment: bool = False
+    """Train with ``predictor.augment`` (crop, colour, tempo)."""
 
 
 def _stage(name: str, started: float) -> None:
@@ -34,10 +44,12 @@ def _stage(name: str, started: float) -> None:
 
 def run_main(cfg: MainConfig) -> Path:
     """Run every stage (each resumes if interrupted); return the results folder."""
-    from mcenv.dataset import GenerateConfig, generate
+    from mcenv.dataset import GenerateConfig, generate, resolve_holdouts
     from mcenv.pictures import contact_sheet
+    from mcenv.scoring import tasks_for_codes
+    from mcenv.tasks import TASKS
     from predictor.config import TrainConfig
-    from predictor.evaluate import evaluate
+    from predictor.evaluate import evaluate, evaluate_splits, summary_markdown
     from predictor.metrics import table_markdown
     from predictor.train import train
 
@@ -46,9 +58,20 @@ def run_main(cfg: MainConfig) -> Path:
     results = out / "results"
     results.mkdir(parents=True, exist_ok=True)
 
-    _stage(f"1/5 generating {cfg.clips} clips with flow under {out / 'data'}", t0)
     gen = GenerateConfig(
-        out=str(out / "data"), clips=cfg.clips, seed=cfg.seed, size=cfg.size, flow=True
+        out=str(out / "data"),
+        clips=cfg.clips,
+        seed=cfg.seed,
+        size=cfg.size,
+        flow=True,
+        holdout_codes=cfg.holdout_codes,
+        holdout_views=cfg.holdout_views,
+    )
+    held = resolve_holdouts(gen).codes
+    _stage(
+        f"1/5 generating {cfg.clips} clips with flow under {out / 'data'} "
+        f"(held-out codes: {', '.join(held) or 'none'})",
+        t0,
     )
     generate(gen, workers=cfg.workers)
 
@@ -67,42 +90,37 @@ def run_main(cfg: MainConfig) -> Path:
             freeze_epochs=1,
             resume=True,
             seed=cfg.seed,
+            augment=cfg.augment,
         )
     )
 
-    _stage("3/5 evaluating on the test split", t0)
-    test = evaluate(out / "run", out / "data", split="test", out=results / "test")
+    _stage("3/5 evaluating on the test split and every held-out split", t0)
+    splits = evaluate_splits(out / "run", out / "data", out=results)
 
-    _stage(f"4/5 scoring on {cfg.score_clips} fresh demos from unseen seeds", t0)
+    _stage(f"4/5 scoring on {cfg.score_clips} fresh demos of the trained codes", t0)
+    trained = tuple(t for t in TASKS if t not in set(tasks_for_codes(held))) if held else ()
     fresh = GenerateConfig(
         out=str(out / "score-data"),
         clips=cfg.score_clips,
         seed=cfg.seed + 1_000_003,
         size=cfg.size,
         flow=True,
+        tasks=trained,
     )
     generate(fresh, workers=cfg.workers)
     scored = evaluate(out / "run", out / "score-data", split=None, out=results / "fresh")
 
     _stage("5/5 contact sheet", t0)
     contact_sheet(out / "data", results / "contact_sheet.png")
-    summary = {
-        "config": asdict(cfg),
-        "seconds": round(time.monotonic() - t0, 1),
-        "test": test,
-        "fresh_demos": scored,
-    }
+    rows = {**splits, "fresh_demos": scored}
+    seconds = round(time.monotonic() - t0, 1)
+    summary = {"config": asdict(cfg), "seconds": seconds, "held_out_codes": list(held), **rows}
     (results / "summary.json").write_text(json.dumps(summary, indent=1))
-    print(table_markdown(test["table"], test["n_clips"]))
-    print(
-        f"fresh demos, fused whole-code accuracy: "
-        f"{_fused(scored, 'Entire code'):.1f}% (within one bit "
-        f"{_fused(scored, 'Entire code with 1 bit off'):.1f}%)"
-    )
+    table = summary_markdown(rows)
+    note = f"held-out codes: {', '.join(held) or 'none'}; wall time {seconds:.0f} s\n"
+    (results / "summary.md").write_text(table + "\n" + note)
+    print(table_markdown(splits["test"]["table"], splits["test"]["n_clips"]))
+    print(table)
+    print(note, end="")
     _stage(f"done: results under {results}", t0)
     return results
-
-
-def _fused(result: dict, row: str) -> float:
-    block = result["table"].get("Nouns") or result["table"]["Baseline"]
-    return float(block["Fused"][row])

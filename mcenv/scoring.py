@@ -45,6 +45,7 @@ class ScoreResult:
     clips: list[ScoredClip]
     metrics: dict[str, float] = field(default_factory=dict)
     per_task: dict[str, dict[str, float]] = field(default_factory=dict)
+    per_code: dict[str, dict[str, float]] = field(default_factory=dict)
     confusions: list[tuple[str, str, int]] = field(default_factory=list)
 
     def arrays(self) -> tuple[np.ndarray, np.ndarray]:
@@ -67,6 +68,12 @@ class ScoreResult:
                 f"  {task:<18} {m['clips']:4d} clips  {m['entire_code']:5.1f}  "
                 f"{m['within_one_bit']:5.1f}"
             )
+        lines.append("per true code (entire code / within one bit, %):")
+        for code, m in self.per_code.items():
+            lines.append(
+                f"  {code:<18} {m['clips']:4d} clips  {m['entire_code']:5.1f}  "
+                f"{m['within_one_bit']:5.1f}"
+            )
         if self.confusions:
             lines.append("most frequent confusions (true -> predicted: clips):")
             lines += [f"  {t} -> {p}: {n}" for t, p, n in self.confusions]
@@ -80,8 +87,20 @@ def _summarise(clips: list[ScoredClip]) -> ScoreResult:
     pred, true = result.arrays()
     result.metrics = code_metrics(pred, true)
     result.per_task = per_task_accuracy([c.task for c in clips], pred, true)
+    result.per_code = per_task_accuracy([str(c.true) for c in clips], pred, true)
     result.confusions = top_confusions(pred, true)
     return result
+
+
+def tasks_for_codes(codes: Sequence[str]) -> tuple[str, ...]:
+    """The tasks that declare any of ``codes``, in registry order; a code no task declares
+    is a ValueError (``mcenv.tasks.NoTaskForCode``) naming it."""
+    from mcenv.tasks import TASKS, get_task, tasks_for_code
+
+    wanted = {MotionCode.parse(c) for c in codes}
+    for code in wanted:
+        tasks_for_code(code)
+    return tuple(t for t in TASKS if get_task(t).code in wanted)
 
 
 def score(
@@ -96,8 +115,13 @@ def score(
     data: str | Path | None = None,
     split: str | None = None,
     progress: bool = True,
+    codes: Sequence[str] | None = None,
 ) -> ScoreResult:
-    """Score ``predict_fn`` on ``clips`` fresh demos (tasks balanced, seeded), or on ``data``."""
+    """Score ``predict_fn`` on ``clips`` fresh demos (tasks balanced, seeded), or on ``data``.
+
+    ``codes`` keeps to the tasks declaring those codes; ``camera`` is any view
+    (``mcenv.scene.parse_view``: ``ego-heldout``, ``third``, ``ego-third-50``...);
+    ``appearance`` ``heldout`` draws the looks training never sees."""
     from tqdm import tqdm
 
     if data is not None:
@@ -106,6 +130,10 @@ def score(
     from mcenv.demos import record_demo
     from mcenv.tasks import TASKS
 
+    if codes:
+        if tasks:
+            raise ValueError("score: give tasks or codes, not both")
+        tasks = tasks_for_codes(codes)
     cfg = GenerateConfig(out="", clips=clips, seed=seed, tasks=tuple(tasks or ()))
     scored = []
     for plan in tqdm(plan_clips(cfg, TASKS), desc="score", unit="demo", disable=not progress):

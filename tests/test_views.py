@@ -141,3 +141,41 @@ def test_ego_is_drawn_per_episode_moves_with_the_head_and_leaves_physics_alone(e
     assert env.ego_views["train"] != views_a["train"]
     assert scene.in_range(views_a["train"], "train")
     assert scene.in_range(views_a["heldout"], "heldout")
+
+
+def test_score_takes_codes_a_view_and_an_appearance() -> None:
+    from mcenv.scoring import score, tasks_for_codes
+    from mcenv.tasks import get_task
+
+    press = str(get_task("press").code)
+    assert set(tasks_for_codes([press])) == {"press"}
+    shapes = []
+
+    def guess(frames, nouns):
+        shapes.append(frames.shape)
+        return press
+
+    result = score(guess, clips=2, seed=3, codes=[press], camera="ego-heldout", size=32,
+                   appearance="heldout", progress=False)  # fmt: skip
+    assert {c.task for c in result.clips} == {"press"} and len(shapes) == 2
+    assert result.per_code[press]["clips"] == sum(str(c.true) == press for c in result.clips)
+    with pytest.raises(ValueError, match="no task declares code 110-0-00-00-0"):
+        tasks_for_codes(["110-0-00-00-0"])
+
+
+@pytest.mark.parametrize(
+    "args,needle",
+    [
+        (("generate", "--out", "x", "--clips", "1", "--cameras", "side"), "camera must be one of"),
+        (("generate", "--out", "x", "--clips", "1", "--holdout-codes", "99"), "K must be in 1"),
+        (("score", "--checkpoint", "x", "--codes", "110-0-00-00-0"), "no task declares"),
+    ],
+)
+def test_bad_view_and_holdout_arguments_are_one_line_and_status_2(args, needle, tmp_path) -> None:
+    import subprocess
+    import sys
+
+    r = subprocess.run([sys.executable, "-m", "mcenv", *args], capture_output=True, text=True,
+                       timeout=120, cwd=tmp_path)  # fmt: skip
+    assert r.returncode == 2 and needle in r.stderr, r.stderr
+    assert r.stderr.count("\n") == 1 and "Traceback" not in r.stderr
