@@ -89,11 +89,14 @@ def dataset_source(data: str) -> tuple[Path, Path]:
 
 
 def fingerprint(records: list, cfg: TrainConfig) -> str:
-    """Hash of the training clips and their labels plus the input shape: resume checks it."""
+    """Hash of the training clips and their labels plus the input shape (and the sampling,
+    augmentation and noun-noise options when set): resume checks it."""
     h = hashlib.sha1()
     for r in sorted(records, key=lambda r: r.uid):
         h.update(f"{r.uid}|{r.motion_code}|".encode())
     h.update(f"{cfg.frames}|{cfg.size}|{cfg.fps}|{cfg.streams}".encode())
+    if cfg.augment or cfg.balance != "none" or cfg.noun_noise:
+        h.update(f"|{cfg.augment}|{cfg.balance}|{cfg.noun_noise}".encode())
     return h.hexdigest()[:16]
 
 

@@ -179,3 +179,15 @@ def test_bad_view_and_holdout_arguments_are_one_line_and_status_2(args, needle, 
                        timeout=120, cwd=tmp_path)  # fmt: skip
     assert r.returncode == 2 and needle in r.stderr, r.stderr
     assert r.stderr.count("\n") == 1 and "Traceback" not in r.stderr
+
+
+def test_the_view_draw_takes_nothing_from_the_physics_stream(env) -> None:
+    from mcenv.physics import KitchenSim
+    from mcenv.tasks import get_task
+
+    env.reset(seed=9, options={"task": "cut"})
+    rng = np.random.Generator(np.random.PCG64(np.random.SeedSequence(9)))
+    sim = KitchenSim()
+    sim.reset(get_task("cut"), rng)
+    np.testing.assert_array_equal(env.data.qpos, sim.data.qpos)
+    assert env.np_random.random() == rng.random()
