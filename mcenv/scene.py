@@ -312,10 +312,11 @@ never sees. A surface always has a texture: one switched to none at run time was
 the texture state the previous episode left, so frames depended on the process's history."""
 
 APPEARANCES: tuple[str, ...] = ("train", "heldout")
-"""Appearance pools. Colours, lights and camera poses are drawn as base + jitter * v, with
+"""Appearance pools. Colours, lights and camera jitter are drawn as base + jitter * v, with
 ``v`` uniform in [-1, 1] for ``train`` and with |v| uniform in [1, 2] (random sign) for
 ``heldout``: disjoint ranges, so held-out clips show colours, lighting and viewpoints that
-training never sees. Placement is drawn the same way for both (the physics does not change)."""
+training never sees (the env's ``ego`` view has ranges of its own, VIEW_RANGES). Placement is
+drawn the same way for both (the physics does not change)."""
 
 
 def _appearance_draw(
@@ -367,8 +368,10 @@ def draw_variation(
 
 
 def aim_ego(model: mujoco.MjModel, base: SceneBase, var: Variation, target: np.ndarray) -> None:
-    """Point ``ego`` at ``target`` from EGO_DISTANCE along its base viewing direction, keeping
-    the variation's position and angle jitter. Rendering only: physics never reads cameras."""
+    """Point the model's own ``ego`` camera at ``target`` from EGO_DISTANCE along its base
+    viewing direction, keeping the variation's position and angle jitter: the pose anyone
+    rendering the model's cameras directly gets. The env renders its ``ego`` view from the
+    episode's drawn :class:`EgoView` instead. Rendering only: physics never reads cameras."""
     cam = model.camera("ego").id
     _, base_pos, base_target, _ = CAMERAS[CAMERA_NAMES.index("ego")]
     back = np.asarray(base_pos, float) - np.asarray(base_target, float)
