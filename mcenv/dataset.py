@@ -571,14 +571,14 @@ def describe_holdouts(cfg: GenerateConfig, rows: Sequence[dict]) -> dict[str, di
     out: dict[str, dict] = {
         "test": {"holds_out": "nothing: episode seeds never trained on (seed % 10 == 0)"}
     }
-    if held.codes:
+    if cfg.holdout_codes.strip():
         out["heldout_codes"] = {
             "holds_out": "motion codes that no train or val clip shows (declared or measured); "
             "every value of every component still appears in train",
             "codes": list(held.codes),
             "request": cfg.holdout_codes,
         }
-    if held.pairs:
+    if cfg.holdout_objects:
         out["heldout_objects"] = {
             "holds_out": "object-and-code pairs never in train; each code and each object "
             "appears in train in other pairs",
