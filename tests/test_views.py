@@ -191,3 +191,18 @@ def test_the_view_draw_takes_nothing_from_the_physics_stream(env) -> None:
     sim.reset(get_task("cut"), rng)
     np.testing.assert_array_equal(env.data.qpos, sim.data.qpos)
     assert env.np_random.random() == rng.random()
+
+
+@pytest.mark.parametrize("task", ["open_door", "stir", "pour", "press"])
+def test_the_ego_views_keep_the_hand_in_the_frame(env, task) -> None:
+    """MuJoCo's segmentation render: some pixels show the hand, from either ego range."""
+    hand = [env.model.body(n).id for n in ("hand", "finger_l", "finger_r")]
+    env.reset(seed=4, options={"task": task})
+    for view in ("ego", "ego-heldout"):
+        renderer = env._update_scene(view)
+        renderer.enable_segmentation_rendering()
+        seg = renderer.render()
+        renderer.disable_segmentation_rendering()
+        geom = (seg[..., 1] == int(mujoco.mjtObj.mjOBJ_GEOM)) & (seg[..., 0] >= 0)
+        bodies = env.model.geom_bodyid[np.where(geom, seg[..., 0], 0)]
+        assert (np.isin(bodies, hand) & geom).any(), view
