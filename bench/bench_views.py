@@ -24,7 +24,7 @@ def hand_fraction(env: MotionCodeKitchenEnv, view: str) -> float:
     """Fraction of the view's pixels whose geom belongs to the hand or its fingers."""
     import mujoco
 
-    renderer = env._update_scene(view)
+    renderer = env.update_scene_for(view)
     renderer.enable_segmentation_rendering()
     try:
         seg = renderer.render()

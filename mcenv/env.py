@@ -365,10 +365,13 @@ class MotionCodeKitchenEnv(gym.Env):
         fovy = float(self.model.cam_fovy[cam])
         return scene.CameraPose(self.data.cam_xpos[cam].copy(), xmat, fovy)
 
-    def _update_scene(self, view: str) -> mujoco.Renderer:
-        """The renderer with its scene updated for ``view``: a scene camera as MuJoCo places it,
-        any other view by writing its pose into the scene's GL cameras and its headlight (which
-        MuJoCo puts at the camera), leaving the model and the data untouched."""
+    def update_scene_for(self, view: str) -> mujoco.Renderer:
+        """The renderer with its scene updated for ``view`` (then ``render()`` it, or enable
+        depth or segmentation first): a scene camera as MuJoCo places it, any other view by
+        writing its pose into the scene's GL cameras and its headlight (which MuJoCo puts at
+        the camera), leaving the model and the data untouched."""
+        if self.task is None:
+            raise RuntimeError("call reset() before rendering")
         renderer = self._get_renderer()
         spec = scene.parse_view(view)
         if spec.second is None and spec.first in scene.CAMERA_NAMES and spec.first != "ego":
@@ -406,7 +409,7 @@ class MotionCodeKitchenEnv(gym.Env):
         return self._renderer
 
     def _render_rgb(self) -> np.ndarray:
-        return self._update_scene(self.camera).render()
+        return self.update_scene_for(self.camera).render()
 
     def render_camera(self, camera: str) -> np.ndarray:
         """uint8 HxWx3 from any view (``scene.parse_view``: ``ego``, ``third``, ``top``,
@@ -414,7 +417,7 @@ class MotionCodeKitchenEnv(gym.Env):
         recorded from several views."""
         if self.task is None:
             raise RuntimeError("call reset() before render_camera()")
-        return self._update_scene(camera).render().copy()
+        return self.update_scene_for(camera).render().copy()
 
     def render(self) -> np.ndarray | None:
         """The camera image: uint8 HxWx3 for ``rgb_array``, float32 metres for ``depth_array``."""
@@ -428,7 +431,7 @@ class MotionCodeKitchenEnv(gym.Env):
         renderer = self._get_renderer()
         renderer.enable_depth_rendering()
         try:
-            renderer = self._update_scene(self.camera)
+            renderer = self.update_scene_for(self.camera)
             depth = renderer.render().astype(np.float32)
         finally:
             renderer.disable_depth_rendering()

@@ -199,7 +199,7 @@ def test_the_ego_views_keep_the_hand_in_the_frame(env, task) -> None:
     hand = [env.model.body(n).id for n in ("hand", "finger_l", "finger_r")]
     env.reset(seed=4, options={"task": task})
     for view in ("ego", "ego-heldout"):
-        renderer = env._update_scene(view)
+        renderer = env.update_scene_for(view)
         renderer.enable_segmentation_rendering()
         seg = renderer.render()
         renderer.disable_segmentation_rendering()
