@@ -13,6 +13,7 @@ import numpy as np
 import torch
 from torch.utils.data import DataLoader
 
+from mcenv.dataset import HELDOUT_SPLITS
 from predictor.data import ClipDataset, read_annotations
 from predictor.metrics import (
     ROW_NAMES,
@@ -32,14 +33,6 @@ from predictor.train import dataset_source
 STREAM_COLUMNS = {"rgb": "RGB", "flow": "Flow", "fused": "Fused"}
 NOISE_FRACTION = 0.2
 """The paper's noisy-noun setting: 20% of clips get wrong nouns."""
-
-HELDOUT_SPLITS: tuple[str, ...] = (
-    "heldout_codes",
-    "heldout_objects",
-    "heldout_appearance",
-    "heldout_views",
-)
-"""The generator's held-out splits (``mcenv.dataset.HELDOUT_SPLITS``), in report order."""
 
 SUMMARY_ROWS: tuple[str, ...] = ROW_NAMES
 """Metrics the split summary shows per split (fused)."""
