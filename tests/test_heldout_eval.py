@@ -14,6 +14,7 @@ import pytest
 
 from predictor.config import TrainConfig
 from predictor.evaluate import splits_found
+from predictor.sources import DataSource, open_source
 from predictor.train import train
 from predictor.video import write_video
 
@@ -58,7 +59,11 @@ def test_eval_writes_a_table_per_split_found_and_a_summary(data, tmp_path):
     cfg = TrainConfig(data=str(data), out=str(run), variant="tiny", streams="rgb", nouns="off",
                       frames=8, size=32, batch_size=4, epochs=1, freeze_epochs=0, threads=1)
     train(cfg)
-    assert splits_found(data) == ["test", "heldout_codes", "heldout_views"]
+    assert splits_found(open_source(DataSource(str(data)))) == [
+        "test",
+        "heldout_codes",
+        "heldout_views",
+    ]
     out = tmp_path / "eval"
     r = subprocess.run(
         [sys.executable, "-m", "predictor", "eval", "--data", str(data), "--checkpoint",
@@ -82,4 +87,4 @@ def test_eval_writes_a_table_per_split_found_and_a_summary(data, tmp_path):
         assert (folder / "per_code.md").read_text().count("| 10") >= 1
     summary = (out / "summary.md").read_text()
     assert all(f"| {s} | 6 |" in summary for s in ("test", "heldout_codes", "heldout_views"))
-    assert "## heldout_codes" in r.stdout and "code / test" in r.stdout
+    assert "split heldout_codes" in r.stdout and "code / test" in r.stdout
