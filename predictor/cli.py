@@ -88,10 +88,29 @@ def _cmd_epic_codes(args: argparse.Namespace) -> int:
 
 
 def _cmd_eval(args: argparse.Namespace) -> int:
-    from predictor.evaluate import evaluate_sources
+    from predictor.evaluate import evaluate_all_splits, evaluate_sources, summary_markdown
     from predictor.metrics import table_markdown
 
     out = args.out or f"{args.checkpoint.rstrip('/')}/eval-{args.split}"
+    if args.split == "auto":
+        found = evaluate_all_splits(
+            args.checkpoint,
+            _sources(args) or None,
+            out=out,
+            batch_size=args.batch_size,
+            seed=args.seed,
+            max_clips=args.max_clips,
+        )
+        for name, splits in found.items():
+            for split, result in splits.items():
+                videos = result["videos"]
+                shown = ", ".join(videos[:8]) + (" ..." if len(videos) > 8 else "")
+                print(f"## {name}: split {split}, {result['n_clips']} clips, videos {shown}")
+                print(table_markdown(result["table"], result["n_clips"]))
+            print(summary_markdown(splits))
+        where = f"{out}/NAME" if len(found) > 1 else out
+        print(f"written under {where}: results.* and per_code.md per split, summary.md")
+        return 0
     results = evaluate_sources(
         args.checkpoint,
         _sources(args) or None,
@@ -162,8 +181,10 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--checkpoint", required=True, help="run folder (or one checkpoint.pt)")
     s.add_argument(
         "--split",
-        default="test",
-        help="split to evaluate, or 'all' (default: test; clips the run trained on are refused)",
+        default="auto",
+        help="split to evaluate, 'all', or 'auto' (default): test and every held-out split found "
+        "(heldout_codes, heldout_objects, heldout_appearance, heldout_views), side by side; "
+        "clips the run trained on are refused",
     )
     s.add_argument("--out", default="", help="where to write tables and pictures")
     s.add_argument("--batch-size", type=int, default=8)

@@ -1,6 +1,8 @@
 """Evaluate a run on a dataset split: the paper's table (Baseline, Nouns, Nouns with 20% wrong
-nouns, plus a nouns-only row), per-task accuracy, frequent confusions and confusion pictures,
-one table per data source.
+nouns, plus a nouns-only row), per-task and per-code accuracy, frequent confusions and confusion
+pictures, one table per data source; :func:`evaluate_all_splits` does it for the
+in-distribution test and every held-out split a generated dataset has, with a summary that sets
+them side by side.
 
 The split is the run's own (``splits.json``): a source split by video is split again exactly as
 the run recorded it, and a clip the run trained on is refused, whatever split is asked for."""
@@ -15,8 +17,10 @@ import numpy as np
 import torch
 from torch.utils.data import DataLoader
 
+from mcenv.dataset import HELDOUT_SPLITS
 from predictor.data import ClipDataset, FrameLayout
 from predictor.metrics import (
+    ROW_NAMES,
     code_metrics,
     confusion_matrices,
     per_task_accuracy,
@@ -40,6 +44,9 @@ from predictor.sources import (
 STREAM_COLUMNS = {"rgb": "RGB", "flow": "Flow", "fused": "Fused"}
 NOISE_FRACTION = 0.2
 """The paper's noisy-noun setting: 20% of clips get wrong nouns."""
+
+SUMMARY_ROWS: tuple[str, ...] = ROW_NAMES
+"""Metrics the split summary shows per split (fused)."""
 
 
 @dataclass
@@ -113,14 +120,21 @@ def _run_entry(record: dict | None, opened: OpenSource) -> dict | None:
     return None
 
 
-def eval_clips(run: str | Path, opened: OpenSource, split: str | None) -> list:
-    """The source's clips of ``split`` (None: all) as the run split them; LeakError when any of
-    them is a clip the run trained on."""
+def assign_run_splits(run: str | Path, opened: OpenSource) -> dict | None:
+    """Split the source's clips as the run did (its ``splits.json`` entry, returned), or by
+    the CSV's split column."""
     entry = _run_entry(read_splits(run), opened)
     if entry is None or entry["split_by"] == "column":
         assign_splits(opened)
     else:
         assign_splits(opened, entry["split_by"], recorded=entry["groups"])
+    return entry
+
+
+def eval_clips(run: str | Path, opened: OpenSource, split: str | None) -> list:
+    """The source's clips of ``split`` (None: all) as the run split them; LeakError when any of
+    them is a clip the run trained on."""
+    entry = assign_run_splits(run, opened)
     records = opened.split(split)
     trained = set(entry["trained_uids"]) if entry else set()
     leaked = [r.uid for r in records if r.uid in trained]
@@ -197,17 +211,23 @@ def _evaluate_open(
     root = opened.root
     where = {"layout": opened.layout, "source_fps": opened.source_fps}
     table: dict[str, dict[str, dict[str, float]]] = {}
+    codes = [str(r.motion_code) for r in records]
+    per_code: dict[str, dict[str, dict[str, float]]] = {}
     headline: Predictions | None = None
     if "baseline" in models:
         p = predict_dataset(
             models["baseline"], records, root, batch_size, desc="baseline", **where
         )
         table["Baseline"] = _block(p)
+        per_code["Baseline"] = per_code_accuracy(codes, p.by_stream["fused"], p.true)
         headline = p
     if "nouns" in models:
         m = models["nouns"]
         p = predict_dataset(m, records, root, batch_size, desc="nouns", **where)
-        table["Nouns"] = _block(p)
+        trained_noise = float(m.config.get("noun_noise") or 0.0)
+        name = f"Nouns (trained with {trained_noise:.0%} noise)" if trained_noise else "Nouns"
+        table[name] = _block(p)
+        per_code[name] = per_code_accuracy(codes, p.by_stream["fused"], p.true)
         headline = p
         rng = np.random.default_rng(seed)
         noisy_nouns = corrupt_nouns(
@@ -217,7 +237,7 @@ def _evaluate_open(
             rng=rng,
         )
         noisy = [replace(r, nouns=tuple(n)) for r, n in zip(records, noisy_nouns, strict=True)]
-        table["Nouns (20% noise)"] = _block(
+        table[f"{name} (20% noise)" if trained_noise else "Nouns (20% noise)"] = _block(
             predict_dataset(m, noisy, root, batch_size, desc="nouns 20% noise", **where)
         )
         if NOUNS_ONLY in p.by_stream:
@@ -231,6 +251,7 @@ def _evaluate_open(
         "videos": sorted({r.video_id for r in records}),
         "table": table,
         "per_task": per_task,
+        "per_code": per_code,
         "top_confusions": [
             {"true": t, "predicted": pr, "count": n}
             for t, pr, n in top_confusions(fused, headline.true)
@@ -246,4 +267,130 @@ def _evaluate_open(
         )
         plot_confusions(confusion_matrices(fused, headline.true), out)
         plot_accuracy(table, out)
+        _write_text(out / "per_code.md", per_code_markdown(per_code))
     return result
+
+
+def per_code_accuracy(
+    codes: Sequence[str], pred: np.ndarray, true: np.ndarray
+) -> dict[str, dict[str, float]]:
+    """Per true code: clips and every row of the paper's table (%), for one stream."""
+    pred, true = np.asarray(pred), np.asarray(true)
+    out: dict[str, dict[str, float]] = {}
+    for code in sorted(set(codes)):
+        idx = [i for i, c in enumerate(codes) if c == code]
+        out[code] = {"clips": len(idx), **code_metrics(pred[idx], true[idx])}
+    return out
+
+
+def per_code_markdown(per_code: dict[str, dict[str, dict[str, float]]]) -> str:
+    """The per-code tables: per model, one row per true code, the paper's metrics (fused)."""
+    lines = []
+    for block, rows in per_code.items():
+        lines += [f"**{block}** (fused, %)", ""]
+        lines.append("| code | clips | " + " | ".join(ROW_NAMES) + " |")
+        lines.append("|" + "---|" * (len(ROW_NAMES) + 2))
+        for code, m in rows.items():
+            cells = " | ".join(f"{m[r]:.1f}" for r in ROW_NAMES)
+            lines.append(f"| {code} | {int(m['clips'])} | {cells} |")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def _write_text(path: Path, text: str) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text)
+    tmp.replace(path)
+
+
+def splits_found(opened: OpenSource) -> list[str]:
+    """``test`` and every held-out split the source's clips have (as split), in report order."""
+    present = {r.split for r in opened.records}
+    return [s for s in ("test", *HELDOUT_SPLITS) if s in present]
+
+
+def evaluate_all_splits(
+    run: str | Path,
+    sources: Sequence[DataSource] | None = None,
+    out: str | Path | None = None,
+    batch_size: int = 8,
+    seed: int = 0,
+    max_clips: int = 0,
+) -> dict[str, dict[str, dict]]:
+    """Per source (the run's own when ``sources`` is None; several go under ``out/NAME``),
+    :func:`evaluate` on the in-distribution ``test`` (written there) and on each held-out split
+    found (under ``SPLIT/``), with ``summary.md`` (and ``.json``) setting them side by side."""
+    import json
+
+    named = (
+        list(zip(source_names(sources), sources, strict=True)) if sources else run_sources(run)
+    )
+    everything: dict[str, dict[str, dict]] = {}
+    for name, source in named:
+        base = None if out is None else Path(out) / name if len(named) > 1 else Path(out)
+        opened = open_source(source, name)
+        assign_run_splits(run, opened)
+        splits = splits_found(opened)
+        if not splits:
+            raise ValueError(f"{opened.csv}: no test or held-out split to evaluate")
+        results = {
+            split: _evaluate_open(
+                run,
+                opened,
+                split,
+                None if base is None else base / ("" if split == "test" else split),
+                batch_size,
+                seed,
+                max_clips,
+            )
+            for split in splits
+        }
+        if base is not None:
+            _write_text(base / "summary.md", summary_markdown(results))
+            _write_text(base / "summary.json", json.dumps(summary_rows(results), indent=1))
+        everything[name] = results
+    return everything
+
+
+def evaluate_splits(
+    run: str | Path,
+    data: str | Path,
+    out: str | Path | None = None,
+    batch_size: int = 8,
+    seed: int = 0,
+    max_clips: int = 0,
+) -> dict[str, dict]:
+    """:func:`evaluate_all_splits` for one dataset folder or annotation CSV: split -> result."""
+    source = DataSource(str(data))
+    found = evaluate_all_splits(run, [source], out, batch_size, seed, max_clips)
+    return next(iter(found.values()))
+
+
+def summary_rows(results: dict[str, dict]) -> dict[str, dict[str, dict[str, float]]]:
+    """block -> split -> fused metrics (with ``clips``) for every split's result."""
+    rows: dict[str, dict[str, dict[str, float]]] = {}
+    for split, result in results.items():
+        for block, streams in result["table"].items():
+            if "Fused" in streams:
+                entry = {"clips": result["n_clips"], **streams["Fused"]}
+                rows.setdefault(block, {})[split] = entry
+    return rows
+
+
+def summary_markdown(results: dict[str, dict]) -> str:
+    """One table per noun setting: a row per split (fused), and its whole-code accuracy as a
+    fraction of the in-distribution test's."""
+    lines = []
+    short = [r.replace(" trajectory", "").replace("Entire code", "Code") for r in SUMMARY_ROWS]
+    for block, splits in summary_rows(results).items():
+        lines += [f"**{block}** (fused, %)", ""]
+        lines.append("| split | clips | " + " | ".join(short) + " | code / test |")
+        lines.append("|" + "---|" * (len(SUMMARY_ROWS) + 3))
+        test = splits.get("test", {}).get(ROW_NAMES[0])
+        for split, m in splits.items():
+            ratio = f"{m[ROW_NAMES[0]] / test:.2f}" if test else ""
+            cells = " | ".join(f"{m[r]:.1f}" for r in SUMMARY_ROWS)
+            lines.append(f"| {split} | {int(m['clips'])} | {cells} | {ratio} |")
+        lines.append("")
+    return "\n".join(lines)

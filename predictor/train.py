@@ -23,10 +23,11 @@ import torch
 from torch import distributed as dist
 from torch.utils.data import ConcatDataset, DataLoader, DistributedSampler, Subset
 
+from predictor.augment import AugmentConfig
 from predictor.config import TrainConfig
-from predictor.data import ClipDataset
+from predictor.data import ClipDataset, replace_nouns
 from predictor.model import ModelSpec, MotionCodeNet, code_loss
-from predictor.nouns import NounEncoder, load_word_vectors
+from predictor.nouns import NounEncoder, corrupt_nouns, load_word_vectors
 from predictor.runs import CHECKPOINT
 from predictor.sources import (
     DataSource,
@@ -46,6 +47,48 @@ __all__ = ["dataset_source", "fingerprint", "open_sources", "train", "train_mode
 MODEL_NAMES = {False: "baseline", True: "nouns"}
 """Sub-folder of the run for the model trained without / with noun vectors."""
 
+BALANCE_MODES = ("none", "components")
+
+NOUN_NOISE_STREAM = 0x6E6F6973
+"""Entropy mixed with the run's seed to draw which training clips get wrong nouns."""
+
+
+RAKING_ROUNDS = 100
+"""Rounds of iterative proportional fitting in component_weights: each round rescales every
+component's values to equal shares; the shares converge geometrically where they can be met."""
+
+
+def component_weights(targets: np.ndarray) -> np.ndarray:
+    """Sampling weight per clip (summing to 1) under which every component whose value varies
+    shows each of its values equally often: found by raking (iterative proportional fitting),
+    which among such weightings stays closest to uniform. Uniform when nothing varies."""
+    targets = np.asarray(targets)
+    weights = np.full(len(targets), 1.0 / len(targets))
+    groups = []
+    for c in range(targets.shape[1]):
+        values, inverse = np.unique(targets[:, c], return_inverse=True)
+        if len(values) > 1:
+            groups.append((len(values), inverse))
+    for _ in range(RAKING_ROUNDS if groups else 0):
+        for k, inverse in groups:
+            share = np.bincount(inverse, weights=weights, minlength=k)
+            weights = weights / (k * share[inverse])
+    return weights / weights.sum()
+
+
+def balanced_order(targets: np.ndarray, gen: torch.Generator) -> list[int]:
+    """One epoch's clip order (as many draws as clips, with replacement) by component_weights."""
+    w = torch.as_tensor(component_weights(targets), dtype=torch.float64)
+    return torch.multinomial(w, len(w), replacement=True, generator=gen).tolist()
+
+
+def noisy_noun_records(records: list, fraction: float, seed: int) -> list:
+    """The paper's noisy nouns as training data: ``fraction`` of the clips, drawn from the
+    seed, get wrong nouns from the split's own vocabulary (``nouns.corrupt_nouns``)."""
+    vocab = sorted({n for r in records for n in r.nouns})
+    rng = np.random.default_rng([NOUN_NOISE_STREAM, seed])
+    return replace_nouns(records, corrupt_nouns([r.nouns for r in records], fraction, vocab, rng))
+
 
 def fingerprint(records: list, cfg: TrainConfig, names: Sequence[str] = ()) -> str:
     """Hash of the training clips and their labels plus the input shape: resume checks it.
@@ -58,6 +101,8 @@ def fingerprint(records: list, cfg: TrainConfig, names: Sequence[str] = ()) -> s
     h.update(f"{cfg.frames}|{cfg.size}|{cfg.fps}|{cfg.streams}".encode())
     if cfg.mix:
         h.update(f"|mix {cfg.mix}".encode())
+    if cfg.augment or cfg.balance != "none" or cfg.noun_noise:
+        h.update(f"|{cfg.augment}|{cfg.balance}|{cfg.noun_noise}".encode())
     return h.hexdigest()[:16]
 
 
@@ -120,7 +165,15 @@ def train_model(
 
     # Data: each source's training clips, noun vectors when asked, one concatenated dataset.
     opened = list(opened) if opened else open_sources(cfg)
+    if cfg.balance not in BALANCE_MODES:
+        raise ValueError(f"balance must be one of {', '.join(BALANCE_MODES)}, got {cfg.balance!r}")
+    if not 0.0 <= cfg.noun_noise < 1.0:
+        raise ValueError(f"noun_noise must be in [0, 1), got {cfg.noun_noise}")
+    if cfg.balance != "none" and cfg.mix:
+        raise ValueError("give --mix or --balance components, not both (each sets the order)")
     per_source = [training_clips(o, cfg) for o in opened]
+    if use_nouns and cfg.noun_noise > 0:
+        per_source = [noisy_noun_records(rs, cfg.noun_noise, cfg.seed) for rs in per_source]
     records = [r for rs in per_source for r in rs]
     names = [o.name for o, rs in zip(opened, per_source, strict=True) for _ in rs]
     names = names if len(opened) > 1 else []
@@ -140,6 +193,7 @@ def train_model(
             layout=o.layout,
             cache=cfg.cache,
             source_fps=o.source_fps,
+            augment=AugmentConfig() if cfg.augment else None,
         )
         for o, rs in zip(opened, per_source, strict=True)
     ]
@@ -224,7 +278,10 @@ def train_model(
         for part in parts:
             part.set_epoch(epoch)
         epoch_rng = gen.get_state()
-        if weights is not None:
+        if cfg.balance == "components":
+            order = balanced_order(np.array([r.target for r in records]), gen)
+            order = (order + order[: -len(order) % world])[rank::world]  # equal shards
+        elif weights is not None:
             order = mixed_order([len(p) for p in parts], weights, gen)
             order = (order + order[: -len(order) % world])[rank::world]  # equal shards
         elif sampler is not None:
