@@ -108,8 +108,9 @@ def read_manifest(dataset_dir: str | Path) -> tuple[list[dict[str, str]], dict[s
 
 
 def clip_episodes(dataset_dir: str | Path) -> list[ClipEpisode]:
-    """One entry per clip of a generated dataset, in manifest order: task and seed from the
-    manifest, appearance from the generator's plan for the card's parameters (checked to agree)."""
+    """One entry per clip of a generated dataset, in manifest order: task, seed and split from
+    the manifest (a clip's split is routed after recording, e.g. to ``heldout_objects``), the
+    appearance from the generator's plan for the card's parameters (checked to agree)."""
     from mcenv.tasks import TASKS
 
     root = Path(dataset_dir)
@@ -137,7 +138,7 @@ def clip_episodes(dataset_dir: str | Path) -> list[ClipEpisode]:
                 plan.task,
                 plan.seed,
                 plan.appearance,
-                plan.split,
+                r["split"],
                 r["motion_code"],
                 r["declared_code"],
             ),
