@@ -46,7 +46,8 @@ def _cmd_generate(args: argparse.Namespace) -> int:
         fps=args.fps,
         cameras=_csv_list(args.cameras),
         tasks=_csv_list(args.tasks),
-        flow=args.flow,
+        flow=bool(args.flow),
+        flow_method=args.flow or "dis",
         split_appearance=args.split_appearance,
     )
     manifest = generate(cfg, workers=args.workers, backend=args.backend)
@@ -76,17 +77,21 @@ def _model_predict_fn(checkpoint: str):
 def _cmd_imitate(args: argparse.Namespace) -> int:
     import json
 
+    import predictor
     from mcenv.imitation import imitate
 
     nouns = _csv_list(args.nouns)
     out = args.out or str(Path(args.video).with_suffix("")) + "_executed.mp4"
     result = imitate(
         args.video,
-        _model_predict_fn(args.checkpoint),
+        predictor.load(args.checkpoint, flow=args.flow or None),
         nouns,
         seed=args.seed,
         out=out,
         size=args.size,
+        fps=args.fps,
+        window=args.window,
+        stride=args.stride or None,
     )
     print(json.dumps(result, indent=1))
     return 0
@@ -287,7 +292,14 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--fps", type=float, default=6.0, help="frames per second of the videos")
     s.add_argument("--cameras", default="ego", help="comma-separated: ego,third,top")
     s.add_argument("--tasks", default="", help="comma-separated task names (default: all)")
-    s.add_argument("--flow", action="store_true", help="also store optical flow per video")
+    s.add_argument(
+        "--flow",
+        nargs="?",
+        const="dis",
+        default="",
+        choices=("dis", "tvl1"),
+        help="also store optical flow per video, by this method (--flow alone: dis)",
+    )
     s.add_argument(
         "--split-appearance",
         action="store_true",
@@ -340,12 +352,18 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--seeds", type=int, default=3, help="episodes per code with --check")
     s.set_defaults(func=_cmd_compose)
     s = sub.add_parser("imitate", help="predict a video's code, execute it, measure it again")
-    s.add_argument("video", help="a demo video")
+    s.add_argument("video", help="a video (mp4, avi, webm, mov, mkv) or a folder of frames")
     s.add_argument("--checkpoint", required=True, help="run folder from 'predictor train'")
     s.add_argument("--nouns", default="", help="object words, comma-separated")
     s.add_argument("--out", default="", help="mp4 of the execution (default: beside the video)")
     s.add_argument("--seed", type=int, default=0)
     s.add_argument("--size", type=int, default=112)
+    s.add_argument("--fps", type=float, default=None, help="a frame folder's rate")
+    s.add_argument(
+        "--window", default="auto", help="seconds (4s) or frames (48f) per code; auto: 4 s past 5 s"
+    )
+    s.add_argument("--stride", default="", help="window start every (default: the window)")
+    s.add_argument("--flow", choices=("dis", "tvl1"), default="", help="assert the flow method")
     s.set_defaults(func=_cmd_imitate)
     s = sub.add_parser("loop", help="how often demo -> prediction -> execution keeps the code")
     s.add_argument("--checkpoint", required=True, help="run folder from 'predictor train'")

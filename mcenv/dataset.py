@@ -68,12 +68,23 @@ class GenerateConfig:
     flow: bool = False
     split_appearance: bool = False
     heldout_appearance: bool = False
+    flow_method: str = "dis"
 
     def identity(self) -> dict:
         """The parameters that fix the content (``out`` and worker counts do not)."""
         d = dataclasses.asdict(self)
         d.pop("out")
+        if not self.flow:
+            d.pop("flow_method")
         return d
+
+    def flow_spec(self):
+        """How ``--flow`` computes each video's flow (``predictor.flow.FlowSpec``): the chosen
+        method between consecutive frames at the dataset's fps and frame size, the way
+        ``predictor`` computes it for a model at that fps and size."""
+        from predictor.flow import FlowSpec, flow_method
+
+        return FlowSpec(flow_method(self.flow_method), self.fps, self.size)
 
 
 @dataclass(frozen=True)
@@ -173,10 +184,10 @@ def make_clip(cfg: GenerateConfig, plan: ClipPlan) -> list[dict]:
         video_id = f"{plan.uid}_{camera}"
         write_video(out / "videos" / f"{video_id}.mp4", frames, cfg.fps)
         if cfg.flow:
-            from predictor.flow import compute_flow, default_method, save_flow
+            from predictor.flow import save_flow
 
-            method = default_method()
-            save_flow(out / "flow" / f"{video_id}.npz", compute_flow(frames, method), method)
+            spec = cfg.flow_spec()
+            save_flow(out / "flow" / f"{video_id}.npz", spec.compute(frames), spec.method, spec)
         code = demo.measured
         rows.append(
             {
@@ -375,6 +386,8 @@ def generate(
     from mcenv.tasks import TASKS
 
     out = Path(cfg.out)
+    if cfg.flow:
+        cfg.flow_spec()  # an unknown or uninstalled method fails here, before any clip
     _make_dirs(out, cfg)
     plans = plan_clips(cfg, TASKS)
     _check_same_request(out, cfg)
@@ -421,6 +434,7 @@ def _write_card(
         "objects": counts(f"{r['task']} {r['objects']}" for r in clips),
         "declared_differs": sum(r["motion_code"] != r["declared_code"] for r in clips),
         "code_histogram": counts(r["motion_code"] for r in clips),
+        "flow": cfg.flow_spec().to_dict() if cfg.flow else None,
         "manifest_sha1": hashlib.sha1((out / MANIFEST).read_bytes()).hexdigest(),
     }
     _atomic_write_text(out / CARD, json.dumps(card, indent=1, sort_keys=True))

@@ -10,6 +10,7 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -77,32 +78,71 @@ def execute_code(
     return Execution(code, task, composed, demo.measured, demo.video, demo.fps)
 
 
+class VideoPredictor(Protocol):
+    """What ``imitate`` needs of a predictor: ``predictor.api.Predictor`` is one."""
+
+    def read(self, path: str | Path, nouns: Sequence[str] | None, fps: float | None) -> Any: ...
+
+    def predict_windows(
+        self, clip: Any, nouns: Sequence[str] | None, window: Any, stride: Any
+    ) -> list[Any]: ...
+
+
 def imitate(
     video: str | Path,
-    predict: PredictFn,
+    predictor: VideoPredictor,
     nouns: Sequence[str] = (),
     seed: int = 0,
     out: str | Path | None = None,
     size: int = 112,
+    fps: float | None = None,
+    window: str | float | None = "auto",
+    stride: str | float | None = None,
 ) -> dict:
-    """Predict ``video``'s code, execute it, measure it; save the execution as ``out`` (mp4)."""
-    from predictor.video import read_video, write_video
+    """Predict ``video``'s code (per window for a long one), execute each, measure it; save each
+    execution as ``out`` (mp4; ``out_w{i}`` per window when there are several).
 
-    frames, _ = read_video(video)
-    predicted = MotionCode.parse(predict(frames, nouns))
-    ex = execute_code(predicted, nouns, seed=seed, size=size)
-    if out is not None:
-        write_video(out, ex.frames, ex.fps)
-    return {
+    The video is read at its own frame rate (by its timestamps; ``fps`` for a folder of frames)
+    and resampled to the model's; the execution is rendered at the video's rate, up to the
+    ``MAX_FPS`` a demo renders.
+    """
+    from mcenv.demos import MAX_FPS
+    from predictor.video import write_video
+
+    clip = predictor.read(video, list(nouns) or None, fps)
+    predictions = predictor.predict_windows(clip, list(nouns) or None, window, stride)
+    render_fps = min(clip.source_fps, MAX_FPS)
+    windows = []
+    for i, p in enumerate(predictions):
+        ex = execute_code(p.code, nouns, seed=seed, size=size, fps=render_fps)
+        path = None
+        if out is not None:
+            path = Path(out)
+            if len(predictions) > 1:
+                path = path.with_name(f"{path.stem}_w{i}{path.suffix}")
+            write_video(path, ex.frames, ex.fps)
+        windows.append(
+            {
+                "start": round(p.start, 4),
+                "end": round(p.end, 4),
+                "predicted": str(p.code),
+                "task": ex.task,
+                "composed": ex.composed,
+                "executed": str(ex.measured),
+                "match": ex.match,
+                "hamming": ex.hamming,
+                "execution_video": str(path) if path else None,
+            }
+        )
+    result = {
         "video": str(video),
-        "predicted": str(predicted),
-        "task": ex.task,
-        "composed": ex.composed,
-        "executed": str(ex.measured),
-        "match": ex.match,
-        "hamming": ex.hamming,
-        "execution_video": str(out) if out else None,
+        "source_fps": round(clip.source_fps, 4),
+        "duration": round(clip.duration, 4),
+        "windows": windows,
     }
+    if len(windows) == 1:
+        result.update(windows[0])
+    return result
 
 
 def loop_rate(

@@ -12,24 +12,41 @@ import torch
 from mcenv.taxonomy import COMPONENT_VALUES, COMPONENTS, MotionCode
 from mcenv.verbs import rows_for
 from predictor.data import prepare_inputs
-from predictor.flow import compute_flow, default_method
+from predictor.flow import FlowSpec
 from predictor.model import decode_codes, probabilities
-from predictor.runs import LoadedModel, load_run
-from predictor.video import DEFAULT_FPS, VideoError, read_video, sample_indices
+from predictor.runs import LoadedModel, load_run, run_flow_spec
+from predictor.video import (
+    DEFAULT_FPS,
+    Clip,
+    VideoError,
+    read_clip,
+    sample_indices,
+    window_spans,
+)
 
 MIN_FRAMES = 2
 """A clip needs two sampled frames at least: flow is the motion between consecutive frames."""
 
+LONG_SECONDS = 5.0
+"""A video longer than the longest clip the kitchen's demos make (3-5 s) holds more than one
+motion: with ``window="auto"`` it is cut into windows of ``AUTO_WINDOW_SECONDS``."""
+
+AUTO_WINDOW_SECONDS = 4.0
+"""The middle of the demos' 3-5 s: the window a long video is cut into unless told."""
+
 
 @dataclass
 class Prediction:
-    """A predicted code, each component's class probabilities, and its motions in Table II."""
+    """A predicted code, each component's class probabilities, and its motions in Table II,
+    for the clip from ``start`` to ``end`` seconds of its video."""
 
     code: MotionCode
     probabilities: dict[str, dict[str, float]]
     motions: list[str]
     model: str
     stream: str
+    start: float = 0.0
+    end: float = 0.0
 
     def to_dict(self) -> dict:
         return {
@@ -38,6 +55,8 @@ class Prediction:
             "motions": self.motions,
             "model": self.model,
             "stream": self.stream,
+            "start": round(self.start, 4),
+            "end": round(self.end, 4),
         }
 
     def report(self) -> str:
@@ -53,37 +72,69 @@ class Prediction:
         return "\n".join(lines)
 
 
+def parse_window(text: str | None, source_fps: float) -> float | None:
+    """``--window`` in seconds: ``4`` or ``4s`` seconds, ``48f`` source frames (at the video's
+    rate), ``auto`` or None as is (``Predictor.predict_windows`` decides)."""
+    if text is None or text == "auto":
+        return None
+    value = text.strip().lower()
+    try:
+        if value.endswith("f"):
+            seconds = float(value[:-1]) / source_fps
+        else:
+            seconds = float(value.removesuffix("s"))
+    except ValueError as err:
+        raise ValueError(f"--window {text!r}: give seconds (4, 4s) or frames (48f)") from err
+    if not seconds > 0:
+        raise ValueError(f"--window {text!r}: must be positive")
+    return seconds
+
+
 class Predictor:
-    """A trained run: picks the nouns model when nouns are given, else the baseline."""
+    """A trained run: picks the nouns model when nouns are given, else the baseline.
 
-    def __init__(self, models: dict[str, LoadedModel]) -> None:
+    ``flow`` (a ``--flow`` name) asserts the flow method; a run trained on another one is a
+    FlowMismatch, as is a run whose recorded flow cannot be made for a new video.
+    """
+
+    def __init__(self, models: dict[str, LoadedModel], flow: str | None = None) -> None:
         self.models = models
+        self.flow = flow
 
-    def _pick(self, nouns: Sequence[str] | None) -> LoadedModel:
+    def pick(self, nouns: Sequence[str] | None) -> LoadedModel:
+        """The model that runs for these nouns: the nouns model when given nouns, else baseline."""
         if nouns and "nouns" in self.models:
             return self.models["nouns"]
         if "baseline" in self.models:
             return self.models["baseline"]
         raise ValueError("this run has only a model trained with nouns: pass nouns=[...]")
 
-    @torch.no_grad()
-    def predict(
+    def _flow_spec(self, model: LoadedModel) -> FlowSpec | None:
+        spec = run_flow_spec(model, self.flow)
+        if spec is None and "flow" in model.spec.streams:
+            FlowSpec.from_dict(model.flow, f"the {model.name} model")  # raises: frames flow
+        return spec
+
+    def inputs(
         self, frames: np.ndarray, nouns: Sequence[str] | None = None, fps: float = DEFAULT_FPS
-    ) -> Prediction:
-        """Code for uint8 RGB frames (T, H, W, 3) recorded at ``fps`` frames per second."""
+    ) -> dict[str, torch.Tensor]:
+        """The model's input tensors (batch of one) for uint8 RGB frames (T, H, W, 3) recorded
+        at ``fps``: resampled to the model's rate, flow as the run recorded it, centre crop."""
         frames = np.asarray(frames)
         if frames.ndim != 4 or frames.shape[-1] != 3 or frames.dtype != np.uint8:
             raise ValueError(
                 f"frames must be uint8 (T, H, W, 3), got {frames.dtype} {frames.shape}"
             )
-        model = self._pick(nouns)
+        model = self.pick(nouns)
         cfg = model.config
         rgb = frames[sample_indices(len(frames), fps, cfg["fps"])]
         if len(rgb) < MIN_FRAMES:
             raise VideoError(
-                f"clip too short: {len(rgb)} frame(s) at {cfg['fps']} fps, need {MIN_FRAMES}"
+                f"clip too short: {len(rgb)} frame(s) at {cfg['fps']:g} fps, need {MIN_FRAMES} "
+                f"({(MIN_FRAMES - 1) / cfg['fps']:.2f} s)"
             )
-        flow = compute_flow(rgb, default_method()) if "flow" in model.spec.streams else None
+        spec = self._flow_spec(model)
+        flow = spec.compute(rgb) if spec is not None else None
         inputs = {
             k: v.unsqueeze(0)
             for k, v in prepare_inputs(
@@ -92,7 +143,15 @@ class Predictor:
         }
         if model.encoder is not None:
             inputs["nouns"] = torch.from_numpy(model.encoder.encode(list(nouns or []))).unsqueeze(0)
-        probs = probabilities(model.net(inputs))
+        return inputs
+
+    @torch.no_grad()
+    def predict(
+        self, frames: np.ndarray, nouns: Sequence[str] | None = None, fps: float = DEFAULT_FPS
+    ) -> Prediction:
+        """Code for uint8 RGB frames (T, H, W, 3) recorded at ``fps`` frames per second."""
+        model = self.pick(nouns)
+        probs = probabilities(model.net(self.inputs(frames, nouns, fps)))
         stream = "fused" if "fused" in probs else model.spec.streams[0]
         heads = probs[stream]
         code = decode_codes(heads)[0]
@@ -103,14 +162,58 @@ class Predictor:
             for i, comp in enumerate(COMPONENTS)
         }
         motions = [row.label for row in rows_for(code)]
-        return Prediction(code, table, motions, model.name, stream)
+        return Prediction(code, table, motions, model.name, stream, 0.0, (len(frames) - 1) / fps)
 
-    def predict_video(self, path: str | Path, nouns: Sequence[str] | None = None) -> Prediction:
-        """Code for a video file (any frame rate: frames are resampled to the model's fps)."""
-        frames, fps = read_video(path, min_frames=MIN_FRAMES)
-        return self.predict(frames, nouns=nouns, fps=fps or DEFAULT_FPS)
+    def read(
+        self, path: str | Path, nouns: Sequence[str] | None = None, fps: float | None = None
+    ) -> Clip:
+        """A video file or frame folder (``fps``: a folder's rate) at the model's rate and
+        short side, by its timestamps (``predictor.video.read_clip``)."""
+        cfg = self.pick(nouns).config
+        return read_clip(path, cfg["fps"], cfg["size"], source_fps=fps, min_frames=MIN_FRAMES)
+
+    def predict_clip(self, clip: Clip, nouns: Sequence[str] | None = None) -> Prediction:
+        """Code for a clip already at the model's rate (``read``)."""
+        fps = self.pick(nouns).config["fps"]
+        p = self.predict(clip.frames, nouns=nouns, fps=fps)
+        p.start, p.end = float(clip.times[0]), float(clip.times[-1])
+        return p
+
+    def predict_video(
+        self, path: str | Path, nouns: Sequence[str] | None = None, fps: float | None = None
+    ) -> Prediction:
+        """One code for a whole video (any frame rate: resampled to the model's by timestamps)."""
+        return self.predict_clip(self.read(path, nouns, fps), nouns)
+
+    def predict_windows(
+        self,
+        path: str | Path | Clip,
+        nouns: Sequence[str] | None = None,
+        window: str | float | None = "auto",
+        stride: str | float | None = None,
+        fps: float | None = None,
+    ) -> list[Prediction]:
+        """One code per window of a video: ``window`` seconds (or ``parse_window`` text) every
+        ``stride``; ``"auto"``: the whole video up to ``LONG_SECONDS``, else windows of
+        ``AUTO_WINDOW_SECONDS``; None: the whole video."""
+        clip = path if isinstance(path, Clip) else self.read(path, nouns, fps)
+        spans = self.spans(clip, window, stride)
+        return [self.predict_clip(clip.between(a, b), nouns) for a, b in spans]
+
+    def spans(
+        self, clip: Clip, window: str | float | None = "auto", stride: str | float | None = None
+    ) -> list[tuple[float, float]]:
+        """The (start, end) seconds ``predict_windows`` cuts ``clip`` into."""
+        if window == "auto":
+            window = AUTO_WINDOW_SECONDS if clip.duration > LONG_SECONDS else None
+        if isinstance(window, str):
+            window = parse_window(window, clip.source_fps)
+        if isinstance(stride, str):
+            stride = parse_window(stride, clip.source_fps)
+        return window_spans(clip.duration, window, stride)
 
 
-def load(run: str | Path) -> Predictor:
-    """Load a run folder written by ``predictor train`` (or one of its checkpoints)."""
-    return Predictor(load_run(run))
+def load(run: str | Path, flow: str | None = None) -> Predictor:
+    """Load a run folder written by ``predictor train`` (or one of its checkpoints); ``flow``
+    asserts its flow method (see ``Predictor``)."""
+    return Predictor(load_run(run), flow)

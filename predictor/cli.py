@@ -48,11 +48,27 @@ def _cmd_predict(args: argparse.Namespace) -> int:
     from predictor.api import load
 
     nouns = [n.strip() for n in args.nouns.split(",") if n.strip()] if args.nouns else None
-    pred = load(args.checkpoint).predict_video(args.video, nouns=nouns)
+    predictor = load(args.checkpoint, flow=args.flow or None)
+    clip = predictor.read(args.video, nouns, args.fps)
+    windows = predictor.predict_windows(clip, nouns, args.window, args.stride or None)
     if args.json:
-        print(json.dumps(pred.to_dict(), indent=1))
+        out = {
+            "video": args.video,
+            "source_fps": round(clip.source_fps, 4),
+            "duration": round(clip.duration, 4),
+            "model_fps": predictor.pick(nouns).config["fps"],
+            "windows": [w.to_dict() for w in windows],
+        }
+        if len(windows) == 1:
+            out.update(windows[0].to_dict())
+        print(json.dumps(out, indent=1))
+    elif len(windows) == 1:
+        print(windows[0].report())
     else:
-        print(pred.report())
+        for w in windows:
+            motions = "; ".join(w.motions) or "none in the paper's table"
+            print(f"{w.start:7.2f}-{w.end:7.2f} s  {w.code}  {motions}")
+        print(f"({len(windows)} windows, {windows[0].model} model, {windows[0].stream} stream)")
     return 0
 
 
@@ -79,11 +95,29 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--seed", type=int, default=0, help="seed for the 20%% wrong nouns")
     s.set_defaults(func=_cmd_eval)
 
-    s = sub.add_parser("predict", help="predict the motion code of one video")
-    s.add_argument("video", help="a video file (mp4, avi, ...)")
+    s = sub.add_parser(
+        "predict",
+        help="predict the motion code of one video",
+        description="Any frame rate (resampled to the model's by the frames' timestamps), any "
+        "size (short side scaled to the model's, centre square kept), any length (windows).",
+    )
+    s.add_argument("video", help="a video (mp4, avi, webm, mov, mkv) or a folder of frames")
     s.add_argument("--checkpoint", required=True, help="run folder (or one checkpoint.pt)")
     s.add_argument("--nouns", default="", help="object words, comma-separated: knife,bread")
     s.add_argument("--json", action="store_true", help="print JSON instead of text")
+    s.add_argument(
+        "--fps", type=float, default=None, help="a frame folder's rate (or to override a file's)"
+    )
+    s.add_argument(
+        "--window",
+        default="auto",
+        help="one code per window: seconds (4, 4s) or source frames (48f); auto: whole video "
+        "up to 5 s, else 4 s windows (default: auto)",
+    )
+    s.add_argument("--stride", default="", help="window start every (default: the window)")
+    s.add_argument(
+        "--flow", choices=("dis", "tvl1"), default="", help="assert the run's flow method"
+    )
     s.set_defaults(func=_cmd_predict)
     return p
 

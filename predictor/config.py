@@ -38,6 +38,9 @@ class TrainConfig:
     frames: int = _f(16, "frames per clip fed to the model")
     size: int = _f(112, "frame side in pixels")
     fps: float = _f(6.0, "frames sampled per second of video")
+    flow: str = _f(
+        "dis", "optical flow: dis (OpenCV's DIS) or tvl1 (needs opencv-contrib-python-headless)"
+    )
     split: str = _f("train", "manifest split to train on")
     max_clips: int = _f(0, "use at most this many training clips (0 = all)")
     seed: int = _f(0, "seed for weights, sampling and augmentation")
@@ -53,6 +56,14 @@ class TrainConfig:
     @property
     def stream_list(self) -> tuple[str, ...]:
         return tuple(s.strip() for s in self.streams.split(",") if s.strip())
+
+    @property
+    def flow_spec(self):
+        """How flow is computed for this run (``predictor.flow.FlowSpec``): the method, at the
+        run's fps and frame size."""
+        from predictor.flow import FlowSpec, flow_method
+
+        return FlowSpec(flow_method(self.flow), self.fps, self.size)
 
     @property
     def lambda_list(self) -> tuple[float, ...]:

@@ -36,13 +36,14 @@ import torch
 from torch.utils.data import Dataset
 
 from mcenv.taxonomy import COMPONENTS, MotionCode
-from predictor.flow import FlowCache, compute_flow, default_method, load_flow, read_flow_frames
+from predictor.flow import FlowCache, FlowSpec, default_method, load_flow, read_flow_frames
 from predictor.nouns import NounEncoder
 from predictor.video import (
     DEFAULT_FPS,
     VideoError,
     read_frames,
     read_video,
+    resize_frames,
     sample_indices,
     to_model_rgb,
 )
@@ -443,9 +444,11 @@ class ClipDataset(Dataset):
     clip, padded with the last frame for a shorter one); flow frames likewise. Eval resizes
     the short side to ``size`` and crops the centre; ``train=True`` crops at random from a
     ``TRAIN_SCALE`` larger frame and mirrors half the clips, seeded by (seed, epoch, index).
-    Flow without a precomputed file is computed on the sampled frames, through ``flow_cache``
-    when given. ``cache=True`` keeps every decoded clip in memory after its first read (about
-    2 MB per 112 px clip with flow), so later epochs skip decoding (per worker process).
+    Flow without a precomputed file is computed on the sampled frames as ``flow_spec`` says
+    (default: DIS at ``fps`` and ``size``), through ``flow_cache`` when given; a generated
+    dataset's flow file is used only where it was made the same way. ``cache=True`` keeps
+    every decoded clip in memory after its first read (about 2 MB per 112 px clip with flow),
+    so later epochs skip decoding (per worker process).
     """
 
     def __init__(
@@ -462,6 +465,7 @@ class ClipDataset(Dataset):
         seed: int = 0,
         layout: FrameLayout | None = None,
         cache: bool = False,
+        flow_spec: FlowSpec | None = None,
     ) -> None:
         unknown = sorted(set(streams) - {"rgb", "flow"})
         if unknown or not streams:
@@ -477,6 +481,10 @@ class ClipDataset(Dataset):
         self.frames, self.size, self.fps = frames, size, fps
         self.streams = tuple(streams)
         self.flow_cache = flow_cache
+        method = flow_cache.method if flow_cache is not None else default_method()
+        self.flow_spec = flow_spec or FlowSpec(method, fps, size)
+        if flow_cache is not None and flow_cache.method != self.flow_spec.method:
+            raise ValueError("the flow cache's method differs from the dataset's flow_spec")
         self._memory: dict[int, tuple[np.ndarray | None, np.ndarray | None]] | None = (
             {} if cache else None
         )
@@ -535,7 +543,7 @@ class ClipDataset(Dataset):
         stored = self._path(self.layout.flow_file, record) if self.layout.flow_file else None
         if len(frames) < 2:
             raise VideoError(f"video {path}: too short for flow, 1 frame")
-        if stored is not None and stored.is_file():
+        if stored is not None and stored.is_file() and self._stored_fits(stored, src_fps, frames):
             flow, _ = load_flow(stored)
             if len(flow) != len(frames) - 1:
                 raise VideoError(
@@ -554,11 +562,33 @@ class ClipDataset(Dataset):
                 f"video {path}: too short for flow, {len(rgb)} frame at {self.fps} fps"
             )
         if self.flow_cache is None:
-            return compute_flow(rgb, default_method())
+            return self.flow_spec.compute(rgb)
         key = f"{record.video_id}-{record.start_frame}-{record.stop_frame}-{self.fps:g}fps"
+        key += f"-{self.flow_spec.size}px"
         if not _SAFE_KEY.match(key):
             key = hashlib.sha1(key.encode()).hexdigest()
-        return self.flow_cache.get(key, rgb)
+        return self.flow_cache.get(key, lambda: resize_frames(rgb, self.flow_spec.size, True))
+
+    def _stored_fits(self, stored: Path, src_fps: float, frames: np.ndarray) -> bool:
+        """Whether a generated flow file is the flow ``flow_spec`` makes: same method, video at
+        the spec's fps and short side (else the flow is computed from the frames)."""
+        _, described = load_flow(stored)
+        spec = self.flow_spec
+        same_size = min(frames.shape[1:3]) == spec.size
+        return described == spec.method.describe() and abs(src_fps - spec.fps) < 1e-6 and same_size
+
+    def flow_record(self) -> dict | None:
+        """How this dataset's flow is made, for the run to record (None without a flow stream)."""
+        if "flow" not in self.streams:
+            return None
+        if self.layout.video is None and self.layout.flow_frame is not None:
+            return {
+                "method": "frames",
+                "source": f"precomputed flow frames {self.layout.flow_frame} "
+                f"(stride {self.layout.flow_stride}, dilation {self.layout.flow_dilation})",
+                "fps": float(self.fps),
+            }
+        return self.flow_spec.to_dict()
 
     def _load_epic(self, record: ClipRecord, want_flow: bool):
         count = record.stop_frame - record.start_frame + 1

@@ -23,7 +23,7 @@ from predictor.metrics import (
 )
 from predictor.model import NOUNS_ONLY, decode, probabilities
 from predictor.nouns import corrupt_nouns
-from predictor.runs import LoadedModel, load_run
+from predictor.runs import LoadedModel, check_flow_record, load_run, run_flow_spec
 from predictor.train import dataset_source
 
 STREAM_COLUMNS = {"rgb": "RGB", "flow": "Flow", "fused": "Fused"}
@@ -62,7 +62,9 @@ def predict_dataset(
         streams=model.spec.streams,
         noun_encoder=model.encoder,
         train=False,
+        flow_spec=run_flow_spec(model),
     )
+    check_flow_record(model, ds.flow_record(), f"dataset {root}")
     loader = DataLoader(ds, batch_size=batch_size, shuffle=False, num_workers=workers)
     model.net.eval()
     uids: list[str] = []

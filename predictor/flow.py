@@ -1,5 +1,13 @@
 """Optical flow for the flow stream: computed with OpenCV, clipped, scaled, cached on disk.
 
+Flow is computed one way everywhere (training, evaluation, prediction, generated datasets), as a
+:class:`FlowSpec` says: the frames are first resampled to the model's rate (``fps``) and resized
+so their short side is the model's frame size (``size``), then flow runs between consecutive
+resampled frames with one named method (``dis`` or ``tvl1``). So flow always spans ``1 / fps``
+seconds at one resolution: the same motion filmed at 30 or 60 fps, small or large, gives the
+same flow input. The spec is recorded in every run and dataset card and checked where flow is
+used again.
+
 Flow is float32 ``(T - 1, H, W, 2)`` (u = x, v = y displacement), clipped to +-``FLOW_BOUND``
 pixels and divided by it, so it lies in [-1, 1] as I3D's flow checkpoints expect. On disk it
 is quantised to uint8 the way EPIC-KITCHENS distributes flow: 128 is zero, one step is
@@ -21,7 +29,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from predictor.video import VideoError, read_image
+from predictor.video import VideoError, read_image, resize_frames
 
 FLOW_BOUND = 20.0
 """Clip at +-20 px: the bound of I3D's flow preprocessing and of EPIC-KITCHENS' flow JPEGs."""
@@ -47,6 +55,20 @@ TVL1_FAST = {"nscales": 3, "warps": 3, "epsilon": 0.05}
 _KEY_PATTERN = re.compile(r"^[A-Za-z0-9._-]+$")
 
 
+FLOW_METHODS = ("dis", "tvl1")
+"""The methods ``--flow`` accepts. DIS ships with opencv-python-headless and is the default."""
+
+TVL1_INSTALL = (
+    "TV-L1 flow needs cv2.optflow, which only opencv-contrib-python-headless has; it replaces "
+    "opencv-python-headless (same cv2 module): pip uninstall -y opencv-python-headless && "
+    "pip install opencv-contrib-python-headless, or use --flow dis"
+)
+
+
+class FlowMismatch(ValueError):
+    """Flow asked for or found that differs from the flow a run or dataset recorded."""
+
+
 def has_tvl1() -> bool:
     """True when OpenCV has the contrib module ``cv2.optflow`` (and so TV-L1)."""
     return hasattr(cv2, "optflow") and hasattr(cv2.optflow, "DualTVL1OpticalFlow_create")
@@ -60,12 +82,12 @@ class FlowMethod:
     params: dict[str, float | int | str] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        if self.name not in ("dis", "tvl1"):
+        if self.name not in FLOW_METHODS:
             raise ValueError(f"flow method must be 'dis' or 'tvl1', got {self.name!r}")
         if self.name == "dis" and self.params.get("preset") not in DIS_PRESETS:
             raise ValueError(f"DIS preset must be one of {sorted(DIS_PRESETS)}, got {self.params}")
         if self.name == "tvl1" and not has_tvl1():
-            raise ValueError("TV-L1 needs cv2.optflow (opencv-contrib-python-headless)")
+            raise ValueError(TVL1_INSTALL)
 
     def __hash__(self) -> int:
         return hash(self.describe())
@@ -102,8 +124,83 @@ def tvl1_method(**params: float | int) -> FlowMethod:
 
 
 def default_method() -> FlowMethod:
-    """TV-L1 (the paper's flow) when ``cv2.optflow`` exists, else DIS 'medium'."""
-    return tvl1_method() if has_tvl1() else dis_method()
+    """DIS 'medium', whatever is installed: the method is chosen, never found (``--flow``)."""
+    return dis_method()
+
+
+def flow_method(name: str) -> FlowMethod:
+    """The method ``--flow NAME`` names, with its default parameters; TV-L1 without
+    opencv-contrib is a ValueError saying what to install."""
+    if name == "dis":
+        return dis_method()
+    if name == "tvl1":
+        return tvl1_method()
+    raise ValueError(f"--flow must be one of {', '.join(FLOW_METHODS)}, got {name!r}")
+
+
+@dataclass(frozen=True)
+class FlowSpec:
+    """How flow is made: ``method`` between consecutive frames resampled to ``fps`` and resized
+    to a short side of ``size`` pixels (see the module's docstring)."""
+
+    method: FlowMethod
+    fps: float
+    size: int
+
+    def __post_init__(self) -> None:
+        if not (self.fps > 0 and self.size >= 8):
+            raise ValueError(f"flow needs fps > 0 and size >= 8, got {self.fps}, {self.size}")
+
+    def compute(self, frames: np.ndarray) -> np.ndarray:
+        """Flow (T - 1, h, w, 2) for frames already resampled to ``fps``, at short side ``size``."""
+        frames = resize_frames(_check_rgb(frames), self.size, short_side=True)
+        return compute_flow(frames, self.method)
+
+    def to_dict(self) -> dict:
+        """The record written into runs and dataset cards."""
+        return {
+            "method": self.method.name,
+            "params": dict(self.method.params),
+            "fps": float(self.fps),
+            "size": int(self.size),
+            "between": "consecutive frames resampled to fps, short side resized to size",
+        }
+
+    @classmethod
+    def from_dict(cls, record: dict, where: str = "flow record") -> FlowSpec:
+        """A spec from ``to_dict``'s record; ValueError naming ``where`` for one it cannot use."""
+        method = record.get("method")
+        if method not in FLOW_METHODS:
+            raise FlowMismatch(
+                f"{where}: flow {method!r} was not computed by this package "
+                f"({record.get('source', 'precomputed flow frames')}); flow for a new video "
+                "cannot be made the same way (train with computed flow, --flow dis)"
+            )
+        try:
+            return cls(FlowMethod(method, dict(record.get("params") or {})), record["fps"],
+                       record["size"])  # fmt: skip
+        except KeyError as err:
+            raise ValueError(f"{where}: flow record lacks {err}") from err
+
+    def describe(self) -> str:
+        """One line for messages: method, parameters, rate and size."""
+        params = ", ".join(f"{k} {v}" for k, v in sorted(self.method.params.items()))
+        return f"{self.method.name} ({params}) at {self.fps:g} fps, {self.size} px short side"
+
+    def check(self, other: FlowSpec, what: str, against: str) -> None:
+        """FlowMismatch unless ``other`` (what ``what`` has) equals this spec (``against``'s)."""
+        if other != self:
+            raise FlowMismatch(
+                f"{what} has flow {other.describe()}, {against} has {self.describe()}: the flow "
+                "inputs would differ (use the same --flow, fps and size)"
+            )
+
+
+def _check_rgb(frames: np.ndarray) -> np.ndarray:
+    frames = np.asarray(frames)
+    if frames.ndim != 4 or frames.shape[-1] != 3:
+        raise ValueError(f"flow needs RGB frames (T, H, W, 3), got {frames.shape}")
+    return frames
 
 
 def _gray(frames: np.ndarray) -> np.ndarray:
@@ -146,15 +243,19 @@ def dequantise_flow(u: np.ndarray, v: np.ndarray) -> np.ndarray:
     return (q - QUANT_ZERO) / QUANT_SCALE
 
 
-def save_flow(path: str | os.PathLike, flow: np.ndarray, method: FlowMethod) -> Path:
-    """Write flow as an npz of uint8 ``u``, ``v`` plus the method, atomically."""
+def save_flow(
+    path: str | os.PathLike, flow: np.ndarray, method: FlowMethod, spec: FlowSpec | None = None
+) -> Path:
+    """Write flow as an npz of uint8 ``u``, ``v`` plus the method (and the whole spec when
+    given), atomically."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     u, v = quantise_flow(flow)
     handle, tmp_name = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=".npz", dir=path.parent)
     try:
         with os.fdopen(handle, "wb") as f:
-            np.savez_compressed(f, u=u, v=v, method=np.array(method.describe()))
+            extra = {"spec": np.array(json.dumps(spec.to_dict()))} if spec is not None else {}
+            np.savez_compressed(f, u=u, v=v, method=np.array(method.describe()), **extra)
         os.replace(tmp_name, path)
     except BaseException:
         Path(tmp_name).unlink(missing_ok=True)

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import torch
 
+from predictor.flow import FlowMismatch, FlowSpec, default_method
 from predictor.model import ModelSpec, MotionCodeNet
 from predictor.nouns import NounEncoder, load_word_vectors
 
@@ -29,6 +30,9 @@ class LoadedModel:
     config: dict
     encoder: NounEncoder | None
     epoch: int
+    flow: dict | None = None
+    """How the run's flow was made (``predictor.flow.FlowSpec.to_dict``); None before runs
+    recorded it."""
 
 
 def load_checkpoint(path: Path, encoder_cache: dict | None = None) -> LoadedModel:
@@ -69,7 +73,51 @@ def load_checkpoint(path: Path, encoder_cache: dict | None = None) -> LoadedMode
                 f"{source or 'the default'} has {encoder.dim}"
             )
     name = "nouns" if spec.noun_dim else "baseline"
-    return LoadedModel(name, net, spec, dict(state["config"]), encoder, int(state["epoch"]))
+    flow = state.get("flow") if "flow" in spec.streams else None
+    config = dict(state["config"])
+    return LoadedModel(name, net, spec, config, encoder, int(state["epoch"]), flow)
+
+
+def run_flow_spec(model: LoadedModel, asked: str | None = None) -> FlowSpec | None:
+    """How flow must be made for ``model``: its recorded spec (None when it has no flow stream or
+    read precomputed flow frames). ``asked`` (a ``--flow`` name) must be the recorded method.
+
+    A run trained before runs recorded their flow is read as DIS at its fps and size (what
+    ``predictor train`` computed where opencv-contrib was absent), with a warning.
+    """
+    if "flow" not in model.spec.streams:
+        return None
+    cfg = model.config
+    if model.flow is None:
+        import warnings
+
+        warnings.warn(
+            f"{model.name} model records no flow method (trained before runs recorded it): "
+            "reading it as DIS",
+            stacklevel=2,
+        )
+        spec = FlowSpec(default_method(), cfg["fps"], cfg["size"])
+    elif model.flow.get("method") == "frames" and asked is None:
+        return None
+    else:
+        spec = FlowSpec.from_dict(model.flow, f"the {model.name} model")
+    if asked is not None and asked != spec.method.name:
+        raise FlowMismatch(
+            f"the {model.name} model was trained on {spec.describe()}; --flow {asked} would "
+            "give it other flow inputs"
+        )
+    if abs(spec.fps - cfg["fps"]) > 1e-6 or spec.size != cfg["size"]:
+        raise FlowMismatch(f"the {model.name} model's flow record {model.flow} disagrees with "
+                           f"its config ({cfg['fps']} fps, {cfg['size']} px)")  # fmt: skip
+    return spec
+
+
+def check_flow_record(model: LoadedModel, record: dict | None, what: str) -> None:
+    """FlowMismatch when ``what`` (a dataset) makes flow other than ``model`` recorded."""
+    if model.flow is not None and record != model.flow:
+        raise FlowMismatch(
+            f"{what} gives flow {record}, the {model.name} model was trained on {model.flow}"
+        )
 
 
 def load_run(run: str | Path) -> dict[str, LoadedModel]:

@@ -107,6 +107,7 @@ def train_model(cfg: TrainConfig, use_nouns: bool) -> Path:
         train=True,
         seed=cfg.seed,
         cache=cfg.cache,
+        flow_spec=cfg.flow_spec,
     )
     sampler = (
         DistributedSampler(ds, num_replicas=world, rank=rank, seed=cfg.seed) if world > 1 else None
@@ -137,6 +138,8 @@ def train_model(cfg: TrainConfig, use_nouns: bool) -> Path:
         state = torch.load(ckpt_path, map_location=device, weights_only=False)
         if state["data_fingerprint"] != data_fp:
             raise ValueError(f"{ckpt_path}: trained on other data or input shape; start a new run")
+        if state.get("flow") != ds.flow_record():
+            raise ValueError(f"{ckpt_path}: trained with other flow ({state.get('flow')}); --flow")
         model.load_state_dict(state["model"])
         optimizer.load_state_dict(state["optimizer"])
         scheduler.load_state_dict(state["scheduler"])
@@ -169,6 +172,7 @@ def train_model(cfg: TrainConfig, use_nouns: bool) -> Path:
                 "use_nouns": use_nouns,
                 "word_vectors": cfg.word_vectors,
                 "data_fingerprint": data_fp,
+                "flow": ds.flow_record(),
                 "torch_rng": torch.get_rng_state(),
                 "order_rng": order_rng,
                 "partial": partial,

@@ -2,15 +2,26 @@
 
 Frames are always ``uint8`` arrays shaped ``(T, H, W, 3)`` in RGB order; OpenCV's BGR stays
 inside this module.
+
+Any video a user brings (:func:`read_clip`: mp4, avi, webm, mov, mkv, or a folder of frames)
+is resampled to the model's rate by its frames' timestamps while it is decoded: the frame shown
+at each instant ``k / fps`` is kept (the last frame whose timestamp is at or before it), so a
+30 fps and a 60 fps recording of one motion give the same frames, and a variable-rate file is
+read at its real times. Frames are shrunk as they are decoded so the short side is the model's
+size; the model then sees the centre square (the evaluation crop: a wide video loses its left
+and right edges). Long videos are cut into windows (:func:`window_spans`), one code each.
 """
 
 from __future__ import annotations
 
 import math
 import os
+import re
 import tempfile
-from collections.abc import Sequence
+from collections.abc import Iterable, Iterator, Sequence
+from dataclasses import dataclass
 from pathlib import Path
+from typing import TypeVar
 
 import cv2
 import numpy as np
@@ -21,8 +32,21 @@ DEFAULT_FPS = 6.0
 VIDEO_CODEC = "mp4v"
 """MPEG-4 part 2: the codec OpenCV's VideoWriter opens here (``avc1`` does not; see measured.md)."""
 
+T = TypeVar("T")
+
 RGB_SCALE = 127.5
 """Maps uint8 0..255 onto [-1, 1], the range I3D's published checkpoints were trained on."""
+
+
+TIME_TOLERANCE = 0.5e-3
+"""Seconds a frame's timestamp may lie after an instant and still be the frame shown then:
+containers round timestamps to their time base, WebM and Matroska to the millisecond."""
+
+VIDEO_SUFFIXES = (".mp4", ".avi", ".webm", ".mov", ".mkv", ".m4v")
+"""Video files read_clip opens (through OpenCV's FFmpeg); a folder of frames works too."""
+
+IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png", ".bmp")
+"""Frame files a folder of frames may hold, read in natural name order (frame_2 before _10)."""
 
 
 class VideoError(ValueError):
@@ -130,8 +154,43 @@ def write_video(path: str | os.PathLike, frames: np.ndarray, fps: float) -> Path
     return path
 
 
+def resample(
+    stream: Iterable[tuple[float, T]], fps: float, what: str = "video"
+) -> Iterator[tuple[float, T]]:
+    """(instant, item) for the instants ``t0 + k / fps`` from the first timestamp ``t0`` to the
+    last, each with the item shown then: the last one whose time is at or before the instant
+    (within ``TIME_TOLERANCE``). Reads one item ahead only, so a long video streams."""
+    if not fps > 0:
+        raise ValueError(f"frame rate must be positive, got {fps}")
+    k, start, prev = 0, None, None
+    for t, item in stream:
+        t = float(t)
+        if not math.isfinite(t):
+            raise VideoError(f"{what}: frame timestamp {t} is not a number")
+        if prev is None:
+            start, prev = t, (t, item)
+            continue
+        if t <= prev[0]:
+            raise VideoError(f"{what}: frame timestamps do not increase ({prev[0]:.4f}, {t:.4f} s)")
+        while start + k / fps + TIME_TOLERANCE < t:
+            yield start + k / fps, prev[1]
+            k += 1
+        prev = (t, item)
+    if prev is None:
+        return
+    while start + k / fps <= prev[0] + TIME_TOLERANCE:
+        yield start + k / fps, prev[1]
+        k += 1
+
+
+def sample_times(times: Sequence[float], fps: float) -> np.ndarray:
+    """Indices of the frames shown at the instants ``k / fps`` (see ``resample``)."""
+    stream = zip(times, range(len(times)), strict=True)
+    return np.array([i for _, i in resample(stream, fps)], np.int64)
+
+
 def sample_indices(num_frames: int, src_fps: float, fps: float = DEFAULT_FPS) -> np.ndarray:
-    """Indices of the source frames nearest below the instants k / fps that fall inside the clip.
+    """``sample_times`` for ``num_frames`` frames at a constant ``src_fps``.
 
     A clip of ``num_frames`` at ``src_fps`` spans ``(num_frames - 1) / src_fps`` seconds; the
     result has ``floor(span * fps) + 1`` entries, so a 30-frame clip at 30 fps gives 6 at 6 fps.
@@ -141,11 +200,153 @@ def sample_indices(num_frames: int, src_fps: float, fps: float = DEFAULT_FPS) ->
         raise ValueError(f"need at least one frame to sample, got {num_frames}")
     if not (src_fps > 0 and fps > 0):
         raise ValueError(f"frame rates must be positive, got src_fps={src_fps}, fps={fps}")
-    ratio = src_fps / fps
-    # The epsilon keeps k * ratio == an integer from rounding down past it.
-    count = math.floor((num_frames - 1) / ratio + 1e-9) + 1
-    indices = np.floor(np.arange(count) * ratio + 1e-9).astype(np.int64)
-    return np.minimum(indices, num_frames - 1)
+    return sample_times(np.arange(num_frames) / src_fps, fps)
+
+
+@dataclass(frozen=True)
+class Clip:
+    """Frames at known times: uint8 (T, H, W, 3) and ``times`` (T,) in seconds from the first."""
+
+    frames: np.ndarray
+    times: np.ndarray
+    source: str
+    source_fps: float
+
+    @property
+    def duration(self) -> float:
+        return float(self.times[-1] - self.times[0]) if len(self.times) else 0.0
+
+    def between(self, start: float, end: float) -> Clip:
+        """The frames from ``start`` to ``end`` seconds (both within ``TIME_TOLERANCE``)."""
+        keep = (self.times >= start - TIME_TOLERANCE) & (self.times <= end + TIME_TOLERANCE)
+        return Clip(self.frames[keep], self.times[keep], self.source, self.source_fps)
+
+
+def _natural_key(name: str) -> list:
+    return [int(part) if part.isdigit() else part for part in re.split(r"(\d+)", name)]
+
+
+def _decoded(path: Path) -> tuple[Iterator[tuple[float, np.ndarray]], float]:
+    """(stream of (seconds, RGB frame), nominal fps) for a video file, by its timestamps.
+
+    The timestamps are OpenCV's per-frame ``CAP_PROP_POS_MSEC``; a backend that reports none
+    (every frame at 0) gets ``index / nominal fps``.
+    """
+    capture = cv2.VideoCapture(str(path))
+    if not capture.isOpened():
+        capture.release()
+        raise VideoError(f"video {path}: cannot be opened (corrupt or not a video)")
+    nominal = float(capture.get(cv2.CAP_PROP_FPS))
+
+    def frames() -> Iterator[tuple[float, np.ndarray]]:
+        try:
+            index, by_index = 0, False
+            while True:
+                ok, frame = capture.read()
+                if not ok:
+                    return
+                ms = float(capture.get(cv2.CAP_PROP_POS_MSEC))
+                by_index = by_index or (index == 1 and ms <= 0.0)
+                if by_index:
+                    if not (math.isfinite(nominal) and nominal > 0):
+                        raise VideoError(f"video {path}: no frame timestamps and no frame rate")
+                    ms = 1000.0 * index / nominal
+                yield ms / 1000.0, frame
+                index += 1
+        finally:
+            capture.release()
+
+    return frames(), nominal
+
+
+def _frame_folder(
+    path: Path, fps: float | None
+) -> tuple[Iterator[tuple[float, np.ndarray]], float]:
+    """(stream of (seconds, BGR frame), fps) for a folder of frame images at ``fps``."""
+    files = sorted(
+        (p for p in path.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES),
+        key=lambda p: _natural_key(p.name),
+    )
+    if not files:
+        raise VideoError(f"frames {path}: no {'/'.join(IMAGE_SUFFIXES)} files in the folder")
+    if fps is None:
+        raise VideoError(f"frames {path}: a folder of frames has no frame rate; give it (--fps)")
+
+    def frames() -> Iterator[tuple[float, np.ndarray]]:
+        shape = None
+        for i, file in enumerate(files):
+            image = read_image(file, "frame", cv2.IMREAD_COLOR)
+            if shape is not None and image.shape != shape:
+                raise VideoError(f"frame {file}: size {image.shape[:2]} differs from {shape[:2]}")
+            shape = image.shape
+            yield i / fps, image
+
+    return frames(), float(fps)
+
+
+def read_clip(
+    path: str | os.PathLike,
+    fps: float,
+    size: int | None = None,
+    source_fps: float | None = None,
+    min_frames: int = 1,
+) -> Clip:
+    """A video file or a folder of frames, resampled to ``fps`` by timestamps while decoding
+    and, with ``size``, shrunk so the short side is ``size`` (only the kept frames are).
+
+    ``source_fps`` is the rate of a folder of frames (required there); for a file it replaces
+    the file's timestamps with ``index / source_fps``. Fewer than ``min_frames`` frames at
+    ``fps``, or nothing decodable, is a VideoError naming the file.
+    """
+    path = Path(path)
+    if source_fps is not None and not (math.isfinite(source_fps) and source_fps > 0):
+        raise VideoError(f"video {path}: the source frame rate must be positive, got {source_fps}")
+    if path.is_dir():
+        stream, nominal = _frame_folder(path, source_fps)
+    elif path.is_file():
+        stream, nominal = _decoded(path)
+        if source_fps is not None:
+            stream = ((i / source_fps, f) for i, (_, f) in enumerate(stream))
+            nominal = source_fps
+    else:
+        raise VideoError(f"video {path}: no such file or folder")
+    kept, times, last = [], [], (None, None)
+    for t, frame in resample(stream, fps, f"video {path}"):
+        if frame is not last[0]:
+            rgb = cv2.cvtColor(frame, cv2.COLOR_BGR2RGB)
+            last = (frame, rgb if size is None else resize_frames(rgb[None], size, True)[0])
+        kept.append(last[1])
+        times.append(t)
+    if not kept:
+        raise VideoError(f"video {path}: no frame could be decoded (corrupt or empty)")
+    if len(kept) < min_frames:
+        span = times[-1] - times[0]
+        raise VideoError(
+            f"video {path}: too short, {span:.2f} s gives {len(kept)} frame(s) at {fps:g} fps "
+            f"(need {min_frames}, at least {(min_frames - 1) / fps:.2f} s)"
+        )
+    times_arr = np.asarray(times, np.float64)
+    return Clip(np.stack(kept), times_arr - times_arr[0], str(path), float(nominal))
+
+
+def window_spans(
+    duration: float, window: float | None, stride: float | None = None
+) -> list[tuple[float, float]]:
+    """(start, end) seconds of the windows a ``duration``-second clip is cut into.
+
+    ``window`` None (or at least the duration) is one window, the whole clip. Otherwise windows
+    of ``window`` seconds every ``stride`` (default: ``window``, back to back); the last one is
+    moved back to end at the clip's end, so every window is whole and the end is covered.
+    """
+    if window is None or window >= duration - TIME_TOLERANCE:
+        return [(0.0, duration)]
+    stride = window if stride is None else stride
+    if not (window > 0 and stride > 0):
+        raise ValueError(f"window and stride must be positive, got {window}, {stride}")
+    starts = list(np.arange(0.0, duration - window + TIME_TOLERANCE, stride))
+    if starts[-1] + window < duration - TIME_TOLERANCE:
+        starts.append(duration - window)
+    return [(float(s), float(s) + window) for s in starts]
 
 
 def sample_frames(frames: np.ndarray, src_fps: float, fps: float = DEFAULT_FPS) -> np.ndarray:

@@ -24,7 +24,7 @@ from predictor.data import (
     record_fps,
     replace_nouns,
 )
-from predictor.flow import FlowCache, dis_method, save_flow
+from predictor.flow import FlowCache, FlowSpec, dis_method, save_flow
 from predictor.nouns import NounEncoder
 from predictor.video import VideoError, write_video
 
@@ -241,10 +241,13 @@ def test_generated_clips_become_tensors(generated, tmp_path):
     assert (cache.misses, cache.hits) == (1, 0)
     ds[0]
     assert (cache.misses, cache.hits) == (1, 1)
-    # The second clip's precomputed flow (0.25 everywhere) is read, scaled by the resize.
-    stored = ds[1]["flow"]
+    # The second clip's flow file (0.25 everywhere) is read, scaled by the resize, where it was
+    # made the way the dataset makes flow (DIS at 6 fps on 48 px frames); else it is computed.
+    spec = FlowSpec(dis_method(), 6, 48)
+    same = ClipDataset(records, generated, frames=8, size=32, flow_spec=spec)
+    stored = same[1]["flow"]
     assert torch.allclose(stored, torch.full_like(stored, 0.25 * 32 / 48), atol=0.01)
-    assert cache.misses == 1
+    assert cache.misses == 1 and not torch.allclose(ds[1]["flow"], stored, atol=0.01)
 
 
 def test_rgb_only_and_flow_only(generated):
