@@ -195,10 +195,16 @@ class Predictor:
     ) -> list[Prediction]:
         """One code per window of a video: ``window`` seconds (or ``parse_window`` text) every
         ``stride``; ``"auto"``: the whole video up to ``LONG_SECONDS``, else windows of
-        ``AUTO_WINDOW_SECONDS``; None: the whole video."""
+        ``AUTO_WINDOW_SECONDS``; None: the whole video. A window holds the frames from its start
+        up to (not at) its end; the last one holds the video's last frame too."""
         clip = path if isinstance(path, Clip) else self.read(path, nouns, fps)
         spans = self.spans(clip, window, stride)
-        return [self.predict_clip(clip.between(a, b), nouns) for a, b in spans]
+        out = []
+        for i, (start, end) in enumerate(spans):
+            p = self.predict_clip(clip.between(start, end, closed=i == len(spans) - 1), nouns)
+            p.start, p.end = start, end
+            out.append(p)
+        return out
 
     def spans(
         self, clip: Clip, window: str | float | None = "auto", stride: str | float | None = None

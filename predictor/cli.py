@@ -67,7 +67,7 @@ def _cmd_predict(args: argparse.Namespace) -> int:
     else:
         for w in windows:
             motions = "; ".join(w.motions) or "none in the paper's table"
-            print(f"{w.start:7.2f}-{w.end:7.2f} s  {w.code}  {motions}")
+            print(f"{w.start:.2f}-{w.end:.2f} s  {w.code}  {motions}")
         print(f"({len(windows)} windows, {windows[0].model} model, {windows[0].stream} stream)")
     return 0
 

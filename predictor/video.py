@@ -216,9 +216,12 @@ class Clip:
     def duration(self) -> float:
         return float(self.times[-1] - self.times[0]) if len(self.times) else 0.0
 
-    def between(self, start: float, end: float) -> Clip:
-        """The frames from ``start`` to ``end`` seconds (both within ``TIME_TOLERANCE``)."""
-        keep = (self.times >= start - TIME_TOLERANCE) & (self.times <= end + TIME_TOLERANCE)
+    def between(self, start: float, end: float, closed: bool = False) -> Clip:
+        """The frames from ``start`` up to ``end`` seconds (and at ``end`` too if ``closed``),
+        within ``TIME_TOLERANCE``: back-to-back windows share no frame."""
+        tol = TIME_TOLERANCE
+        before_end = self.times <= end + tol if closed else self.times < end - tol
+        keep = (self.times >= start - tol) & before_end
         return Clip(self.frames[keep], self.times[keep], self.source, self.source_fps)
 
 
@@ -310,8 +313,15 @@ def read_clip(
             nominal = source_fps
     else:
         raise VideoError(f"video {path}: no such file or folder")
+    seen = {"first": 0.0, "last": 0.0}  # the source's span, for the too-short message
+
+    def noting(source: Iterator[tuple[float, np.ndarray]]) -> Iterator[tuple[float, np.ndarray]]:
+        for i, (t, frame) in enumerate(source):
+            seen["first" if i == 0 else "last"] = t
+            yield t, frame
+
     kept, times, last = [], [], (None, None)
-    for t, frame in resample(stream, fps, f"video {path}"):
+    for t, frame in resample(noting(stream), fps, f"video {path}"):
         if frame is not last[0]:
             rgb = cv2.cvtColor(frame, cv2.COLOR_BGR2RGB)
             last = (frame, rgb if size is None else resize_frames(rgb[None], size, True)[0])
@@ -320,7 +330,7 @@ def read_clip(
     if not kept:
         raise VideoError(f"video {path}: no frame could be decoded (corrupt or empty)")
     if len(kept) < min_frames:
-        span = times[-1] - times[0]
+        span = max(0.0, seen["last"] - seen["first"])
         raise VideoError(
             f"video {path}: too short, {span:.2f} s gives {len(kept)} frame(s) at {fps:g} fps "
             f"(need {min_frames}, at least {(min_frames - 1) / fps:.2f} s)"
