@@ -1,5 +1,7 @@
 """Optical flow: values on a known translation, the [-1, 1] scaling, the cache, EPIC flow JPEGs."""
 
+import json
+
 import cv2
 import numpy as np
 import pytest
@@ -8,10 +10,13 @@ from predictor.flow import (
     FLOW_BOUND,
     FlowCache,
     FlowMethod,
+    FlowMismatch,
+    FlowSpec,
     compute_flow,
     default_method,
     dequantise_flow,
     dis_method,
+    flow_method,
     has_tvl1,
     load_flow,
     quantise_flow,
@@ -56,8 +61,8 @@ def test_flow_needs_two_uint8_frames():
         compute_flow(shifting_texture().astype(np.float32))
 
 
-def test_default_method_matches_what_opencv_has():
-    assert default_method().name == ("tvl1" if has_tvl1() else "dis")
+def test_the_default_method_is_dis_whatever_is_installed():
+    assert default_method() == dis_method("medium") == flow_method("dis")
     assert {dis_method("fast"), dis_method("fast"), dis_method("medium")} == {
         dis_method("fast"),
         dis_method("medium"),
@@ -145,3 +150,111 @@ def test_read_epic_flow_frames(tmp_path):
         read_flow_frames([tmp_path / "u" / "frame_0000000002.jpg"], [tmp_path / "v" / "x.jpg"])
     with pytest.raises(ValueError, match="1 u flow frames but 0"):
         read_flow_frames([tmp_path / "u" / "frame_0000000001.jpg"], [])
+
+
+# ----- one flow: the spec, its record, and a mismatch as an error ------------------------------
+
+
+def texture_at_rate(fps: float, seconds: float = 1.0, speed: float = 30.0, size: int = 64):
+    """The same motion filmed at ``fps``: a texture sliding right at ``speed`` px per second."""
+    rng = np.random.default_rng(3)
+    big = cv2.GaussianBlur(rng.uniform(0, 255, (size, size * 3)), (0, 0), 2.0)
+    big = cv2.normalize(big, None, 0, 255, cv2.NORM_MINMAX).astype(np.uint8)
+    n = round(seconds * fps) + 1
+    shifts = [round(speed * i / fps) for i in range(n)]  # whole pixels: exact frames
+    frames = [big[:, size - s : 2 * size - s] for s in shifts]
+    return np.repeat(np.stack(frames)[..., None], 3, axis=3)
+
+
+def test_the_same_motion_at_30_and_60_fps_gives_the_same_flow():
+    from predictor.video import sample_indices
+
+    spec = FlowSpec(dis_method(), fps=6.0, size=64)
+    at = {f: texture_at_rate(f) for f in (30.0, 60.0)}
+    flows = {f: spec.compute(v[sample_indices(len(v), f, spec.fps)]) for f, v in at.items()}
+    assert np.array_equal(flows[30.0], flows[60.0])
+    inner = flows[30.0][:, 12:-12, 12:-12, 0] * FLOW_BOUND
+    assert np.median(inner) == pytest.approx(30.0 / 6.0, abs=0.3)  # 30 px/s over 1/6 s
+    # Flow between consecutive source frames instead would halve from 30 to 60 fps.
+    source_rate = {f: np.median(compute_flow(v[:3])[..., 0]) * FLOW_BOUND for f, v in at.items()}
+    assert source_rate[30.0] == pytest.approx(2 * source_rate[60.0], rel=0.1)
+
+
+def test_a_spec_resizes_before_flow_so_size_does_not_change_it():
+    spec = FlowSpec(dis_method(), fps=6.0, size=64)
+    small = shifting_texture(num_frames=3, size=64, dx=2, dy=0, blur=3.0)
+    large = np.stack([cv2.resize(f, (128, 128), interpolation=cv2.INTER_LINEAR) for f in small])
+    a, b = spec.compute(small), spec.compute(large)
+    assert a.shape == b.shape == (2, 64, 64, 2)
+    inner = (slice(None), slice(16, -16), slice(16, -16), 0)
+    assert np.median(b[inner]) * FLOW_BOUND == pytest.approx(2.0, abs=0.3)
+    assert np.median(a[inner]) == pytest.approx(np.median(b[inner]), abs=0.3 / FLOW_BOUND)
+
+
+def test_spec_record_round_trip_and_mismatch():
+    spec = FlowSpec(dis_method(), 6.0, 64)
+    record = spec.to_dict()
+    assert record["method"] == "dis" and record["params"] == {"preset": "medium"}
+    assert (record["fps"], record["size"]) == (6.0, 64)
+    assert FlowSpec.from_dict(record) == spec
+    spec.check(FlowSpec.from_dict(record), "the dataset", "the run")
+    with pytest.raises(FlowMismatch, match=r"at 12 fps.*at 6 fps"):
+        spec.check(FlowSpec(dis_method(), 12.0, 64), "the dataset", "the run")
+    with pytest.raises(FlowMismatch, match="precomputed flow frames"):
+        FlowSpec.from_dict({"method": "frames", "source": "precomputed flow frames u/ v/"})
+    with pytest.raises(ValueError, match="--flow must be one of dis, tvl1"):
+        flow_method("farneback")
+
+
+@pytest.mark.skipif(has_tvl1(), reason="opencv-contrib is installed here: TV-L1 works")
+def test_tvl1_without_opencv_contrib_says_what_to_install():
+    with pytest.raises(ValueError, match="opencv-contrib-python-headless"):
+        flow_method("tvl1")
+
+
+def test_flow_files_carry_their_spec(tmp_path):
+    spec = FlowSpec(dis_method(), 6.0, 64)
+    frames = shifting_texture(num_frames=3)
+    path = save_flow(tmp_path / "f.npz", spec.compute(frames), spec.method, spec)
+    with np.load(path) as data:
+        assert FlowSpec.from_dict(json.loads(str(data["spec"]))) == spec
+    assert load_flow(path)[1] == spec.method.describe()
+
+
+def test_runs_and_datasets_record_their_flow_and_predict_checks_it(two_task_run, tmp_path, capsys):
+    import torch
+
+    import predictor
+    from predictor.cli import main
+
+    expected = FlowSpec(dis_method(), 6.0, 64).to_dict()
+    state = torch.load(two_task_run / "baseline" / "checkpoint.pt", weights_only=False)
+    assert state["flow"] == expected and state["config"]["flow"] == "dis"
+    card = json.loads((two_task_run.parent / "data" / "dataset_card.json").read_text())
+    assert card["flow"] == expected and card["parameters"]["flow_method"] == "dis"
+    video = next((two_task_run.parent / "data" / "videos").glob("*.mp4"))
+    assert main(["predict", str(video), "--checkpoint", str(two_task_run), "--flow", "dis"]) == 0
+    capsys.readouterr()
+    # Asking for another method than the run's is one line and status 2, never other inputs.
+    assert main(["predict", str(video), "--checkpoint", str(two_task_run), "--flow", "tvl1"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "trained on dis (preset medium) at 6 fps, 64 px" in err
+    # A run recording flow at another rate than its config is refused, not drifted.
+    state["flow"] = {**expected, "fps": 12.0}
+    torch.save(state, tmp_path / "odd.pt")
+    with pytest.raises(FlowMismatch, match="disagrees with its config"):
+        predictor.load(tmp_path / "odd.pt").predict_video(video)
+    # Evaluation makes the flow the run's way: a run on DIS 'fast' does not read the dataset's
+    # DIS 'medium' flow files; a run trained on precomputed flow frames cannot be evaluated on
+    # (or predict for) data whose flow would be computed instead.
+    from predictor.evaluate import evaluate
+
+    state["flow"] = {**expected, "params": {"preset": "fast"}}
+    torch.save(state, tmp_path / "fast.pt")
+    assert evaluate(tmp_path / "fast.pt", two_task_run.parent / "data", max_clips=1)["n_clips"] == 1
+    state["flow"] = {"method": "frames", "source": "precomputed flow frames u/ v/", "fps": 6.0}
+    torch.save(state, tmp_path / "frames.pt")
+    with pytest.raises(FlowMismatch, match="trained on"):
+        evaluate(tmp_path / "frames.pt", two_task_run.parent / "data", max_clips=1)
+    with pytest.raises(FlowMismatch, match="cannot be made the same way"):
+        predictor.load(tmp_path / "frames.pt").predict_video(video)

@@ -47,3 +47,24 @@ def test_loop_rate_tells_a_right_predictor_from_a_wrong_one():
         lambda f, n: "000-0-11-00-0", clips=2, seed=0, tasks=tasks, size=32, progress=False
     )
     assert wrong["returns_true_code"] == 0.0
+
+
+def test_imitate_reads_the_video_at_its_own_rate(two_task_run, tmp_path):
+    from video_fixtures import render_episode
+
+    import predictor
+    from mcenv.demos import MAX_FPS
+    from mcenv.imitation import imitate
+    from predictor.video import read_video, write_video
+
+    frames, _ = render_episode("shake_prismatic", 101, 30)
+    video = write_video(tmp_path / "shake_30fps.mp4", frames, 30.0)
+    model = predictor.load(two_task_run)
+    result = imitate(video, model, seed=1, out=tmp_path / "done.mp4", size=32)
+    assert result["source_fps"] == 30.0 and len(result["windows"]) == 1
+    assert result["predicted"] == str(model.predict(frames, fps=30.0).code)
+    executed, fps = read_video(tmp_path / "done.mp4")
+    assert fps == MAX_FPS and executed.shape[1:] == (32, 32, 3)  # rendered at 25 of the 30 fps
+    assert result["executed"] == str(MotionCode.parse(result["executed"]))
+    # Read as if it were at the model's 6 fps (the old behaviour), the clip would last 5x longer.
+    assert result["duration"] == pytest.approx((len(frames) - 1) / 30, abs=1 / 6)
