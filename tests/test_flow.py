@@ -258,3 +258,21 @@ def test_runs_and_datasets_record_their_flow_and_predict_checks_it(two_task_run,
         evaluate(tmp_path / "frames.pt", two_task_run.parent / "data", max_clips=1)
     with pytest.raises(FlowMismatch, match="cannot be made the same way"):
         predictor.load(tmp_path / "frames.pt").predict_video(video)
+
+
+@pytest.mark.skipif(not has_tvl1(), reason="TV-L1 needs opencv-contrib-python-headless")
+def test_tvl1_where_installed_is_chosen_recorded_and_recovers_motion(tmp_path):
+    from mcenv.dataset import GenerateConfig, generate
+
+    method = flow_method("tvl1")
+    flow = compute_flow(shifting_texture(), method)
+    inner = flow[:, 12:-12, 12:-12]
+    assert np.median(inner[..., 0]) * FLOW_BOUND == pytest.approx(2.0, abs=0.3)
+    assert np.median(inner[..., 1]) * FLOW_BOUND == pytest.approx(1.0, abs=0.3)
+    cfg = GenerateConfig(out=str(tmp_path), clips=1, size=32, tasks=("press",), flow=True,
+                         flow_method="tvl1")  # fmt: skip
+    generate(cfg, show_progress=False)
+    card = json.loads((tmp_path / "dataset_card.json").read_text())
+    assert card["flow"] == FlowSpec(method, 6.0, 32).to_dict()
+    (stored,) = (tmp_path / "flow").glob("*.npz")
+    assert load_flow(stored)[1] == method.describe()
