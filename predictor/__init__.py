@@ -20,11 +20,12 @@ if TYPE_CHECKING:
     from predictor.api import Predictor
 
 
-def load(run: str | Path) -> Predictor:
-    """Load a trained run folder (see :func:`predictor.api.load`)."""
+def load(run: str | Path, flow: str | None = None) -> Predictor:
+    """Load a trained run folder; ``flow`` asserts its flow method (see
+    :func:`predictor.api.load`)."""
     from predictor.api import load as _load
 
-    return _load(run)
+    return _load(run, flow)
 
 
 __all__ = ["load"]

@@ -68,3 +68,21 @@ def test_imitate_reads_the_video_at_its_own_rate(two_task_run, tmp_path):
     assert result["executed"] == str(MotionCode.parse(result["executed"]))
     # Read as if it were at the model's 6 fps (the old behaviour), the clip would last 5x longer.
     assert result["duration"] == pytest.approx((len(frames) - 1) / 30, abs=1 / 6)
+
+
+def test_imitate_command_prints_the_windows(two_task_run, tmp_path, capsys):
+    import json
+
+    from video_fixtures import render_episode
+
+    from mcenv.cli import main
+    from predictor.video import write_video
+
+    frames, _ = render_episode("open_drawer", 102, 30)
+    video = write_video(tmp_path / "drawer.mp4", frames, 30.0)
+    args = ["imitate", str(video), "--checkpoint", str(two_task_run), "--size", "32"]
+    assert main([*args, "--window", "1.5s", "--flow", "dis"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert [(w["start"], w["end"]) for w in out["windows"]] == [(0.0, 1.5), (1.5, 3.0)]
+    assert all((tmp_path / f"drawer_executed_w{i}.mp4").is_file() for i in range(2))
+    assert main([*args, "--flow", "tvl1"]) == 2
