@@ -12,7 +12,6 @@ import torch
 from mcenv.taxonomy import COMPONENT_VALUES, COMPONENTS, MotionCode
 from mcenv.verbs import rows_for
 from predictor.data import prepare_inputs
-from predictor.flow import FlowSpec
 from predictor.model import decode_codes, probabilities
 from predictor.runs import LoadedModel, load_run, run_flow_spec
 from predictor.video import (
@@ -109,12 +108,6 @@ class Predictor:
             return self.models["baseline"]
         raise ValueError("this run has only a model trained with nouns: pass nouns=[...]")
 
-    def _flow_spec(self, model: LoadedModel) -> FlowSpec | None:
-        spec = run_flow_spec(model, self.flow)
-        if spec is None and "flow" in model.spec.streams:
-            FlowSpec.from_dict(model.flow, f"the {model.name} model")  # raises: frames flow
-        return spec
-
     def inputs(
         self, frames: np.ndarray, nouns: Sequence[str] | None = None, fps: float = DEFAULT_FPS
     ) -> dict[str, torch.Tensor]:
@@ -133,7 +126,7 @@ class Predictor:
                 f"clip too short: {len(rgb)} frame(s) at {cfg['fps']:g} fps, need {MIN_FRAMES} "
                 f"({(MIN_FRAMES - 1) / cfg['fps']:.2f} s)"
             )
-        spec = self._flow_spec(model)
+        spec = run_flow_spec(model, self.flow, new_video=True)
         flow = spec.compute(rgb) if spec is not None else None
         inputs = {
             k: v.unsqueeze(0)

@@ -78,9 +78,12 @@ def load_checkpoint(path: Path, encoder_cache: dict | None = None) -> LoadedMode
     return LoadedModel(name, net, spec, config, encoder, int(state["epoch"]), flow)
 
 
-def run_flow_spec(model: LoadedModel, asked: str | None = None) -> FlowSpec | None:
-    """How flow must be made for ``model``: its recorded spec (None when it has no flow stream or
-    read precomputed flow frames). ``asked`` (a ``--flow`` name) must be the recorded method.
+def run_flow_spec(
+    model: LoadedModel, asked: str | None = None, new_video: bool = False
+) -> FlowSpec | None:
+    """How flow must be made for ``model``: its recorded spec (None when it has no flow stream,
+    or read precomputed flow frames; with ``new_video``, where flow must be computed, that is a
+    FlowMismatch). ``asked`` (a ``--flow`` name) must be the recorded method.
 
     A run trained before runs recorded their flow is read as DIS at its fps and size (what
     ``predictor train`` computed where opencv-contrib was absent), with a warning.
@@ -97,7 +100,7 @@ def run_flow_spec(model: LoadedModel, asked: str | None = None) -> FlowSpec | No
             stacklevel=2,
         )
         spec = FlowSpec(default_method(), cfg["fps"], cfg["size"])
-    elif model.flow.get("method") == "frames" and asked is None:
+    elif model.flow.get("method") == "frames" and asked is None and not new_video:
         return None
     else:
         spec = FlowSpec.from_dict(model.flow, f"the {model.name} model")

@@ -42,9 +42,6 @@ TIME_TOLERANCE = 0.5e-3
 """Seconds a frame's timestamp may lie after an instant and still be the frame shown then:
 containers round timestamps to their time base, WebM and Matroska to the millisecond."""
 
-VIDEO_SUFFIXES = (".mp4", ".avi", ".webm", ".mov", ".mkv", ".m4v")
-"""Video files read_clip opens (through OpenCV's FFmpeg); a folder of frames works too."""
-
 IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png", ".bmp")
 """Frame files a folder of frames may hold, read in natural name order (frame_2 before _10)."""
 
