@@ -107,7 +107,7 @@ def train_model(cfg: TrainConfig, use_nouns: bool) -> Path:
         train=True,
         seed=cfg.seed,
         cache=cfg.cache,
-        flow_spec=cfg.flow_spec,
+        flow_spec=cfg.flow_spec if "flow" in cfg.stream_list else None,
     )
     sampler = (
         DistributedSampler(ds, num_replicas=world, rank=rank, seed=cfg.seed) if world > 1 else None
