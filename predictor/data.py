@@ -543,8 +543,8 @@ class ClipDataset(Dataset):
         stored = self._path(self.layout.flow_file, record) if self.layout.flow_file else None
         if len(frames) < 2:
             raise VideoError(f"video {path}: too short for flow, 1 frame")
-        if stored is not None and stored.is_file() and self._stored_fits(stored, src_fps, frames):
-            flow, _ = load_flow(stored)
+        flow = self._stored_flow(stored, src_fps, frames) if stored is not None else None
+        if flow is not None:
             if len(flow) != len(frames) - 1:
                 raise VideoError(
                     f"flow {stored}: {len(flow)} flow frames for a {len(frames)}-frame video"
@@ -569,13 +569,16 @@ class ClipDataset(Dataset):
             key = hashlib.sha1(key.encode()).hexdigest()
         return self.flow_cache.get(key, lambda: resize_frames(rgb, self.flow_spec.size, True))
 
-    def _stored_fits(self, stored: Path, src_fps: float, frames: np.ndarray) -> bool:
-        """Whether a generated flow file is the flow ``flow_spec`` makes: same method, video at
-        the spec's fps and short side (else the flow is computed from the frames)."""
-        _, described = load_flow(stored)
+    def _stored_flow(self, stored: Path, src_fps: float, frames: np.ndarray) -> np.ndarray | None:
+        """A generated flow file's flow where it is the flow ``flow_spec`` makes (same method,
+        video at the spec's fps and short side), else None: the flow is computed instead."""
         spec = self.flow_spec
-        same_size = min(frames.shape[1:3]) == spec.size
-        return described == spec.method.describe() and abs(src_fps - spec.fps) < 1e-6 and same_size
+        if not stored.is_file() or abs(src_fps - spec.fps) > 1e-6:
+            return None
+        if min(frames.shape[1:3]) != spec.size:
+            return None
+        flow, described = load_flow(stored)
+        return flow if described == spec.method.describe() else None
 
     def flow_record(self) -> dict | None:
         """How this dataset's flow is made, for the run to record (None without a flow stream)."""
