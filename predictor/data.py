@@ -46,13 +46,14 @@ from torch.utils.data import Dataset
 
 from mcenv.taxonomy import COMPONENTS, MotionCode
 from predictor.augment import AugmentConfig, augment_clip
-from predictor.flow import FlowCache, compute_flow, default_method, load_flow, read_flow_frames
+from predictor.flow import FlowCache, FlowSpec, default_method, load_flow, read_flow_frames
 from predictor.nouns import NounEncoder
 from predictor.video import (
     DEFAULT_FPS,
     VideoError,
     read_frames,
     read_video,
+    resize_frames,
     sample_indices,
     to_model_rgb,
 )
@@ -502,9 +503,11 @@ class ClipDataset(Dataset):
     ``TRAIN_SCALE`` larger frame and mirrors half the clips, seeded by (seed, epoch, index).
     ``source_fps`` maps a video id to its recorded rate (EPIC's video info file) for frame
     layouts; without it the rate comes from each row's frames and timestamps.
-    Flow without a precomputed file is computed on the sampled frames, through ``flow_cache``
-    when given. ``cache=True`` keeps every decoded clip in memory after its first read (about
-    2 MB per 112 px clip with flow), so later epochs skip decoding (per worker process).
+    Flow without a precomputed file is computed on the sampled frames as ``flow_spec`` says
+    (default: DIS at ``fps`` and ``size``), through ``flow_cache`` when given; a generated
+    dataset's flow file is used only where it was made the same way. ``cache=True`` keeps
+    every decoded clip in memory after its first read (about 2 MB per 112 px clip with flow),
+    so later epochs skip decoding (per worker process).
     ``augment`` (training only) adds ``predictor.augment`` on top: crop, colour, tempo.
     """
 
@@ -524,6 +527,7 @@ class ClipDataset(Dataset):
         cache: bool = False,
         source_fps: Mapping[str, float] | None = None,
         augment: AugmentConfig | None = None,
+        flow_spec: FlowSpec | None = None,
     ) -> None:
         unknown = sorted(set(streams) - {"rgb", "flow"})
         if unknown or not streams:
@@ -541,6 +545,10 @@ class ClipDataset(Dataset):
         self.frames, self.size, self.fps = frames, size, fps
         self.streams = tuple(streams)
         self.flow_cache = flow_cache
+        method = flow_cache.method if flow_cache is not None else default_method()
+        self.flow_spec = flow_spec or FlowSpec(method, fps, size)
+        if flow_cache is not None and flow_cache.method != self.flow_spec.method:
+            raise ValueError("the flow cache's method differs from the dataset's flow_spec")
         self._memory: dict[int, tuple[np.ndarray | None, np.ndarray | None]] | None = (
             {} if cache else None
         )
@@ -624,8 +632,8 @@ class ClipDataset(Dataset):
         stored = self._path(self.layout.flow_file, record) if self.layout.flow_file else None
         if len(frames) < 2:
             raise VideoError(f"video {path}: too short for flow, 1 frame")
-        if stored is not None and stored.is_file():
-            flow, _ = load_flow(stored)
+        flow = self._stored_flow(stored, src_fps, frames) if stored is not None else None
+        if flow is not None:
             if len(flow) != len(frames) - 1:
                 raise VideoError(
                     f"flow {stored}: {len(flow)} flow frames for a {len(frames)}-frame video"
@@ -643,11 +651,36 @@ class ClipDataset(Dataset):
                 f"video {path}: too short for flow, {len(rgb)} frame at {self.fps} fps"
             )
         if self.flow_cache is None:
-            return compute_flow(rgb, default_method())
+            return self.flow_spec.compute(rgb)
         key = f"{record.video_id}-{record.start_frame}-{record.stop_frame}-{self.fps:g}fps"
+        key += f"-{self.flow_spec.size}px"
         if not _SAFE_KEY.match(key):
             key = hashlib.sha1(key.encode()).hexdigest()
-        return self.flow_cache.get(key, rgb)
+        return self.flow_cache.get(key, lambda: resize_frames(rgb, self.flow_spec.size, True))
+
+    def _stored_flow(self, stored: Path, src_fps: float, frames: np.ndarray) -> np.ndarray | None:
+        """A generated flow file's flow where it is the flow ``flow_spec`` makes (same method,
+        video at the spec's fps and short side), else None: the flow is computed instead."""
+        spec = self.flow_spec
+        if not stored.is_file() or abs(src_fps - spec.fps) > 1e-6:
+            return None
+        if min(frames.shape[1:3]) != spec.size:
+            return None
+        flow, described = load_flow(stored)
+        return flow if described == spec.method.describe() else None
+
+    def flow_record(self) -> dict | None:
+        """How this dataset's flow is made, for the run to record (None without a flow stream)."""
+        if "flow" not in self.streams:
+            return None
+        if self.layout.video is None and self.layout.flow_frame is not None:
+            return {
+                "method": "frames",
+                "source": f"precomputed flow frames {self.layout.flow_frame} "
+                f"(stride {self.layout.flow_stride}, dilation {self.layout.flow_dilation})",
+                "fps": float(self.fps),
+            }
+        return self.flow_spec.to_dict()
 
     def _load_epic(self, record: ClipRecord, want_flow: bool):
         try:

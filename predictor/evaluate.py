@@ -31,7 +31,7 @@ from predictor.metrics import (
 )
 from predictor.model import NOUNS_ONLY, decode, probabilities
 from predictor.nouns import corrupt_nouns
-from predictor.runs import LoadedModel, load_run
+from predictor.runs import LoadedModel, check_flow_record, load_run, run_flow_spec
 from predictor.sources import (
     DataSource,
     OpenSource,
@@ -84,7 +84,9 @@ def predict_dataset(
         train=False,
         layout=layout,
         source_fps=source_fps,
+        flow_spec=run_flow_spec(model),
     )
+    check_flow_record(model, ds.flow_record(), f"dataset {root}")
     loader = DataLoader(ds, batch_size=batch_size, shuffle=False, num_workers=workers)
     model.net.eval()
     uids: list[str] = []

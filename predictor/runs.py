@@ -8,6 +8,7 @@ from pathlib import Path
 
 import torch
 
+from predictor.flow import FlowMismatch, FlowSpec, default_method
 from predictor.model import ModelSpec, MotionCodeNet
 from predictor.nouns import NounEncoder, load_word_vectors
 
@@ -29,6 +30,9 @@ class LoadedModel:
     config: dict
     encoder: NounEncoder | None
     epoch: int
+    flow: dict | None = None
+    """How the run's flow was made (``predictor.flow.FlowSpec.to_dict``); None before runs
+    recorded it."""
 
 
 def load_checkpoint(path: Path, encoder_cache: dict | None = None) -> LoadedModel:
@@ -69,7 +73,72 @@ def load_checkpoint(path: Path, encoder_cache: dict | None = None) -> LoadedMode
                 f"{source or 'the default'} has {encoder.dim}"
             )
     name = "nouns" if spec.noun_dim else "baseline"
-    return LoadedModel(name, net, spec, dict(state["config"]), encoder, int(state["epoch"]))
+    flow = state.get("flow") if "flow" in spec.streams else None
+    config = dict(state["config"])
+    return LoadedModel(name, net, spec, config, encoder, int(state["epoch"]), flow)
+
+
+def run_flow_spec(
+    model: LoadedModel, asked: str | None = None, new_video: bool = False
+) -> FlowSpec | None:
+    """How flow must be made for ``model``: its recorded spec (None when it has no flow stream,
+    or read precomputed flow frames; with ``new_video``, where flow must be computed, that is a
+    FlowMismatch). ``asked`` (a ``--flow`` name) must be the recorded method.
+
+    A run trained before runs recorded their flow is read as DIS at its fps and size (what
+    ``predictor train`` computed where opencv-contrib was absent), with a warning.
+    """
+    if "flow" not in model.spec.streams:
+        return None
+    cfg = model.config
+    flow = model.flow
+    if flow is not None and flow.get("method") == "mixed":
+        records = _source_records(flow)
+        computed = [r for r in records if r.get("method") != "frames"]
+        flow = computed[0] if computed else records[0]
+    if flow is None:
+        import warnings
+
+        warnings.warn(
+            f"{model.name} model records no flow method (trained before runs recorded it): "
+            "reading it as DIS",
+            stacklevel=2,
+        )
+        spec = FlowSpec(default_method(), cfg["fps"], cfg["size"])
+    elif flow.get("method") == "frames" and asked is None and not new_video:
+        return None
+    else:
+        spec = FlowSpec.from_dict(flow, f"the {model.name} model")
+    if asked is not None and asked != spec.method.name:
+        raise FlowMismatch(
+            f"the {model.name} model was trained on {spec.describe()}; --flow {asked} would "
+            "give it other flow inputs"
+        )
+    if abs(spec.fps - cfg["fps"]) > 1e-6 or spec.size != cfg["size"]:
+        raise FlowMismatch(f"the {model.name} model's flow record {flow} disagrees with "
+                           f"its config ({cfg['fps']} fps, {cfg['size']} px)")  # fmt: skip
+    return spec
+
+
+def merged_flow_record(records: list[dict | None], names: list[str]) -> dict | None:
+    """A run's flow record for its sources: theirs when they agree, else each source's by name
+    (a mix of generated clips, whose flow is computed, and precomputed EPIC flow frames)."""
+    if all(r == records[0] for r in records):
+        return records[0]
+    return {"method": "mixed", "sources": dict(zip(names, records, strict=True))}
+
+
+def _source_records(flow: dict) -> list[dict]:
+    """The flow records a run was trained on: one, or each source's of a mixed run."""
+    return list(flow["sources"].values()) if flow.get("method") == "mixed" else [flow]
+
+
+def check_flow_record(model: LoadedModel, record: dict | None, what: str) -> None:
+    """FlowMismatch when ``what`` (a dataset) makes flow other than ``model`` recorded."""
+    if model.flow is not None and record not in _source_records(model.flow):
+        raise FlowMismatch(
+            f"{what} gives flow {record}, the {model.name} model was trained on {model.flow}"
+        )
 
 
 def load_run(run: str | Path) -> dict[str, LoadedModel]:

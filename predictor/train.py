@@ -28,7 +28,7 @@ from predictor.config import TrainConfig
 from predictor.data import ClipDataset, replace_nouns
 from predictor.model import ModelSpec, MotionCodeNet, code_loss
 from predictor.nouns import NounEncoder, corrupt_nouns, load_word_vectors
-from predictor.runs import CHECKPOINT
+from predictor.runs import CHECKPOINT, merged_flow_record
 from predictor.sources import (
     DataSource,
     OpenSource,
@@ -194,10 +194,12 @@ def train_model(
             cache=cfg.cache,
             source_fps=o.source_fps,
             augment=AugmentConfig() if cfg.augment else None,
+            flow_spec=cfg.flow_spec if "flow" in cfg.stream_list else None,
         )
         for o, rs in zip(opened, per_source, strict=True)
     ]
     ds = parts[0] if len(parts) == 1 else ConcatDataset(parts)
+    flow_record = merged_flow_record([p.flow_record() for p in parts], [o.name for o in opened])
     sampler = (
         DistributedSampler(ds, num_replicas=world, rank=rank, seed=cfg.seed)
         if world > 1 and weights is None
@@ -229,6 +231,8 @@ def train_model(
         state = torch.load(ckpt_path, map_location=device, weights_only=False)
         if state["data_fingerprint"] != data_fp:
             raise ValueError(f"{ckpt_path}: trained on other data or input shape; start a new run")
+        if state.get("flow") != flow_record:
+            raise ValueError(f"{ckpt_path}: trained with other flow ({state.get('flow')}); --flow")
         model.load_state_dict(state["model"])
         optimizer.load_state_dict(state["optimizer"])
         scheduler.load_state_dict(state["scheduler"])
@@ -261,6 +265,7 @@ def train_model(
                 "use_nouns": use_nouns,
                 "word_vectors": cfg.word_vectors,
                 "data_fingerprint": data_fp,
+                "flow": flow_record,
                 "torch_rng": torch.get_rng_state(),
                 "order_rng": order_rng,
                 "partial": partial,
