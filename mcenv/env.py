@@ -341,6 +341,7 @@ class MotionCodeKitchenEnv(gym.Env):
         rng = self.np_random.spawn(1)[0]
         self._ego_views = {v: scene.draw_ego_view(rng, v) for v in scene.VIEW_RANGES}
         self._gaze = (self.data.xpos[self.sim.hand] + self.sim.passive_pose()[0]) / 2
+        self._start_time = float(self.data.time)
 
     @property
     def ego_views(self) -> dict[str, scene.EgoView]:
@@ -359,7 +360,9 @@ class MotionCodeKitchenEnv(gym.Env):
     def _base_pose(self, name: str) -> scene.CameraPose:
         if name in ("ego", scene.HELDOUT_EGO):
             ego = self._ego_views["train" if name == "ego" else "heldout"]
-            return ego.pose(self._gaze, self._steps * self.dt)
+            # Physics time, not control steps: a frame rendered between substeps (a video at a
+            # higher rate than the control step) sees the head where it is at that instant.
+            return ego.pose(self._gaze, float(self.data.time) - self._start_time)
         cam = self.model.camera(name).id
         xmat = self.data.cam_xmat[cam].reshape(3, 3).copy()
         fovy = float(self.model.cam_fovy[cam])

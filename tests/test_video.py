@@ -333,13 +333,13 @@ def test_a_long_video_gets_one_code_per_window(two_task_run, demo_videos, tmp_pa
     model = predictor.load(two_task_run)
     raw, paths, _ = demo_videos
     drawer, _ = render_episode("open_drawer", 102, 30)
+    # The drawer starts on an instant k / 6 s; windows of the shake's length, in source frames.
+    shake = raw[30][: len(raw[30]) - 1 - (len(raw[30]) - 1) % 5]
     alone = {
-        "shake": model.predict_video(paths[30]).code,
+        "shake": model.predict_video(write_video(tmp_path / "shake.mp4", shake, 30.0)).code,
         "drawer": model.predict_video(write_video(tmp_path / "drawer.mp4", drawer, 30.0)).code,
     }
     assert alone["shake"] != alone["drawer"]
-    # The drawer starts on an instant k / 6 s; windows of the shake's length, in source frames.
-    shake = raw[30][: len(raw[30]) - 1 - (len(raw[30]) - 1) % 5]
     both = write_video(tmp_path / "both.mp4", np.concatenate([shake, drawer]), 30.0)
     args = (both, "--checkpoint", two_task_run, "--window", f"{len(shake)}f")
     status, stdout, stderr = _predict_here(capsys, *args)
