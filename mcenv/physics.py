@@ -78,6 +78,15 @@ def settled_dough() -> dict[str, np.ndarray]:
     return out
 
 
+SLEEP = True
+"""Let resting trees sleep (MuJoCo's island sleeping): a tree whose speed stays under the
+model's ``sleep_tolerance`` (1 mm/s) for ``mjMINAWAKE`` steps drops out of kinematics, collision
+and the solver until a contact with an awake body or a constraint wakes it. The hand, the held
+tool, the active tool and the passive object never sleep (the cut releases a loaf weld with
+no contact, and the labeller reads their poses), so only objects that take no part in the
+episode sleep; measured here, it cuts a clip's physics about 2x (46-60 contacts at rest fall
+to those of the awake trees)."""
+
 SOFT_REGIONS: tuple[str, ...] = ("bowl_contents",)
 """Geoms with no collision that a tool can enter; depth inside them is penetration."""
 
@@ -149,6 +158,12 @@ class KitchenSim:
         for finger in ("finger_l", "finger_r"):
             self.hand_geoms += list(_geoms_of(m, m.body(finger).id))
         self.knife_tip = m.site("knife_tip").id
+        if SLEEP:
+            m.opt.enableflags |= int(mujoco.mjtEnableBit.mjENBL_SLEEP)
+        self.sleep_policy = m.tree_sleep_policy.copy()
+        self.dough_trees = sorted(
+            {int(m.body_treeid[b]) for b in range(m.nbody) if m.body(b).name.startswith("dough_")}
+        )
         self.task: Task | None = None
         self.grip = 0.0
         self.held_body = -1
@@ -162,11 +177,16 @@ class KitchenSim:
         """Vary the scene from ``rng`` (colours, lights and cameras from the ``appearance``
         pool), arrange the task's start pose, and let it settle."""
         m, d = self.model, self.data
+        var = scene.draw_variation(m, rng, appearance)
+        scene.apply_variation(m, self.base, var)
+        # With sleeping on, mj_resetData is where the poses of static bodies (the fixtures the
+        # variation just moved) are computed; steps do not recompute them. So the variation
+        # goes into the model first, and the policy is the compiled one, whatever the last
+        # episode left.
+        m.tree_sleep_policy[:] = self.sleep_policy
         mujoco.mj_resetData(m, d)
         for adr, qpos in self.dough_qpos:
             d.qpos[adr : adr + len(qpos)] = qpos
-        var = scene.draw_variation(m, rng, appearance)
-        scene.apply_variation(m, self.base, var)
         self.task = task
         self._place_rest(var)
         for joint, value in task.start.joints:
@@ -176,6 +196,7 @@ class KitchenSim:
         self._place_passive(task)
         mujoco.mj_forward(m, d)
         self._select_passive(task)
+        self._keep_awake(task)
         hand_pos, hand_quat = self._hand_start(task, rng)
         self._set_free(self.hand, hand_pos, hand_quat)
         d.mocap_pos[self.mocap] = hand_pos
@@ -283,6 +304,23 @@ class KitchenSim:
             jnt = m.body_jntadr[bodies[0]]
             if int(m.jnt_type[jnt]) != int(mujoco.mjtJoint.mjJNT_FREE):
                 self.passive_joint = int(m.jnt_qposadr[jnt])
+
+    def _keep_awake(self, task: Task) -> None:
+        """Sleep policy for this episode: the trees of the tool, the held body and the passive
+        object (every loaf slice, the dough's nodes, an articulated part) never sleep; the rest
+        keep the compiler's policy (resting tools and items may sleep; the hand never does)."""
+        m = self.model
+        m.tree_sleep_policy[:] = self.sleep_policy
+        bodies = list(self.passive_bodies)
+        if task.passive == "loaf":
+            bodies = list(self.slices)
+        for name in (task.tool, task.start.held):
+            if name is not None:
+                bodies.append(m.body(name).id)
+        trees = {int(m.body_treeid[b]) for b in bodies if m.body_treeid[b] >= 0}
+        if task.passive == "dough":
+            trees.update(self.dough_trees)
+        m.tree_sleep_policy[sorted(trees)] = int(mujoco.mjtSleepPolicy.mjSLEEP_NEVER)
 
     def _select_active(self, task: Task) -> None:
         """The active unit's geoms (hand, plus the tool), and masks for vectorised contacts."""
