@@ -2,13 +2,18 @@
 
     python bench/bench_env.py            # render fps per preset, env vs raw ratio, 200 cycles
     python bench/bench_env.py --franka   # also FrankaKitchen-v1 (builds its own venv in /tmp)
+    python bench/bench_env.py --baseline 080e660 [--baseline-python PY] [--cycles 20]
 
-Timings are medians over interleaved rounds (the machine is shared and noisy).
+Timings are medians over interleaved rounds (the machine is shared and noisy). The render limit
+is a bare ``mujoco.Renderer`` (no shadows, no MSAA) drawing the same state from the same camera:
+``fast`` should render at it. ``--baseline REV`` measures git revision REV in the same run, then
+this checkout, and prints both (see bench/baseline.py).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import statistics
 import subprocess
@@ -77,6 +82,35 @@ def render_fps(size: int) -> dict[str, float]:
     for env in envs.values():
         env.close()
     return {q: statistics.median(r) for q, r in rates.items()}
+
+
+def render_limit(size: int = 112) -> tuple[float, float, float]:
+    """Frames per second of env.render() (``fast``) and of a bare Renderer on the same state and
+    camera, interleaved; and the median per-round ratio (1.0: the env renders at the limit)."""
+    env = gym.make(mcenv.ENV_ID, render_mode="rgb_array", width=size, height=size)
+    env.reset(seed=0, options={"task": "stir"})
+    env.render()
+    inner = env.unwrapped
+    model, data = inner.model, inner.data
+    renderer = mujoco.Renderer(model, size, size)
+    renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = False
+    camera = model.camera(inner.camera).id
+
+    def raw() -> None:
+        renderer.update_scene(data, camera=camera)
+        renderer.render()
+
+    env_rates, raw_rates = [], []
+    for _ in range(PAIRED_ROUNDS):
+        for fn, rates in ((env.render, env_rates), (raw, raw_rates)):
+            start = time.perf_counter()
+            for _ in range(FRAMES):
+                fn()
+            rates.append(FRAMES / (time.perf_counter() - start))
+    renderer.close()
+    env.close()
+    ratio = statistics.median(e / r for e, r in zip(env_rates, raw_rates, strict=True))
+    return statistics.median(env_rates), statistics.median(raw_rates), ratio
 
 
 def env_vs_raw(size: int = 112) -> tuple[float, float, float, float]:
@@ -197,30 +231,74 @@ def franka_fps() -> str:
     return f"render {render:.2f} fps, step+render {both:.2f} steps/s"
 
 
+def measure(cycles: int) -> dict:
+    """Every figure of this bench (FrankaKitchen aside), as a dict."""
+    out: dict = {"mujoco": mujoco.__version__, "MUJOCO_GL": os.environ.get("MUJOCO_GL")}
+    out["render fps"] = render_fps(112)
+    out["render env"], out["render raw"], out["render ratio"] = render_limit(112)
+    env_rate, raw_rate, ratio, moving = env_vs_raw(112)
+    out.update({"step env": env_rate, "step raw": raw_rate, "step ratio": ratio})
+    out["step moving"] = moving
+    out["rss before"], out["rss after"] = memory_growth(cycles)
+    out["cycles"] = cycles
+    return out
+
+
+def report(m: dict) -> None:
+    """Print one measurement."""
+    print(f"mujoco {m['mujoco']}, MUJOCO_GL={m['MUJOCO_GL']}")
+    for quality, fps in m["render fps"].items():
+        print(f"render 112x112 rgb_array, quality={quality:<5} {fps:8.1f} fps")
+    print(f"env.render (fast)                     {m['render env']:8.1f} fps")
+    print(f"bare mujoco.Renderer, same state      {m['render raw']:8.1f} fps")
+    print(f"ratio env/bare render                 {m['render ratio']:8.3f} (median per round)")
+    print(f"env step+render (112x112, same state) {m['step env']:8.1f} steps/s")
+    print(f"raw mj_step x frame_skip + Renderer   {m['step raw']:8.1f} steps/s")
+    print(f"ratio env/raw                         {m['step ratio']:8.3f} (median per round)")
+    print(f"env step+render, random actions       {m['step moving']:8.1f} steps/s")
+    before, after = m["rss before"], m["rss after"]
+    print(
+        f"RSS over {m['cycles']} make/render/close cycles: {before:.1f} -> {after:.1f} MB "
+        f"(+{after - before:.1f} MB, goal < 50)"
+    )
+
+
+def compare(rev: str, python: str, cycles: int) -> None:
+    """Measure revision ``rev`` and this checkout one after the other; print both and ratios."""
+    from baseline import ROOT, export_revision, run_measurement
+
+    old_root = export_revision(rev)
+    old = run_measurement(python, old_root, "bench_env.py", ["--cycles", str(cycles)])
+    new = run_measurement(sys.executable, ROOT, "bench_env.py", ["--cycles", str(cycles)])
+    print(f"--- baseline {rev}")
+    report(old)
+    print("--- this checkout")
+    report(new)
+    print("--- new / baseline")
+    for key in ("render env", "step env", "step raw", "step moving"):
+        print(f"  {key:<12} {new[key] / old[key]:.2f}x")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--franka", action="store_true", help="also time FrankaKitchen-v1")
     parser.add_argument("--cycles", type=int, default=CYCLES, help="make/render/close cycles")
+    parser.add_argument("--baseline", metavar="REV", help="git revision measured alongside")
+    parser.add_argument("--baseline-python", default=sys.executable, help="interpreter for REV")
+    parser.add_argument("--json", action="store_true", help="print one JSON line (for --baseline)")
     args = parser.parse_args()
-
-    print(f"mujoco {mujoco.__version__}, MUJOCO_GL={os.environ.get('MUJOCO_GL')}")
-    for quality, fps in render_fps(112).items():
-        print(f"render 112x112 rgb_array, quality={quality:<5} {fps:8.1f} fps")
-    env_rate, raw_rate, ratio, moving = env_vs_raw(112)
-    print(f"env step+render (112x112, same state) {env_rate:8.1f} steps/s")
-    print(f"raw mj_step x frame_skip + Renderer   {raw_rate:8.1f} steps/s")
-    print(f"ratio env/raw                         {ratio:8.3f} (median per round; goal >= 0.85)")
-    print(f"env step+render, random actions       {moving:8.1f} steps/s")
-    before, after = memory_growth(args.cycles)
-    print(
-        f"RSS over {args.cycles} make/render/close cycles: {before:.1f} -> {after:.1f} MB "
-        f"(+{after - before:.1f} MB, goal < 50)"
-    )
+    if args.baseline:
+        compare(args.baseline, args.baseline_python, args.cycles)
+        return
+    result = measure(args.cycles)
+    if args.json:
+        print(json.dumps(result))
+        return
+    report(result)
     if args.franka:
         ours = render_fps(256)["fast"]
         print(f"MotionCodeKitchen-v0 render 256x256 fast   {ours:8.1f} fps")
         print(f"FrankaKitchen-v1 256x256 rgb_array          {franka_fps()}")
-
 
 if __name__ == "__main__":
     main()

@@ -1,21 +1,34 @@
 """Clip generation throughput: clips/s with 1 and 2 workers, and where a clip's time goes.
 
     python bench/bench_generate.py [--clips 40] [--size 112] [--fps 6] [--flow]
+    python bench/bench_generate.py --flow --baseline 080e660 [--baseline-python PY] [--rounds 2]
 
 Shares are measured in one process on the same clips: physics (the scripted episode without
 rendering, labeller included), rendering (the same episode rendered, minus physics), encoding
-(writing the mp4) and bookkeeping (the rest of writing a clip: trajectory, rows, manifest).
+(writing the mp4), flow (with ``--flow``) and bookkeeping (the rest of writing a clip:
+trajectory, flow file, rows, manifest).
+The 1- and 2-worker outputs are compared file by file (same seed, same bytes).
+
+``--baseline REV`` measures git revision REV (e.g. the commit before the physics changes) in
+the same run, alternating with this checkout, and prints the ratios (see bench/baseline.py);
+``--baseline-python`` runs it under another interpreter (a venv with the older MuJoCo).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import shutil
+import statistics
+import sys
 import tempfile
 import time
 from pathlib import Path
 
 import mcenv  # noqa: F401 - sets MUJOCO_GL before mujoco loads
+
+COMPARED = ("manifest.csv", "videos", "flow", "trajectories")
+"""What the 1- and 2-worker runs must write byte for byte alike."""
 
 
 def _time_generate(out: Path, clips: int, workers: int, size: int, fps: float, flow: bool) -> float:
@@ -39,7 +52,10 @@ def _shares(clips: int, size: int, fps: float, flow: bool) -> dict[str, float]:
     for sub in ("videos", "trajectories", "rows", "flow"):
         (tmp / sub).mkdir()
     plans = plan_clips(cfg, TASKS)
-    times = {"physics": 0.0, "physics+render": 0.0, "encoding": 0.0, "whole clip": 0.0}
+    from predictor.flow import compute_flow, default_method
+
+    times = {"physics": 0.0, "physics+render": 0.0, "encoding": 0.0, "flow": 0.0}
+    times["whole clip"] = 0.0
     env = MotionCodeKitchenEnv(width=size, height=size)
     for p in plans:
         t = time.perf_counter()
@@ -51,6 +67,10 @@ def _shares(clips: int, size: int, fps: float, flow: bool) -> dict[str, float]:
         t = time.perf_counter()
         write_video(tmp / "enc.mp4", demo.video, fps)
         times["encoding"] += time.perf_counter() - t
+        if flow:
+            t = time.perf_counter()
+            compute_flow(demo.video, default_method())
+            times["flow"] += time.perf_counter() - t
         t = time.perf_counter()
         make_clip(cfg, p)
         times["whole clip"] += time.perf_counter() - t
@@ -58,14 +78,87 @@ def _shares(clips: int, size: int, fps: float, flow: bool) -> dict[str, float]:
     shutil.rmtree(tmp)
     whole = times["whole clip"]
     render = times["physics+render"] - times["physics"]
-    other = whole - times["physics+render"] - times["encoding"]
+    other = whole - times["physics+render"] - times["encoding"] - times["flow"]
     return {
         "physics": times["physics"] / whole,
         "rendering": render / whole,
         "encoding": times["encoding"] / whole,
+        "flow": times["flow"] / whole,
         "bookkeeping": other / whole,
         "seconds per clip": whole / len(plans),
     }
+
+
+def _files(root: Path) -> dict[str, bytes]:
+    """Every compared file under a generated folder, by relative path."""
+    out = {}
+    for name in COMPARED:
+        path = root / name
+        paths = sorted(path.rglob("*")) if path.is_dir() else [path]
+        out.update({str(p.relative_to(root)): p.read_bytes() for p in paths if p.is_file()})
+    return out
+
+
+def measure(clips: int, size: int, fps: float, flow: bool) -> dict:
+    """clips/s with 1 and 2 workers, whether their outputs match, and one clip's time shares."""
+    import mujoco
+
+    root = Path(tempfile.mkdtemp())
+    rates = {}
+    for workers in (1, 2):
+        seconds = _time_generate(root / f"w{workers}", clips, workers, size, fps, flow)
+        rates[workers] = clips / seconds
+    one, two = _files(root / "w1"), _files(root / "w2")
+    shutil.rmtree(root)
+    return {
+        "mujoco": mujoco.__version__,
+        "clips/s 1 worker": rates[1],
+        "clips/s 2 workers": rates[2],
+        "scaling": rates[2] / rates[1],
+        "files": len(one),
+        "same bytes": one == two,
+        "shares": _shares(min(clips, 20), size, fps, flow),
+    }
+
+
+def _report(m: dict) -> None:
+    print(f"mujoco {m['mujoco']}")
+    for w in ("1 worker", "2 workers"):
+        print(f"{w}: {m['clips/s ' + w]:.2f} clips/s")
+    same = "identical" if m["same bytes"] else "DIFFERENT"
+    print(f"2 workers / 1 worker: {m['scaling']:.2f}x ({m['files']} files {same})")
+    shares = dict(m["shares"])
+    print(f"one clip: {shares.pop('seconds per clip'):.3f} s; shares of its time:")
+    for name, share in shares.items():
+        print(f"  {name:<12} {100 * share:5.1f}%")
+    print(f"physics + rendering: {100 * (shares['physics'] + shares['rendering']):.1f}%")
+
+
+def _compare(args: argparse.Namespace) -> None:
+    """Alternate baseline and this checkout for ``args.rounds`` rounds; medians and ratios."""
+    from baseline import ROOT, export_revision, run_measurement
+
+    old_root = export_revision(args.baseline)
+    forward = ["--clips", str(args.clips), "--size", str(args.size), "--fps", str(args.fps)]
+    forward += ["--flow"] if args.flow else []
+    runs: dict[str, list[dict]] = {"baseline": [], "new": []}
+    for r in range(args.rounds):
+        for side, python, root in (
+            ("baseline", args.baseline_python, old_root),
+            ("new", sys.executable, ROOT),
+        ):
+            runs[side].append(run_measurement(python, root, "bench_generate.py", forward))
+            print(f"round {r + 1} {side} done", file=sys.stderr, flush=True)
+    shutil.rmtree(old_root)
+    keys = ("clips/s 1 worker", "clips/s 2 workers", "scaling")
+    med = {s: {k: statistics.median(m[k] for m in ms) for k in keys} for s, ms in runs.items()}
+    for side, label in (("baseline", f"baseline {args.baseline}"), ("new", "this checkout")):
+        print(f"--- {label} (last round)")
+        _report(runs[side][-1])
+    print(f"--- medians over {args.rounds} round(s), new / baseline")
+    for k in keys:
+        b, n = med["baseline"][k], med["new"][k]
+        print(f"  {k:<18} {b:6.2f} -> {n:6.2f}  ({n / b:.2f}x)")
 
 
 def main() -> None:
@@ -74,29 +167,19 @@ def main() -> None:
     ap.add_argument("--size", type=int, default=112)
     ap.add_argument("--fps", type=float, default=6.0)
     ap.add_argument("--flow", action="store_true", help="also compute and store flow")
+    ap.add_argument("--baseline", metavar="REV", help="git revision measured alongside")
+    ap.add_argument("--baseline-python", default=sys.executable, help="interpreter for REV")
+    ap.add_argument("--rounds", type=int, default=1, help="baseline/new rounds (alternating)")
+    ap.add_argument("--json", action="store_true", help="print one JSON line (for --baseline)")
     args = ap.parse_args()
-    root = Path(tempfile.mkdtemp())
-    rates = {}
-    for workers in (1, 2):
-        seconds = _time_generate(
-            root / f"w{workers}", args.clips, workers, args.size, args.fps, args.flow
-        )
-        rates[workers] = args.clips / seconds
-        print(
-            f"{workers} worker(s): {rates[workers]:.2f} clips/s ({seconds:.1f} s for "
-            f"{args.clips} clips)",
-            flush=True,
-        )
-    same = all(
-        (root / "w1" / f).read_bytes() == (root / "w2" / f).read_bytes() for f in ("manifest.csv",)
-    )
-    print(f"2 workers / 1 worker: {rates[2] / rates[1]:.2f}x (manifests identical: {same})")
-    shares = _shares(min(args.clips, 20), args.size, args.fps, args.flow)
-    print(f"one clip: {shares.pop('seconds per clip'):.3f} s; shares of its time:")
-    for name, share in shares.items():
-        print(f"  {name:<12} {100 * share:5.1f}%")
-    print(f"physics + rendering: {100 * (shares['physics'] + shares['rendering']):.1f}%")
-    shutil.rmtree(root)
+    if args.baseline:
+        _compare(args)
+        return
+    result = measure(args.clips, args.size, args.fps, args.flow)
+    if args.json:
+        print(json.dumps(result))
+    else:
+        _report(result)
 
 
 if __name__ == "__main__":
