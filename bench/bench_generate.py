@@ -3,9 +3,10 @@
     python bench/bench_generate.py [--clips 40] [--size 112] [--fps 6] [--flow]
     python bench/bench_generate.py --flow --baseline 080e660 [--baseline-python PY] [--rounds 2]
 
-Shares are measured in one process on the same clips: physics (the scripted episode without
-rendering, labeller included), rendering (the same episode rendered, minus physics), encoding
-(writing the mp4), flow (with ``--flow``) and bookkeeping (the rest of writing a clip:
+Shares are measured in one process on the same clips, in CPU time (the process's, GL threads
+included, so a busy machine's other work does not land in them): physics (the scripted episode
+without rendering, labeller included), rendering (the same episode rendered, minus physics),
+encoding (writing the mp4), flow (with ``--flow``) and bookkeeping (the rest of writing a clip:
 trajectory, flow file, rows, manifest).
 The 1- and 2-worker outputs are compared file by file (same seed, same bytes).
 
@@ -18,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import resource
 import shutil
 import statistics
 import sys
@@ -31,13 +33,23 @@ COMPARED = ("manifest.csv", "videos", "flow", "trajectories")
 """What the 1- and 2-worker runs must write byte for byte alike."""
 
 
-def _time_generate(out: Path, clips: int, workers: int, size: int, fps: float, flow: bool) -> float:
+def _cpu_seconds() -> float:
+    """CPU time of this process and of its waited-for children (the workers)."""
+    own = resource.getrusage(resource.RUSAGE_SELF)
+    kids = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + kids.ru_utime + kids.ru_stime
+
+
+def _time_generate(
+    out: Path, clips: int, workers: int, size: int, fps: float, flow: bool
+) -> tuple[float, float]:
+    """Wall seconds and CPU seconds (all processes) to generate ``clips`` clips."""
     from mcenv.dataset import GenerateConfig, generate
 
     cfg = GenerateConfig(out=str(out), clips=clips, seed=11, size=size, fps=fps, flow=flow)
-    t = time.perf_counter()
+    t, cpu = time.perf_counter(), _cpu_seconds()
     generate(cfg, workers=workers, show_progress=False)
-    return time.perf_counter() - t
+    return time.perf_counter() - t, _cpu_seconds() - cpu
 
 
 def _shares(clips: int, size: int, fps: float, flow: bool) -> dict[str, float]:
@@ -58,22 +70,22 @@ def _shares(clips: int, size: int, fps: float, flow: bool) -> dict[str, float]:
     times["whole clip"] = 0.0
     env = MotionCodeKitchenEnv(width=size, height=size)
     for p in plans:
-        t = time.perf_counter()
+        t = time.process_time()
         run_episode(env, p.task, p.seed)
-        times["physics"] += time.perf_counter() - t
-        t = time.perf_counter()
+        times["physics"] += time.process_time() - t
+        t = time.process_time()
         demo = record_demo(p.task, seed=p.seed, width=size, height=size, fps=fps)
-        times["physics+render"] += time.perf_counter() - t
-        t = time.perf_counter()
+        times["physics+render"] += time.process_time() - t
+        t = time.process_time()
         write_video(tmp / "enc.mp4", demo.video, fps)
-        times["encoding"] += time.perf_counter() - t
+        times["encoding"] += time.process_time() - t
         if flow:
-            t = time.perf_counter()
+            t = time.process_time()
             compute_flow(demo.video, default_method())
-            times["flow"] += time.perf_counter() - t
-        t = time.perf_counter()
+            times["flow"] += time.process_time() - t
+        t = time.process_time()
         make_clip(cfg, p)
-        times["whole clip"] += time.perf_counter() - t
+        times["whole clip"] += time.process_time() - t
     env.close()
     shutil.rmtree(tmp)
     whole = times["whole clip"]
@@ -85,7 +97,7 @@ def _shares(clips: int, size: int, fps: float, flow: bool) -> dict[str, float]:
         "encoding": times["encoding"] / whole,
         "flow": times["flow"] / whole,
         "bookkeeping": other / whole,
-        "seconds per clip": whole / len(plans),
+        "CPU seconds per clip": whole / len(plans),
     }
 
 
@@ -104,9 +116,10 @@ def measure(clips: int, size: int, fps: float, flow: bool) -> dict:
     import mujoco
 
     root = Path(tempfile.mkdtemp())
-    rates = {}
+    rates, cpu = {}, {}
     for workers in (1, 2):
-        seconds = _time_generate(root / f"w{workers}", clips, workers, size, fps, flow)
+        out = root / f"w{workers}"
+        seconds, cpu[workers] = _time_generate(out, clips, workers, size, fps, flow)
         rates[workers] = clips / seconds
     one, two = _files(root / "w1"), _files(root / "w2")
     shutil.rmtree(root)
@@ -115,6 +128,8 @@ def measure(clips: int, size: int, fps: float, flow: bool) -> dict:
         "clips/s 1 worker": rates[1],
         "clips/s 2 workers": rates[2],
         "scaling": rates[2] / rates[1],
+        "CPU s per clip 1 worker": cpu[1] / clips,
+        "CPU s per clip 2 workers": cpu[2] / clips,
         "files": len(one),
         "same bytes": one == two,
         "shares": _shares(min(clips, 20), size, fps, flow),
@@ -124,11 +139,12 @@ def measure(clips: int, size: int, fps: float, flow: bool) -> dict:
 def _report(m: dict) -> None:
     print(f"mujoco {m['mujoco']}")
     for w in ("1 worker", "2 workers"):
-        print(f"{w}: {m['clips/s ' + w]:.2f} clips/s")
+        rate, cpu = m["clips/s " + w], m["CPU s per clip " + w]
+        print(f"{w}: {rate:.2f} clips/s, {cpu:.3f} CPU s per clip")
     same = "identical" if m["same bytes"] else "DIFFERENT"
     print(f"2 workers / 1 worker: {m['scaling']:.2f}x ({m['files']} files {same})")
     shares = dict(m["shares"])
-    print(f"one clip: {shares.pop('seconds per clip'):.3f} s; shares of its time:")
+    print(f"one clip: {shares.pop('CPU seconds per clip'):.3f} CPU s; shares of its CPU time:")
     for name, share in shares.items():
         print(f"  {name:<12} {100 * share:5.1f}%")
     print(f"physics + rendering: {100 * (shares['physics'] + shares['rendering']):.1f}%")
@@ -151,6 +167,7 @@ def _compare(args: argparse.Namespace) -> None:
             print(f"round {r + 1} {side} done", file=sys.stderr, flush=True)
     shutil.rmtree(old_root)
     keys = ("clips/s 1 worker", "clips/s 2 workers", "scaling")
+    keys += ("CPU s per clip 1 worker", "CPU s per clip 2 workers")
     med = {s: {k: statistics.median(m[k] for m in ms) for k in keys} for s, ms in runs.items()}
     for side, label in (("baseline", f"baseline {args.baseline}"), ("new", "this checkout")):
         print(f"--- {label} (last round)")
@@ -158,7 +175,7 @@ def _compare(args: argparse.Namespace) -> None:
     print(f"--- medians over {args.rounds} round(s), new / baseline")
     for k in keys:
         b, n = med["baseline"][k], med["new"][k]
-        print(f"  {k:<18} {b:6.2f} -> {n:6.2f}  ({n / b:.2f}x)")
+        print(f"  {k:<24} {b:6.3f} -> {n:6.3f}  ({n / b:.2f}x)")
 
 
 def main() -> None:
