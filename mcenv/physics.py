@@ -84,8 +84,13 @@ model's ``sleep_tolerance`` (1 mm/s) for ``mjMINAWAKE`` steps drops out of kinem
 and the solver until a contact with an awake body or a constraint wakes it. The hand, the held
 tool, the active tool and the passive object never sleep (the cut releases a loaf weld with
 no contact, and the labeller reads their poses), so only objects that take no part in the
-episode sleep; measured here, it cuts a clip's physics about 2x (46-60 contacts at rest fall
-to those of the awake trees)."""
+episode sleep; measured here, a scripted episode's physics costs 2.1-2.6x less CPU (13
+tasks, mujoco 4.0.1 and 4.1.0), and only the awake trees' contacts are computed."""
+
+SLEEP_TOLERANCE = 1e-3
+"""Speed (m/s, MuJoCo's ``sleep_tolerance``) under which a tree may fall asleep: 1 mm/s, the
+default of mujoco 4.0.1 and 4.1.0, set here so another version's default cannot change which
+trees sleep."""
 
 SOFT_REGIONS: tuple[str, ...] = ("bowl_contents",)
 """Geoms with no collision that a tool can enter; depth inside them is penetration."""
@@ -160,6 +165,7 @@ class KitchenSim:
         self.knife_tip = m.site("knife_tip").id
         if SLEEP:
             m.opt.enableflags |= int(mujoco.mjtEnableBit.mjENBL_SLEEP)
+            m.opt.sleep_tolerance = SLEEP_TOLERANCE
         self.sleep_policy = m.tree_sleep_policy.copy()
         self.dough_trees = sorted(
             {int(m.body_treeid[b]) for b in range(m.nbody) if m.body(b).name.startswith("dough_")}
