@@ -62,7 +62,7 @@ def test_imitate_reads_the_video_at_its_own_rate(two_task_run, tmp_path):
     model = predictor.load(two_task_run)
     result = imitate(video, model, seed=1, out=tmp_path / "done.mp4", size=32)
     assert result["source_fps"] == 30.0 and len(result["windows"]) == 1
-    assert result["predicted"] == str(model.predict(frames, fps=30.0).code)
+    assert result["predicted"] == str(model.predict_video(video).code)
     executed, fps = read_video(tmp_path / "done.mp4")
     assert fps == MAX_FPS and executed.shape[1:] == (32, 32, 3)  # rendered at 25 of the 30 fps
     assert result["executed"] == str(MotionCode.parse(result["executed"]))

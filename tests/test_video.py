@@ -336,10 +336,12 @@ def test_a_long_video_gets_one_code_per_window(two_task_run, demo_videos, tmp_pa
     # The drawer starts on an instant k / 6 s; windows of the shake's length, in source frames.
     shake = raw[30][: len(raw[30]) - 1 - (len(raw[30]) - 1) % 5]
     alone = {
-        "shake": model.predict_video(write_video(tmp_path / "shake.mp4", shake, 30.0)).code,
-        "drawer": model.predict_video(write_video(tmp_path / "drawer.mp4", drawer, 30.0)).code,
+        "shake": model.predict_video(write_video(tmp_path / "shake.mp4", shake, 30.0)),
+        "drawer": model.predict_video(write_video(tmp_path / "drawer.mp4", drawer, 30.0)),
     }
-    assert alone["shake"] != alone["drawer"]
+    # A briefly trained model may give both the same code; its probabilities still tell them
+    # apart, so each window is also matched to its clip alone by probabilities.
+    assert _max_gap(alone["shake"].probabilities, alone["drawer"].probabilities) > 1e-3
     both = write_video(tmp_path / "both.mp4", np.concatenate([shake, drawer]), 30.0)
     args = (both, "--checkpoint", two_task_run, "--window", f"{len(shake)}f")
     status, stdout, stderr = _predict_here(capsys, *args)
@@ -348,8 +350,20 @@ def test_a_long_video_gets_one_code_per_window(two_task_run, demo_videos, tmp_pa
     assert len(lines) == 3 and lines[-1].startswith("(2 windows")
     first, second = (line.split()[:3] for line in lines[:2])
     seconds, total = len(shake) / 30, (len(shake) + len(drawer) - 1) / 30
-    assert first == [f"0.00-{seconds:.2f}", "s", str(alone["shake"])]
-    assert second == [f"{total - seconds:.2f}-{total:.2f}", "s", str(alone["drawer"])]
+    assert first == [f"0.00-{seconds:.2f}", "s", str(alone["shake"].code)]
+    assert second == [f"{total - seconds:.2f}-{total:.2f}", "s", str(alone["drawer"].code)]
+    status, stdout, stderr = _predict_here(capsys, *args, "--json")
+    assert status == 0, stderr[-2000:]
+    windows = json.loads(stdout)["windows"]
+    # Each window is its own clip (up to the re-encoding of the joined video), not the other.
+    for window, clip, other in zip(windows, alone, reversed(alone), strict=True):
+        own = _max_gap(window["probabilities"], alone[clip].probabilities)
+        assert own < _max_gap(window["probabilities"], alone[other].probabilities)
+
+
+def _max_gap(a: dict[str, dict[str, float]], b: dict[str, dict[str, float]]) -> float:
+    """The largest difference between two predictions' class probabilities."""
+    return max(abs(a[c][k] - b[c][k]) for c in a for k in a[c])
 
 
 def test_short_unreadable_and_frameless_clips_are_one_line_and_status_2(
