@@ -78,8 +78,31 @@ def settled_dough() -> dict[str, np.ndarray]:
     return out
 
 
-SOFT_REGIONS: tuple[str, ...] = ("bowl_contents",)
-"""Geoms with no collision that a tool can enter; depth inside them is penetration."""
+MATERIALS: dict[str, tuple[str, str]] = {
+    "loaf": ("cuttable", "bread: a blade passes into it (the knife's collision bits skip it)"),
+    "patty": ("cuttable", "minced meat: a blade pierces it (no knife collision)"),
+    "bowl_contents": ("fluid", "batter or soup: a spoon or whisk enters it (no collision)"),
+    "towel": ("cloth", "cloth: a compliant contact (solref 0.06) lets the hand sink in"),
+    "dough": ("flex", "dough: a MuJoCo flex whose shape changes under a press"),
+}
+"""The one table of declared material properties: object (body, body-name prefix such as the
+loaf's slices ``loaf_0``, or geom) -> (kind, why). Sensing reads it, never the running task:
+depth inside a ``cuttable`` or ``fluid`` object that the model lets the active unit pass into
+is penetration (MuJoCo cannot simulate admittance, so non-colliding geoms stand in for it);
+``cloth`` and ``flex`` need no entry to be sensed (their contact depth and vertex motion come
+from physics) and are listed so the table says what each soft object is. Every other object
+is rigid."""
+
+ADMITTING_KINDS: tuple[str, ...] = ("cuttable", "fluid")
+"""Material kinds whose overlap with the active unit is measured as penetration."""
+
+
+def material_of(name: str) -> str:
+    """The declared material kind of a body or geom name ("rigid" when not in MATERIALS)."""
+    if name in MATERIALS:
+        return MATERIALS[name][0]
+    base = name.rsplit("_", 1)[0]
+    return MATERIALS[base][0] if base in MATERIALS else "rigid"
 
 
 def _geoms_of(model: mujoco.MjModel, body: int) -> range:
@@ -155,6 +178,12 @@ class KitchenSim:
         self.held_handle = -1
         self._contact_since = False
         self._depth_since = 0.0
+        self._flex_rest: list[tuple[int, int, np.ndarray, float]] = []
+        self._piece_welds: list[int] = []
+        self._joint_kind, self._joint_dof = "", -1
+        self.active_mask = np.zeros(m.ngeom + 1, bool)
+        self._wrench = np.zeros(6)
+        self._geom_owner = np.append(m.geom_bodyid, -1).astype(int)
 
     # ----- reset -------------------------------------------------------------------------
 
@@ -198,8 +227,7 @@ class KitchenSim:
         self._select_active(task)
         scene.aim_ego(m, self.base, var, (d.xpos[self.hand] + self.passive_pose()[0]) / 2)
         mujoco.mj_camlight(m, d)
-        self.dough_rest = self._dough_verts().copy()
-        self._contact_since, self._depth_since = False, 0.0
+        self.reset_sensing()
 
     def _set_free(self, body: int, pos: np.ndarray, quat: np.ndarray) -> None:
         """Put a free body at a pose, at rest."""
@@ -299,17 +327,22 @@ class KitchenSim:
         if self.passive_flex >= 0:
             passive[-1] = True  # the dough is the model's only flex
         self.pair_mask = np.outer(active, passive) | np.outer(passive, active)
-        soft = [m.geom(n).id for n in SOFT_REGIONS]
         self.overlap_pairs = [
             (a, p)
             for a in geoms
             for p in self.passive_geoms
-            if p in soft or not self._can_collide(a, p)
+            if self._admits(p) and not self._can_collide(a, p)
         ]
         if task.tool is not None:
             self.tip_site = m.site(f"{task.tool}_tip").id
         else:
             self.tip_site = self.grasp_site
+
+    def _admits(self, geom: int) -> bool:
+        """Whether the declared material of a geom (or of its body) admits the active unit."""
+        m = self.model
+        names = (m.geom(geom).name, m.body(int(m.geom_bodyid[geom])).name)
+        return any(material_of(n) in ADMITTING_KINDS for n in names if n)
 
     def _can_collide(self, a: int, b: int) -> bool:
         m = self.model
@@ -485,7 +518,7 @@ class KitchenSim:
         return centre, d.xquat[self.passive_bodies[0]].copy()
 
     def _touching(self) -> tuple[bool, float]:
-        """Whether the contact list has an active-passive contact now, and its deepest depth."""
+        """Whether the contact list has an active-passive contact now and its deepest depth."""
         d = self.data
         if not d.ncon:
             return False, 0.0
@@ -494,6 +527,18 @@ class KitchenSim:
         if not hit.any():
             return False, 0.0
         return True, max(0.0, float(-d.contact.dist[hit].min()))
+
+    def contact_force(self) -> float:
+        """Total normal force (N) of the active-passive contacts in the contact list now."""
+        d = self.data
+        if not d.ncon:
+            return 0.0
+        geom = d.contact.geom
+        force = 0.0
+        for i in np.flatnonzero(self.pair_mask[geom[:, 0], geom[:, 1]]):
+            mujoco.mj_contactForce(self.model, d, i, self._wrench)
+            force += self._wrench[0]
+        return float(force)
 
     def sample(self) -> dict[str, np.ndarray | float | bool | int]:
         """One trajectory sample, every field measured from the physics state.
@@ -505,17 +550,22 @@ class KitchenSim:
         m, d = self.model, self.data
         contact, depth = self._touching()
         contact, depth = contact or self._contact_since, max(depth, self._depth_since)
+        force = self.contact_force()
+        touched = self._touched_now()
+        if self._contact_since:
+            touched.update(self.passive_bodies or [-1])
         self._contact_since, self._depth_since = False, 0.0
         for g1, g2 in self.overlap_pairs:
             gap = mujoco.mj_geomDistance(m, d, g1, g2, 0.01, None)
             if gap < 0:
                 contact = True
                 depth = max(depth, -gap)
-        deformation = 0.0
-        if self.passive_flex >= 0:
-            moved = np.linalg.norm(self._dough_verts() - self.dough_rest, axis=1).max()
-            deformation = float(moved) / scene.DOUGH_SIZE
+                touched.add(int(m.geom_bodyid[g2]))
         passive_pos, passive_quat = self.passive_pose()
+        joint_pos = joint_vel = 0.0
+        if self._joint_kind:
+            joint_pos = float(d.qpos[self.passive_joint])
+            joint_vel = float(d.qvel[self._joint_dof])
         return {
             "active_pos": d.xpos[self.hand].copy(),
             "active_quat": d.xquat[self.hand].copy(),
@@ -523,14 +573,88 @@ class KitchenSim:
             "passive_quat": passive_quat,
             "contact": contact,
             "penetration": depth,
-            "deformation": deformation,
+            "deformation": self.deformation(),
             "pieces": self.pieces(),
+            "force": force,
+            "joint_pos": joint_pos,
+            "joint_vel": joint_vel,
+            "joint_kind": self._joint_kind,
+            "touched": [self._owner_name(b) for b in sorted(touched)],
         }
 
-    def pieces(self) -> int:
-        """Separate pieces of the passive object: released cut welds + 1."""
+    def reset_sensing(self) -> None:
+        """Note what sensing compares against once an episode's objects are chosen: the rest
+        shape of the flexes of the active unit and the passive object, the welds holding the
+        passive object's pieces together, the passive part's own joint; clear per-step notes."""
+        m, d = self.model, self.data
+        names = {m.body(b).name for b in self.passive_bodies}
+        if self.passive_flex >= 0:
+            names.add(mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_FLEX, self.passive_flex))
+        self._flex_rest = []
+        for f in range(m.nflex):
+            if mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_FLEX, f) in names:
+                adr, num = int(m.flex_vertadr[f]), int(m.flex_vertnum[f])
+                rest = d.flexvert_xpos[adr : adr + num].copy()
+                size = float(np.ptp(rest, axis=0).max())
+                self._flex_rest.append((adr, num, rest, size))
+        bodies = set(self.passive_bodies)
+        weld = int(mujoco.mjtEq.mjEQ_WELD)
+        self._piece_welds = [
+            e
+            for e in range(m.neq)
+            if int(m.eq_type[e]) == weld
+            and e not in (self.eq_weld, self.eq_connect)
+            and d.eq_active[e]
+            and (int(m.eq_obj1id[e]) in bodies or int(m.eq_obj2id[e]) in bodies)
+        ]
+        self._joint_kind, self._joint_dof = "", -1
+        if self.passive_joint >= 0:
+            jnt = int(m.body_jntadr[self.passive_bodies[0]])
+            kind = int(m.jnt_type[jnt])
+            self._joint_kind = "hinge" if kind == int(mujoco.mjtJoint.mjJNT_HINGE) else "slide"
+            self._joint_dof = int(m.jnt_dofadr[jnt])
+        self.active_mask = np.zeros(m.ngeom + 1, bool)
+        self.active_mask[self.active_geoms] = True
+        self._contact_since, self._depth_since = False, 0.0
+
+    def _touched_now(self) -> set[int]:
+        """Bodies (-1: the flex) in contact with the active unit in the contact list now."""
         d = self.data
-        return 1 + sum(1 for k in self.cut_planes if not d.eq_active[self.cut_eqs[k]])
+        if not d.ncon:
+            return set()
+        geom = d.contact.geom
+        side = self.active_mask[geom]
+        touch = side[:, 0] != side[:, 1]
+        other = np.where(side[touch, 0], geom[touch, 1], geom[touch, 0])
+        return set(self._geom_owner[other].tolist())
+
+    def _owner_name(self, body: int) -> str:
+        """A touched body's name; -1 stands for a flex (the model's only flex is the dough)."""
+        if body < 0:
+            return mujoco.mj_id2name(self.model, mujoco.mjtObj.mjOBJ_FLEX, 0) or "flex"
+        return self.model.body(body).name
+
+    def deformation(self) -> float:
+        """The largest shape change of the passive object's flexes: the largest vertex
+        displacement from the rest shape, after removing the best rigid motion (Kabsch), over
+        the flex's size; 0 for rigid bodies."""
+        d = self.data
+        worst = 0.0
+        for adr, num, rest, size in self._flex_rest:
+            now = d.flexvert_xpos[adr : adr + num]
+            a, b = rest - rest.mean(axis=0), now - now.mean(axis=0)
+            u, _, vt = np.linalg.svd(b.T @ a)
+            if np.linalg.det(u @ vt) < 0:
+                u[:, -1] = -u[:, -1]
+            moved = np.linalg.norm(b - a @ (u @ vt).T, axis=1).max()
+            worst = max(worst, float(moved) / size)
+        return worst
+
+    def pieces(self) -> int:
+        """Separate pieces of the passive object: 1 + the welds that held its pieces together
+        at the episode's start and have released since (a cut), whichever object it is."""
+        d = self.data
+        return 1 + sum(1 for e in self._piece_welds if not d.eq_active[e])
 
     def hand_velocity(self) -> np.ndarray:
         """The hand's world-frame (angular, linear) velocity, 6 values."""
