@@ -1,72 +1,97 @@
 """Measure the motion code of an executed trajectory from physics, never from a declared label.
 
-Each component has a small pure function ``measure_<component>(traj) -> (class index, evidence)``;
-:func:`measure_code` runs all five and returns the code with the evidence behind every decision,
-so a disagreement with a scripted motion's declared code can be traced to a number:
+The definitions (docs/labeller.md has them at length, with the paper's flip example):
 
-- interaction: contact on at least MIN_CONTACT_STEPS samples, else ``000``. Soft when the deepest
-  penetration or the largest deformation held for SOFT_HOLD_STEPS samples passes its threshold,
-  or the passive object's pieces increase (a cut). Continuous when, from the first contact to
-  the end, the samples in contact and the longest unbroken contact run are both most of that span.
-- recurrence: on the smoothed translation path and on the rotation path, the projection on each
-  principal axis is cut into swings at its reversals, at swing sizes from the minimum up; a
-  chain of swings that keeps returning to the same places, two full cycles long, is cyclical.
-- prismatic / revolute: the number of principal axes of the translation path / of the unwrapped
-  rotation-vector path with a significant extent, absolute and relative to the largest.
-- passive: the passive object's own motion, per step the smaller of its motion in the world and
-  its motion in the active unit's frame (less what a change of shape explains), summed into a path
-  whose length must pass an absolute threshold and a fraction of its length in the world.
+- **Manipulation phase.** From the first to the last moment the active unit acts on the passive
+  object: its first and last contact (a run of MIN_CONTACT_STEPS samples; a lone glancing sample
+  does not open or close it). For a non-contact motion (a pour) it is the time the active unit
+  moves with respect to the passive object: from the last sample still within REST_DISTANCE of
+  its starting pose (in the world or relative to the passive object) to the first sample within
+  REST_DISTANCE of its final pose. Approach, retreat and rest before or after do not belong to it.
+- **Interaction.** Contact: the active unit touches the passive object (the contact list, or an
+  overlap with an object whose declared material admits it) on at least MIN_CONTACT_STEPS
+  samples. Soft: during the manipulation the passive (or active) object changes shape by more
+  than SOFT_DEFORMATION, admits the active unit deeper than SOFT_PENETRATION, or comes apart
+  into more pieces. Continuous: the longest unbroken contact covers most
+  (CONTINUOUS_MIN_FRACTION) of the manipulation, approach and retreat included (the time the
+  active unit moves or touches), so a press or a tap is brief and a dab-lift-dab is broken.
+- **Recurrence.** The active unit's path during the phase repeats: along some principal axis of
+  its translation or rotation path, swings that return to the same place add up to at least
+  CYCLICAL_MIN_CYCLES cycles.
+- **Prismatic / revolute DOF.** The number of principal axes of the active unit's translation /
+  rotation-vector path during the phase whose extent is significant (absolute and relative to
+  the largest). Axes come from the path weighted by arc length, so how long the hand dwells at a
+  point (rest, slower motion) does not tilt them.
+- **Passive motion.** During the phase the passive object moves on a trajectory of its own: an
+  articulated part moves on its own joint (a door's hinge, a drawer's slide, a knob, a button:
+  the mechanism, not the hand, sets its path), or a free object moves in the world and with
+  respect to the active unit (per step the smaller of the two, less what a change of shape
+  explains), by at least PASSIVE_MIN_OWN and PASSIVE_MIN_FRACTION of its motion in the world.
 
-Thresholds are module constants; each carries the reason for its value. The env's scripted motions
-are designed against these definitions (``mcenv check-labels`` verifies they agree).
+Each component has a small pure function ``measure_<component>(traj) -> (class index,
+evidence)``; :func:`measure_code` runs all five and returns the code with the evidence behind
+every decision. Every threshold is a module constant in physical units with the reason for its
+value. Ratios of times and lengths make the code independent of rest before or after, of the
+speed of execution (within MIN_SWING_SECONDS, the fastest deliberate repetition), and of where
+in the kitchen and facing which way the motion is done (tests/test_invariance.py).
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 from scipy.ndimage import uniform_filter1d
 
 from mcenv.taxonomy import COMPONENT_VALUES, COMPONENTS, MotionCode
-from mcenv.trajectory import Trajectory
+from mcenv.trajectory import Trajectory, trajectory_fields
 
 # --- input checks -------------------------------------------------------------------------------
 QUAT_NORM_TOLERANCE = 1e-3
 """|1 - |q|| above this is a non-unit quaternion: MuJoCo keeps quaternions normalised to ~1e-9 and
 float32 storage rounds to ~1e-7, so 1e-3 only catches quaternions that were never normalised."""
 
-# --- interaction ----------------------------------------------------------------------------------
-MIN_CONTACT_STEPS = 2
-"""Contact on fewer samples is a single glancing touch (one control step of a brush)."""
+# --- the manipulation phase -------------------------------------------------------------------
+REST_DISTANCE = 0.003
+"""Metres (rotation counted at PASSIVE_ANGLE_LENGTH per radian, so 0.06 rad): the active unit
+has started to move once its pose, in the world or relative to the passive object, is this far
+from where it started (and is done once it stays this close to where it ends). A still hand
+tracks its target to well under a millimetre and a held tool lags its weld by 1-2 mm; every
+deliberate motion covers centimetres."""
 
+MIN_CONTACT_STEPS = 2
+"""Samples: contact on fewer samples, or a run shorter than this at either end of the phase, is
+one glancing touch (one control step of a brush), not the active unit acting on the object."""
+
+# --- interaction ----------------------------------------------------------------------------------
 SOFT_PENETRATION = 0.005
-"""Metres. Rigid MuJoCo contacts penetrate ~1-2 mm (soft constraint): measured in the kitchen with
-the hand driven down at full action for 60 steps, at most 1.7 mm (cup, plate, sponge); a knife in
-the loaf or the patty reached 8-15 mm and a spoon in the bowl contents 28-37 mm. 5 mm lies
-between, well over rigid depth: deeper means the active unit is admitted into the passive object."""
+"""Metres. Rigid MuJoCo contacts penetrate 1-2 mm (their soft constraint): with the hand driven
+down at full action for 60 steps, at most 1.7 mm into the cup, the plate, the sponge. A tool
+admitted into a soft body or a fluid goes centimetres in (a knife into the loaf, a spoon into
+the bowl's contents). 5 mm is more than twice any rigid depth: deeper means admitted."""
 
 SOFT_DEFORMATION = 0.05
-"""Fraction of the object's size. A flex at rest settles within ~0.2% of its rest shape and a hand
-press compresses it ~40% (mujoco-notes.md), so 5% is a real shape change; rigid bodies report 0."""
+"""Fraction of the object's size: a flex at rest settles within 0.2% of its rest shape and a
+finger press compresses it by tens of percent (mujoco-notes.md), so 5% is a real shape change;
+rigid bodies report 0."""
 
 SOFT_HOLD_STEPS = 2
 """Penetration and deformation count at the level they hold for this many consecutive samples:
-fingers closing on the door handle spiked a rigid contact to 5.6 mm for one sample (measured; each
-sample is the deepest of its physics steps), while a tool admitted into a soft body stays in
-(a knife in the patty held 8 mm for 20 samples)."""
+fingers closing on a rigid handle can spike a contact deeper for one sample (each sample is the
+deepest of its physics steps), while a tool admitted into a soft body stays in."""
 
-CONTINUOUS_MIN_FRACTION = 0.6
-"""Contact, once made, must hold on at least 60% of the remaining samples ("most of the
-manipulation"): a held grasp or a wipe stays in contact; a press or a tap leaves soon."""
+CONTINUOUS_MIN_FRACTION = 0.5
+"""Continuous contact, once made, persists for most of the manipulation: the longest unbroken
+contact covers more than half of it (the time from the first motion or contact to the last).
+A press or a tap is brief against the approach and retreat around it; a dab, a lift and a dab
+again is broken; a grasp that carries, a wipe, a stir hold on."""
 
-CONTINUOUS_MIN_RUN_FRACTION = 0.5
-"""The longest unbroken contact run must cover half of the span from first contact to the end, so
-many short taps that add up to a large fraction are still discontinuous."""
-
-CONTACT_GAP_STEPS = 1
-"""A contact run survives gaps of this many samples: a sliding contact can drop out of the contact
-list for one step while it re-forms; a lift-off in a tap lasts several control steps."""
+CONTACT_GAP_FRACTION = 0.01
+"""A contact run survives a dropout shorter than 1% of the manipulation (at least one sample): a
+sliding contact leaves the contact list for a physics step while it re-forms, far shorter than
+a lift-off between taps. A fraction of the manipulation, not seconds, so the same motion done
+slower or faster bridges the same dropouts."""
 
 # --- recurrence -----------------------------------------------------------------------------------
 SMOOTH_SECONDS = 0.05
@@ -110,22 +135,24 @@ short; 1.5 (there, back, there) and one there-and-back (press and retract) stay 
 
 # --- prismatic / revolute DOF ---------------------------------------------------------------------
 PRISMATIC_MIN_EXTENT = 0.02
-"""Metres, max - min of the positions along a principal axis. Hand jitter and contact lag are
-millimetres; every scripted translation is several centimetres."""
+"""Metres, max - min of the positions along a principal axis: ten times the hand's tracking
+jitter and a held tool's lag (millimetres, REST_DISTANCE), while moving anything in a kitchen on
+purpose takes centimetres."""
 
 PRISMATIC_MIN_FRACTION = 0.15
-"""A secondary axis counts when it also spans at least 15% of the largest extent: a 30 cm push
-that drifts 3 cm sideways (10%) is one axis; a pick that lifts 8 cm and carries 30 cm is two.
-Measured on the scripted motions (4 seeds): lifts and arcs of the two-axis tasks span 26-100% of
-the main axis, so 25% was too tight; every one-axis task's second extent is under 1.6 cm, which
-PRISMATIC_MIN_EXTENT already rejects."""
+"""A secondary axis counts when it also spans at least 15% of the largest extent. A stroke meant
+straight bulges sideways by a few percent of its length (a hand's reaching path is nearly
+straight; a contact's compliance adds millimetres), so 15% keeps clear of a line, while a lift of
+a few centimetres over a carry of decimetres is a second axis."""
 
 REVOLUTE_MIN_EXTENT = 0.2
-"""Radians (~11 degrees) along a principal axis of the rotation-vector path: above the wobble of a
-held object, below the smallest scripted rotation (a knob or a flip turns tens of degrees)."""
+"""Radians (11 degrees) along a principal axis of the rotation-vector path: a grasp holds a tool to
+a few degrees (a hand on a handle wobbles up to 0.15 rad under a still action, measured on the
+drawer), while turning anything on purpose (a knob, a pour, a flip) takes tens of degrees."""
 
 REVOLUTE_MIN_FRACTION = 0.25
-"""As PRISMATIC_MIN_FRACTION, for rotation: a 180 degree flip with some tilt is one axis."""
+"""As PRISMATIC_MIN_FRACTION, for rotation: a wrist turning about one axis tilts about the others
+by the same few degrees as a grasp wobbles, under a quarter of any deliberate turn."""
 
 # --- passive motion -------------------------------------------------------------------------------
 PASSIVE_ANGLE_LENGTH = 0.05
@@ -144,12 +171,14 @@ changing shape moves its centre by at most its largest vertex displacement, defo
 sinking with its shape is never counted as motion of its own."""
 
 PASSIVE_MIN_OWN = 0.006
-"""Metres: the passive object's own path must be at least 6 mm long, half the 12 mm stroke of the
-button springing back (the smallest passive motion a script makes), twice PASSIVE_STEP."""
+"""Metres: the passive object's own path must be at least 6 mm long: twice PASSIVE_STEP (the
+resolution of its path) and several times the 1-2 mm a rigid part yields under a push (contact
+compliance); the smallest mechanism here, a push button, travels 12 mm (assets/stove.xml)."""
 
 PASSIVE_MIN_FRACTION = 0.2
-"""Own motion must be at least a fifth of the world motion: a carried or shaken cup lags its weld
-by millimetres while travelling decimetres (a few percent); a button springing back is ~half."""
+"""Own motion must be at least a fifth of the world motion: a carried or shaken object lags its
+grasp by millimetres while travelling decimetres (a few percent); an object moving on its own
+joint or slipping free moves mostly on its own."""
 
 
 class InvalidTrajectory(ValueError):
@@ -275,6 +304,119 @@ def check_trajectory(traj: Trajectory) -> None:
         )
 
 
+# --- the manipulation phase -------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Phase:
+    """Sample ranges (start, stop), stop exclusive, that the components are measured over.
+
+    ``contact``: first to last contact (None without contact); ``motion``: while the active unit
+    moves in the world or relative to the passive object (None when it never does); ``phase``:
+    the manipulation phase (``contact``, else ``motion``, else the whole record); ``extent``:
+    the manipulation with its approach and retreat (from the first motion or contact to the last),
+    the time contact duration is a share of.
+    """
+
+    contact: tuple[int, int] | None
+    motion: tuple[int, int] | None
+    phase: tuple[int, int]
+    extent: tuple[int, int]
+
+
+def _held_start(mask: np.ndarray) -> int:
+    """Start of the first run of MIN_CONTACT_STEPS True samples, else the first True, else -1."""
+    if not mask.any():
+        return -1
+    k = MIN_CONTACT_STEPS
+    if len(mask) >= k:
+        held = np.flatnonzero(np.convolve(mask, np.ones(k, int), mode="valid") == k)
+        if held.size:
+            return int(held[0])
+    return int(np.argmax(mask))
+
+
+def contact_span(contact: np.ndarray) -> tuple[int, int] | None:
+    """(first, last + 1) of the contact, each end the outer sample of a held run; None when the
+    contact is on fewer than MIN_CONTACT_STEPS samples."""
+    contact = np.asarray(contact, dtype=bool)
+    if int(contact.sum()) < MIN_CONTACT_STEPS:
+        return None
+    first = _held_start(contact)
+    last = len(contact) - 1 - _held_start(contact[::-1])
+    return first, last + 1
+
+
+def _pose_distance(pos: np.ndarray, quat: np.ndarray, ref: int) -> np.ndarray:
+    """Per sample, |p - p_ref| + PASSIVE_ANGLE_LENGTH * angle(q, q_ref) (metres)."""
+    turned = np.linalg.norm(_qlog(_qmul(quat, _qconj(quat[ref]))), axis=1)
+    return np.linalg.norm(pos - pos[ref], axis=1) + PASSIVE_ANGLE_LENGTH * turned
+
+
+def motion_span(traj: Trajectory) -> tuple[int, int] | None:
+    """(start, stop) while the active unit moves in the world or relative to the passive
+    object: from the last sample within REST_DISTANCE of the starting pose to the first within
+    REST_DISTANCE of the final pose; None when it never leaves its starting pose."""
+    pa = np.asarray(traj.active_pos, dtype=np.float64)
+    qa = np.asarray(traj.active_quat, dtype=np.float64)
+    pp = np.asarray(traj.passive_pos, dtype=np.float64)
+    qp = np.asarray(traj.passive_quat, dtype=np.float64)
+    inv = _qconj(qp)
+    rel_p, rel_q = _qrotate(inv, pa - pp), _qmul(inv, qa)
+    n = len(pa)
+    if n < 2:
+        return None
+    d_start = np.maximum(_pose_distance(pa, qa, 0), _pose_distance(rel_p, rel_q, 0))
+    d_end = np.maximum(_pose_distance(pa, qa, n - 1), _pose_distance(rel_p, rel_q, n - 1))
+    away_start, away_end = d_start > REST_DISTANCE, d_end > REST_DISTANCE
+    if not away_start.any():
+        return None
+    start = _back_to_rest(d_start, int(np.argmax(away_start)))
+    last = n - 1 - _back_to_rest(d_end[::-1], int(np.argmax(away_end[::-1])))
+    return start, max(last + 1, start + 1)
+
+
+def _back_to_rest(distance: np.ndarray, first_away: int) -> int:
+    """From the first sample beyond REST_DISTANCE, back while the distance keeps falling: the
+    sample where the motion left the rest pose (so the phase keeps its first millimetres)."""
+    i = max(first_away - 1, 0)
+    while i > 0 and distance[i - 1] < distance[i]:
+        i -= 1
+    return i
+
+
+def manipulation_phase(traj: Trajectory) -> Phase:
+    """The manipulation phase and the spans it comes from (see :class:`Phase`)."""
+    n = len(traj)
+    contact = contact_span(traj.contact)
+    motion = motion_span(traj)
+    spans = [sp for sp in (contact, motion) if sp is not None]
+    phase = contact or motion or (0, n)
+    if spans:
+        extent = (min(sp[0] for sp in spans), max(sp[1] for sp in spans))
+    else:
+        extent = (0, n)
+    return Phase(contact, motion, phase, extent)
+
+
+def crop(traj: Trajectory, span: tuple[int, int]) -> Trajectory:
+    """The samples ``span[0]:span[1]`` as a Trajectory of their own."""
+    a, b = span
+    arrays = {
+        name: np.asarray(getattr(traj, name))[a:b]
+        for name in (*trajectory_fields(), "force", "joint_pos", "joint_vel", "touched")
+    }
+    return Trajectory(
+        dt=traj.dt,
+        active_name=traj.active_name,
+        passive_name=traj.passive_name,
+        meta=dict(traj.meta),
+        joint_kind=traj.joint_kind,
+        touched_names=traj.touched_names,
+        **arrays,
+    )
+
+
 # --- interaction ----------------------------------------------------------------------------------
 
 
@@ -302,34 +444,21 @@ def _held_max(signal: np.ndarray, steps: int) -> float:
     return float(windows.min(axis=1).max())
 
 
-def _first_contact(contact: np.ndarray) -> int:
-    """Start of the first run of MIN_CONTACT_STEPS contact samples (a glance before it does not
-    start the manipulation), else the first contact sample, else len(contact)."""
-    if not contact.any():
-        return len(contact)
-    k = MIN_CONTACT_STEPS
-    if len(contact) >= k:
-        held = np.flatnonzero(np.convolve(contact, np.ones(k, int), mode="valid") == k)
-        if held.size:
-            return int(held[0])
-    return int(np.argmax(contact))
-
-
 def measure_interaction(traj: Trajectory) -> tuple[int, dict[str, Any]]:
     """Contact, engagement (rigid/soft) and duration (discontinuous/continuous) -> index 0..4."""
+    ph = manipulation_phase(traj)
     contact = np.asarray(traj.contact, dtype=bool)
-    n = len(contact)
     steps = int(contact.sum())
-    touched = steps >= MIN_CONTACT_STEPS
-    first = _first_contact(contact)
-    after = contact[first:]
-    span = max(len(after), 1)
-    after_fraction = float(after.sum() / span) if after.size else 0.0
-    run = _longest_run(after, CONTACT_GAP_STEPS)
-    run_fraction = float(run / span) if after.size else 0.0
-    max_pen = _held_max(np.asarray(traj.penetration, dtype=np.float64), SOFT_HOLD_STEPS)
-    max_def = _held_max(np.asarray(traj.deformation, dtype=np.float64), SOFT_HOLD_STEPS)
-    pieces = np.asarray(traj.pieces)
+    touched = ph.contact is not None
+    e0, e1 = ph.extent
+    span = e1 - e0
+    gap = max(1, int(CONTACT_GAP_FRACTION * span))
+    run = _longest_run(contact[e0:e1], gap)
+    run_fraction = float(run / span) if span else 0.0
+    in_contact = float(contact[e0:e1].sum() / span) if span else 0.0
+    max_pen = _held_max(np.asarray(traj.penetration, dtype=np.float64)[e0:e1], SOFT_HOLD_STEPS)
+    max_def = _held_max(np.asarray(traj.deformation, dtype=np.float64)[e0:e1], SOFT_HOLD_STEPS)
+    pieces = np.asarray(traj.pieces)[e0:e1]
     pieces_start, pieces_max = int(pieces[0]), int(pieces.max())
     soft_by = [
         name
@@ -341,16 +470,16 @@ def measure_interaction(traj: Trajectory) -> tuple[int, dict[str, Any]]:
         if hit
     ]
     soft = bool(soft_by)
-    continuous = (
-        after_fraction >= CONTINUOUS_MIN_FRACTION and run_fraction >= CONTINUOUS_MIN_RUN_FRACTION
-    )
+    continuous = run_fraction > CONTINUOUS_MIN_FRACTION
     index = 0 if not touched else 1 + 2 * int(soft) + int(continuous)
+    force = np.asarray(traj.force, dtype=np.float64)[contact]
+    measured_force = force[np.isfinite(force)]
     evidence = {
         "contact_steps": steps,
-        "samples": n,
+        "samples": len(contact),
         "contact": touched,
-        "first_contact_step": first if first < n else -1,
-        "contact_fraction_after_first": after_fraction,
+        "extent_steps": span,
+        "contact_fraction": in_contact,
         "longest_run_steps": run,
         "longest_run_fraction": run_fraction,
         "continuous": bool(touched and continuous),
@@ -361,6 +490,8 @@ def measure_interaction(traj: Trajectory) -> tuple[int, dict[str, Any]]:
         "pieces_max": pieces_max,
         "soft": bool(touched and soft),
         "soft_by": soft_by if touched else [],
+        "peak_force_n": float(measured_force.max()) if measured_force.size else None,
+        "median_force_n": float(np.median(measured_force)) if measured_force.size else None,
     }
     return index, evidence
 
@@ -470,7 +601,9 @@ def _path_cycles(path: np.ndarray, dt: float, min_swing: float) -> dict[str, Any
 
 
 def measure_recurrence(traj: Trajectory) -> tuple[int, dict[str, Any]]:
-    """Cyclical (1) when the translation or the rotation path repeats >= CYCLICAL_MIN_CYCLES."""
+    """Cyclical (1) when, during the manipulation phase, the translation or the rotation path
+    repeats >= CYCLICAL_MIN_CYCLES."""
+    traj = crop(traj, manipulation_phase(traj).phase)
     pos = np.asarray(traj.active_pos, dtype=np.float64)
     rot = rotation_path(traj.active_quat)
     trans = _path_cycles(pos, traj.dt, CYCLE_MIN_SWING)
@@ -493,15 +626,25 @@ def measure_recurrence(traj: Trajectory) -> tuple[int, dict[str, Any]]:
 
 
 def principal_extents(path: np.ndarray) -> np.ndarray:
-    """Max - min of the path's projections on its principal axes, largest first (3 values)."""
+    """Max - min of the path's projections on its principal axes, largest first (3 values).
+
+    The axes are those of the path as a curve (each segment weighted by its length, spread along
+    it), so samples that dwell at one point (rest, slow motion) do not pull them towards it."""
     path = np.asarray(path, dtype=np.float64)
-    centred = path - path.mean(axis=0)
-    if len(path) < 2 or not np.any(centred):
-        return np.zeros(path.shape[1])
-    _, _, vt = np.linalg.svd(centred, full_matrices=False)
-    proj = centred @ vt.T
     extents = np.zeros(path.shape[1])
-    extents[: proj.shape[1]] = np.ptp(proj, axis=0)
+    if len(path) < 2:
+        return extents
+    seg = np.diff(path, axis=0)
+    w = np.linalg.norm(seg, axis=1)
+    total = float(w.sum())
+    if total < _TINY_LENGTH:
+        return extents
+    mid = 0.5 * (path[1:] + path[:-1])
+    mean = (w[:, None] * mid).sum(axis=0) / total
+    c = mid - mean
+    cov = ((w[:, None] * c).T @ c + (w[:, None] * seg).T @ seg / 12.0) / total
+    _, vecs = np.linalg.eigh(cov)
+    extents = np.ptp(path @ vecs, axis=0)
     return np.sort(extents)[::-1]
 
 
@@ -517,7 +660,9 @@ def _dof_index(axes: int) -> int:
 
 
 def measure_prismatic(traj: Trajectory) -> tuple[int, dict[str, Any]]:
-    """Translation DOF from the principal extents of the active unit's positions."""
+    """Translation DOF from the principal extents of the active unit's positions during the
+    manipulation phase."""
+    traj = crop(traj, manipulation_phase(traj).phase)
     extents = principal_extents(traj.active_pos)
     axes = _count_axes(extents, PRISMATIC_MIN_EXTENT, PRISMATIC_MIN_FRACTION)
     evidence = {
@@ -530,7 +675,9 @@ def measure_prismatic(traj: Trajectory) -> tuple[int, dict[str, Any]]:
 
 
 def measure_revolute(traj: Trajectory) -> tuple[int, dict[str, Any]]:
-    """Rotation DOF from the principal extents of the accumulated rotation-vector path."""
+    """Rotation DOF from the principal extents of the rotation-vector path during the
+    manipulation phase."""
+    traj = crop(traj, manipulation_phase(traj).phase)
     path = rotation_path(traj.active_quat)
     extents = principal_extents(path)
     axes = _count_axes(extents, REVOLUTE_MIN_EXTENT, REVOLUTE_MIN_FRACTION)
@@ -566,20 +713,32 @@ def _pose_steps(centres: np.ndarray, quats: np.ndarray) -> np.ndarray:
     return np.concatenate([np.diff(centres, axis=0), PASSIVE_ANGLE_LENGTH * turned], axis=1)
 
 
-def measure_passive(traj: Trajectory) -> tuple[int, dict[str, Any]]:
-    """1 when the passive object moves in the world and not rigidly with the active unit.
+def _joint_path(traj: Trajectory) -> float:
+    """Length (m) of the passive part's path along its own joint at PASSIVE_STEP resolution: a
+    slide's travel, a hinge's angle at PASSIVE_ANGLE_LENGTH per radian; 0 without a joint."""
+    if not traj.joint_kind or len(traj) < 2:
+        return 0.0
+    q = np.asarray(traj.joint_pos, dtype=np.float64)
+    scale = PASSIVE_ANGLE_LENGTH if traj.joint_kind == "hinge" else 1.0
+    return _path_length((scale * (q - q[0]))[:, None], PASSIVE_STEP)
 
-    Per step the passive pose moves by ``world`` (in the world) and by ``relative`` (in the
-    active unit's frame, turned back into world axes); its own step is the smaller of the two
-    (zero when it stays still, zero when it is carried rigidly), less what its change of shape
-    explains. The own steps are summed into a path whose length, at PASSIVE_STEP resolution, is
-    compared with the length of its path in the world.
+
+def measure_passive(traj: Trajectory) -> tuple[int, dict[str, Any]]:
+    """1 when, during the manipulation phase, the passive object moves on a trajectory of its own.
+
+    An articulated part's own motion is its path along its joint. A free object's: per step the
+    passive pose moves by ``world`` (in the world) and by ``relative`` (in the active unit's
+    frame, turned back into world axes); its own step is the smaller of the two (zero when it
+    stays still, zero when it is carried rigidly), less what its change of shape explains. The
+    own steps are summed into a path whose length, at PASSIVE_STEP resolution, is compared with
+    the length of its path in the world.
     """
+    traj = crop(traj, manipulation_phase(traj).phase)
     pa = np.asarray(traj.active_pos, dtype=np.float64)
     qa = np.asarray(traj.active_quat, dtype=np.float64)
     pp = np.asarray(traj.passive_pos, dtype=np.float64)
     qp = np.asarray(traj.passive_quat, dtype=np.float64)
-    world_sum = own_sum = 0.0
+    world_sum = free_sum = 0.0
     if len(pp) > 1:
         inv = _qconj(qa)
         world = _pose_steps(pp, qp)
@@ -596,14 +755,20 @@ def measure_passive(traj: Trajectory) -> tuple[int, dict[str, Any]]:
         start = np.zeros((1, 6))
         world_sum = _path_length(np.concatenate([start, np.cumsum(world, axis=0)]), PASSIVE_STEP)
         own_path = np.concatenate([start, np.cumsum(own * keep[:, None], axis=0)])
-        own_sum = _path_length(own_path, PASSIVE_STEP)
+        free_sum = _path_length(own_path, PASSIVE_STEP)
+    joint_sum = _joint_path(traj)
+    own_sum = joint_sum if traj.joint_kind else free_sum
+    world_sum = max(world_sum, own_sum)
     fraction = own_sum / world_sum if world_sum > 0 else 0.0
     moves = own_sum >= PASSIVE_MIN_OWN and fraction >= PASSIVE_MIN_FRACTION
     evidence = {
         "own_motion_m": own_sum,
         "world_motion_m": world_sum,
         "own_fraction": fraction,
-        "net_displacement_m": float(np.linalg.norm(pp[-1] - pp[0])),
+        "by": ("joint " + traj.joint_kind) if traj.joint_kind else "pose",
+        "joint_motion_m": joint_sum,
+        "relative_motion_m": free_sum,
+        "net_displacement_m": float(np.linalg.norm(pp[-1] - pp[0])) if len(pp) else 0.0,
         "min_own_m": PASSIVE_MIN_OWN,
         "min_fraction": PASSIVE_MIN_FRACTION,
     }
@@ -631,6 +796,14 @@ def measure_code(traj: Trajectory) -> tuple[MotionCode, dict[str, Any]]:
         indices.append(index)
         evidence[name] = {"value": COMPONENT_VALUES[i][index], **ev}
     code = MotionCode.from_components(*indices)
+    ph = manipulation_phase(traj)
+    evidence["phase"] = {
+        "contact": list(ph.contact) if ph.contact else None,
+        "motion": list(ph.motion) if ph.motion else None,
+        "phase": list(ph.phase),
+        "extent": list(ph.extent),
+        "seconds": traj.dt * (ph.phase[1] - ph.phase[0]),
+    }
     evidence["code"] = str(code)
     return code, evidence
 
@@ -653,11 +826,15 @@ def format_evidence(evidence: dict[str, Any]) -> str:
     """The evidence as one readable line per component, for printing next to a code."""
     i, r = evidence["interaction"], evidence["recurrence"]
     p, v, s = evidence["prismatic"], evidence["revolute"], evidence["passive"]
+    ph = evidence["phase"]
     lines = [
         f"code         {evidence['code']}",
+        f"phase        samples {ph['phase'][0]}..{ph['phase'][1]} ({ph['seconds']:.2f} s; contact "
+        f"{ph['contact']}, motion {ph['motion']}, manipulation with approach {ph['extent']})",
         f"interaction  {i['value']:<4} contact on {i['contact_steps']}/{i['samples']} samples "
-        f"(need {MIN_CONTACT_STEPS}); after first contact {i['contact_fraction_after_first']:.2f} "
-        f"in contact, longest run {i['longest_run_fraction']:.2f}; penetration held "
+        f"(need {MIN_CONTACT_STEPS}); {i['contact_fraction']:.2f} of the manipulation in "
+        f"contact, longest run {i['longest_run_fraction']:.2f} (continuous above "
+        f"{CONTINUOUS_MIN_FRACTION}); penetration held "
         f"{1000 * i['max_penetration_m']:.1f} mm (peak {1000 * i['peak_penetration_m']:.1f}; "
         f"soft above {1000 * SOFT_PENETRATION:.0f}), deformation held {i['max_deformation']:.3f} "
         f"(soft above {SOFT_DEFORMATION}), pieces {i['pieces_start']} -> {i['pieces_max']}"
@@ -670,7 +847,7 @@ def format_evidence(evidence: dict[str, Any]) -> str:
         f"revolute     {v['value']:<4} principal extents {_fmt(v['extents_rad'], 'rad')}: "
         f"{v['axes']} axes (>= {v['min_extent_rad']} rad and {v['min_fraction']:.0%} of the "
         f"largest); turned {v['angle_travelled_rad']:.2f} rad in all",
-        f"passive      {s['value']:<4} own motion {s['own_motion_m']:.4f} m of "
+        f"passive      {s['value']:<4} own motion ({s['by']}) {s['own_motion_m']:.4f} m of "
         f"{s['world_motion_m']:.4f} m in the world ({s['own_fraction']:.0%}; need >= "
         f"{s['min_own_m']} m and {s['min_fraction']:.0%})",
     ]

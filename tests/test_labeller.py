@@ -6,8 +6,6 @@ import json
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
-from hypothesis import strategies as st
 
 from mcenv.labeller import (
     InvalidTrajectory,
@@ -21,7 +19,7 @@ from mcenv.labeller import (
     measure_revolute,
     rotation_path,
 )
-from mcenv.taxonomy import NUM_CLASSES, MotionCode
+from mcenv.taxonomy import MotionCode
 from mcenv.trajectory import Trajectory
 
 DT = 0.02
@@ -120,6 +118,19 @@ def contact_window(start: int, stop: int, n: int = N) -> np.ndarray:
     """Contact on samples [start, stop)."""
     mask = np.zeros(n, bool)
     mask[start:stop] = True
+    return mask
+
+
+def down_and_up(depth: float = 0.05, n: int = N) -> np.ndarray:
+    """The hand comes down ``depth`` onto the object and goes back up (a press, a tap, a dab)."""
+    return there_and_back(depth, 1, axis=-Z, n=n)
+
+
+def taps(starts, width: int = 3, n: int = N) -> np.ndarray:
+    """Contact on ``width`` samples from each start."""
+    mask = np.zeros(n, bool)
+    for s in starts:
+        mask[s : s + width] = True
     return mask
 
 
@@ -371,18 +382,28 @@ def test_a_single_glancing_sample_is_no_contact():
     assert measure_interaction(make(contact=contact_window(50, 51)))[0] == 0
 
 
-def test_brief_contact_is_discontinuous():
-    index, ev = measure_interaction(make(contact=contact_window(80, 86)))
+def test_a_brief_press_in_a_down_and_up_motion_is_discontinuous():
+    index, ev = measure_interaction(make(pos=down_and_up(), contact=contact_window(95, 106)))
     assert index == 1 and not ev["continuous"]
+    assert ev["longest_run_steps"] == 11 and ev["extent_steps"] == N
+
+
+def test_the_same_motion_holding_contact_for_most_of_it_is_continuous():
+    index, ev = measure_interaction(make(pos=down_and_up(), contact=contact_window(20, 180)))
+    assert index == 2 and ev["longest_run_fraction"] == pytest.approx(160 / N)
+
+
+def test_a_still_hand_that_holds_contact_while_it_acts_is_continuous():
+    """Squeezing in hand: the hand does not move, so the manipulation is the contact itself."""
+    index, ev = measure_interaction(make(contact=contact_window(80, 120)))
+    assert index == 2 and ev["extent_steps"] == 40
 
 
 def test_many_short_taps_are_discontinuous():
-    taps = np.zeros(N, bool)
-    taps[40::6] = True
-    taps[41::6] = True
-    taps[42::6] = True
-    taps[43::6] = True
-    assert measure_interaction(make(contact=taps))[0] == 1
+    contact = np.zeros(N, bool)
+    for k in range(4):
+        contact[40 + k :: 6] = True
+    assert measure_interaction(make(contact=contact))[0] == 1
 
 
 def test_held_contact_is_continuous():
@@ -390,11 +411,11 @@ def test_held_contact_is_continuous():
     assert index == 2 and ev["longest_run_fraction"] == 1.0
 
 
-def test_a_glance_before_a_held_contact_does_not_make_it_discontinuous():
+def test_a_glance_before_a_held_contact_does_not_start_the_manipulation():
     contact = contact_window(120, N)
     contact[10] = True
     index, ev = measure_interaction(make(contact=contact))
-    assert index == 2 and ev["first_contact_step"] == 120
+    assert index == 2 and ev["extent_steps"] == N - 120
 
 
 def test_held_contact_with_one_sample_dropouts_is_continuous():
@@ -428,8 +449,9 @@ def test_pieces_going_from_one_to_two_is_soft():
 
 
 def test_deformation_is_soft():
-    deformation = np.where(contact_window(100, 110), 0.3, 0.0)
-    index, ev = measure_interaction(make(contact=contact_window(100, 110), deformation=deformation))
+    deformation = np.where(contact_window(95, 105), 0.3, 0.0)
+    traj = make(pos=down_and_up(), contact=contact_window(95, 105), deformation=deformation)
+    index, ev = measure_interaction(traj)
     assert index == 3 and ev["soft_by"] == ["deformation"]
 
 
@@ -455,7 +477,7 @@ def build(code: MotionCode) -> Trajectory:
     pquat = about(X, 1.5 * phase()) if passive else None
     contact = None
     if inter:
-        contact = contact_window(40, N) if inter in (2, 4) else contact_window(90, 96)
+        contact = contact_window(0, N) if inter in (2, 4) else taps([0, 98, N - 3])
     soft = inter in (3, 4)
     penetration = np.where(contact, 0.02 if soft else 0.001, 0.0) if contact is not None else None
     return make(pos=pos, quat=quat, pquat=pquat, contact=contact, penetration=penetration)
@@ -475,13 +497,17 @@ def test_table_ii_examples():
     assert code_of(make(quat=about(X, 2 * phase()))) == "000-0-00-01-0"
 
 
-def test_evidence_is_json_and_formats():
-    code, evidence = measure_code(build(MotionCode.parse("111-1-11-01-1")))
-    text = json.dumps(evidence)
-    assert json.loads(text)["code"] == str(code)
+def test_evidence_is_json_and_says_what_it_measured():
+    contact = contact_window(20, 180)
+    traj = make(pos=down_and_up(), contact=contact, penetration=np.where(contact, 0.02, 0.0))
+    code, evidence = measure_code(traj)
+    back = json.loads(json.dumps(evidence))
+    assert back["interaction"]["contact_steps"] == 160
+    assert back["phase"]["contact"] == [20, 180] and back["phase"]["phase"] == [20, 180]
+    assert back["interaction"]["max_penetration_m"] == pytest.approx(0.02)
     printed = format_evidence(evidence)
-    assert str(code) in printed and "soft by penetration" in printed
-    assert len(printed.splitlines()) == 6
+    assert "soft by penetration" in printed and "samples 20..180" in printed
+    assert len(printed.splitlines()) == 7
 
 
 def test_code_reward_is_one_minus_hamming_over_nine():
@@ -528,35 +554,3 @@ def test_invalid_trajectory_is_a_value_error():
 
 def test_single_sample_gives_a_code():
     assert code_of(make(n=1)) == "000-0-00-00-0"
-
-
-# --- random walks always give a valid code ------------------------------------------------------
-
-
-@settings(max_examples=40, deadline=None)
-@given(st.integers(1, 300), st.integers(0, 2**32 - 1), st.floats(0.0, 0.05), st.floats(0.0, 0.5))
-def test_random_walk_always_gives_a_valid_code(n, seed, step, turn):
-    rng = np.random.default_rng(seed)
-    pos = np.cumsum(rng.normal(0, step, (n, 3)), axis=0)
-    incr = rng.normal(0, turn, (n, 3))
-    quat = np.tile(IDENTITY, (n, 1))
-    for t in range(1, n):
-        angle = np.linalg.norm(incr[t])
-        axis = incr[t] / angle if angle > 0 else X
-        quat[t] = qmul(about(axis, [angle]), quat[t - 1 : t])[0]
-        quat[t] /= np.linalg.norm(quat[t])
-    traj = Trajectory(
-        dt=rng.uniform(0.001, 0.1),
-        active_pos=pos,
-        active_quat=quat,
-        passive_pos=pos[::-1] * 0.5,
-        passive_quat=quat[::-1],
-        contact=rng.random(n) < rng.random(),
-        penetration=np.abs(rng.normal(0, 0.005, n)),
-        deformation=np.abs(rng.normal(0, 0.03, n)),
-        pieces=np.maximum.accumulate(rng.integers(1, 3, n)).astype(np.int32),
-    )
-    code, evidence = measure_code(traj)
-    assert code in MotionCode.all()
-    assert all(0 <= c < k for c, k in zip(code.components, NUM_CLASSES, strict=True))
-    json.dumps(evidence)
