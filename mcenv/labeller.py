@@ -12,9 +12,10 @@ The definitions (docs/labeller.md has them at length, with the paper's flip exam
   overlap with an object whose declared material admits it) on at least MIN_CONTACT_STEPS
   samples. Soft: during the manipulation the passive (or active) object changes shape by more
   than SOFT_DEFORMATION, admits the active unit deeper than SOFT_PENETRATION, or comes apart
-  into more pieces. Continuous: the longest unbroken contact covers most
-  (CONTINUOUS_MIN_FRACTION) of the manipulation, approach and retreat included (the time the
-  active unit moves or touches), so a press or a tap is brief and a dab-lift-dab is broken.
+  into more pieces. Continuous: contact, once made, holds for most of the manipulation: the
+  longest unbroken contact covers more than CONTINUOUS_MIN_FRACTION of the time from the first
+  contact to the end of the manipulation (its last motion or contact; rest after it does not
+  count), so a press or a tap followed by the retreat is brief and a dab-lift-dab is broken.
 - **Recurrence.** The active unit's path during the phase repeats: along some principal axis of
   its translation or rotation path, swings that return to the same place add up to at least
   CYCLICAL_MIN_CYCLES cycles.
@@ -76,16 +77,19 @@ SOFT_DEFORMATION = 0.05
 finger press compresses it by tens of percent (mujoco-notes.md), so 5% is a real shape change;
 rigid bodies report 0."""
 
-SOFT_HOLD_STEPS = 2
-"""Penetration and deformation count at the level they hold for this many consecutive samples:
-fingers closing on a rigid handle can spike a contact deeper for one sample (each sample is the
-deepest of its physics steps), while a tool admitted into a soft body stays in."""
+SOFT_HOLD_FRACTION = 0.1
+"""Penetration counts at the level it keeps on a tenth of the contact samples, deformation at the
+level it keeps on a tenth of the manipulation from the first contact on (their 90th
+percentiles): fingers closing on a rigid handle spike a contact 5 mm deep for one sample of the
+78 the hand holds the door (measured; each sample is the deepest of its physics steps), while a
+tool admitted into a soft body stays in, and a squeezed body stays squeezed, for a good part of
+it. A share of the samples, not a count, so the same motion done slower keeps its engagement."""
 
 CONTINUOUS_MIN_FRACTION = 0.5
 """Continuous contact, once made, persists for most of the manipulation: the longest unbroken
-contact covers more than half of it (the time from the first motion or contact to the last).
-A press or a tap is brief against the approach and retreat around it; a dab, a lift and a dab
-again is broken; a grasp that carries, a wipe, a stir hold on."""
+contact covers more than half of the time from the first contact to the manipulation's end.
+A press or a tap is brief against the retreat after it; a dab, a lift and a dab again is
+broken; a grasp that carries, a wipe, a cut, a stir hold on to the end."""
 
 CONTACT_GAP_FRACTION = 0.01
 """A contact run survives a dropout shorter than 1% of the manipulation (at least one sample): a
@@ -99,10 +103,12 @@ SMOOTH_SECONDS = 0.05
 staying a fifth of the period of a 4 Hz shake (see MIN_SWING_SECONDS); at the env's 40 ms control
 step it is one sample, i.e. no smoothing, and the hysteresis alone rejects jitter."""
 
-CYCLE_MIN_SWING = 0.01
-"""Metres peak to peak. A swing smaller than 1 cm is jitter or lag of the hand, not a repetition.
-It is below PRISMATIC_MIN_EXTENT on purpose: a small vibration in place repeats (cyclical) without
-spanning a significant translation axis, which makes codes like 1-00-00 reachable."""
+CYCLE_MIN_SWING = 0.006
+"""Metres peak to peak: a swing smaller than 6 mm is jitter or lag, not a repetition: twice
+REST_DISTANCE, and far above the hand's sample-to-sample jitter in the kitchen (0.08 mm at most,
+measured on a hand squeezing dough). Below PRISMATIC_MIN_EXTENT on purpose: a vibration in place
+repeats (cyclical) without spanning a significant translation axis, so codes like 1-00-00 stay
+reachable."""
 
 CYCLE_MIN_SWING_ANGLE = 0.2
 """Radians peak to peak (~11 degrees), equal to REVOLUTE_MIN_EXTENT: a hand holding a handle
@@ -134,10 +140,11 @@ CYCLICAL_MIN_CYCLES = 1.75
 short; 1.5 (there, back, there) and one there-and-back (press and retract) stay acyclical."""
 
 # --- prismatic / revolute DOF ---------------------------------------------------------------------
-PRISMATIC_MIN_EXTENT = 0.02
-"""Metres, max - min of the positions along a principal axis: ten times the hand's tracking
-jitter and a held tool's lag (millimetres, REST_DISTANCE), while moving anything in a kitchen on
-purpose takes centimetres."""
+PRISMATIC_MIN_EXTENT = 0.01
+"""Metres, max - min of the positions along a principal axis. The smallest deliberate translation
+here is a push button's 12 mm stroke (assets/stove.xml), which a press moves the finger along;
+hand jitter (under 0.1 mm per sample), a held tool's lag and contact compliance (1-3 mm,
+REST_DISTANCE) stay well under 1 cm."""
 
 PRISMATIC_MIN_FRACTION = 0.15
 """A secondary axis counts when it also spans at least 15% of the largest extent. A stroke meant
@@ -313,9 +320,10 @@ class Phase:
 
     ``contact``: first to last contact (None without contact); ``motion``: while the active unit
     moves in the world or relative to the passive object (None when it never does); ``phase``:
-    the manipulation phase (``contact``, else ``motion``, else the whole record); ``extent``:
-    the manipulation with its approach and retreat (from the first motion or contact to the last),
-    the time contact duration is a share of.
+    the manipulation phase (``contact`` less its last sample, whose pose is taken after the
+    time its contact covers; else ``motion``; else the whole record); ``extent``:
+    the manipulation with its approach and retreat (from the first motion or contact to the
+    last); contact duration is a share of its part from the first contact on.
     """
 
     contact: tuple[int, int] | None
@@ -377,10 +385,12 @@ def motion_span(traj: Trajectory) -> tuple[int, int] | None:
 
 
 def _back_to_rest(distance: np.ndarray, first_away: int) -> int:
-    """From the first sample beyond REST_DISTANCE, back while the distance keeps falling: the
-    sample where the motion left the rest pose (so the phase keeps its first millimetres)."""
+    """From the first sample beyond REST_DISTANCE, back while the distance keeps falling and is
+    above a tenth of REST_DISTANCE (0.3 mm, over the hand's jitter of under 0.1 mm): the sample
+    where the motion left the rest pose, so the phase keeps its first millimetres but not a slow
+    settling creep."""
     i = max(first_away - 1, 0)
-    while i > 0 and distance[i - 1] < distance[i]:
+    while i > 0 and distance[i - 1] < distance[i] and distance[i] > 0.1 * REST_DISTANCE:
         i -= 1
     return i
 
@@ -391,7 +401,12 @@ def manipulation_phase(traj: Trajectory) -> Phase:
     contact = contact_span(traj.contact)
     motion = motion_span(traj)
     spans = [sp for sp in (contact, motion) if sp is not None]
-    phase = contact or motion or (0, n)
+    if contact is not None:
+        # A sample's contact covers the time since the sample before and its pose is taken at
+        # its end: the last contact sample's pose may already be past the contact (retreat).
+        phase = (contact[0], max(contact[1] - 1, contact[0] + 1))
+    else:
+        phase = motion or (0, n)
     if spans:
         extent = (min(sp[0] for sp in spans), max(sp[1] for sp in spans))
     else:
@@ -436,12 +451,11 @@ def _longest_run(mask: np.ndarray, gap: int) -> int:
     return best
 
 
-def _held_max(signal: np.ndarray, steps: int) -> float:
-    """The largest level the signal stays at or above for ``steps`` consecutive samples."""
-    if len(signal) < steps:
-        return float(signal.min())
-    windows = np.lib.stride_tricks.sliding_window_view(signal, steps)
-    return float(windows.min(axis=1).max())
+def _held_level(signal: np.ndarray) -> float:
+    """The level the signal keeps on SOFT_HOLD_FRACTION of its samples (0 for no samples)."""
+    if not signal.size:
+        return 0.0
+    return float(np.quantile(signal, 1.0 - SOFT_HOLD_FRACTION))
 
 
 def measure_interaction(traj: Trajectory) -> tuple[int, dict[str, Any]]:
@@ -450,14 +464,15 @@ def measure_interaction(traj: Trajectory) -> tuple[int, dict[str, Any]]:
     contact = np.asarray(traj.contact, dtype=bool)
     steps = int(contact.sum())
     touched = ph.contact is not None
-    e0, e1 = ph.extent
+    e0 = ph.contact[0] if ph.contact else ph.extent[0]
+    e1 = ph.extent[1]
     span = e1 - e0
     gap = max(1, int(CONTACT_GAP_FRACTION * span))
     run = _longest_run(contact[e0:e1], gap)
     run_fraction = float(run / span) if span else 0.0
     in_contact = float(contact[e0:e1].sum() / span) if span else 0.0
-    max_pen = _held_max(np.asarray(traj.penetration, dtype=np.float64)[e0:e1], SOFT_HOLD_STEPS)
-    max_def = _held_max(np.asarray(traj.deformation, dtype=np.float64)[e0:e1], SOFT_HOLD_STEPS)
+    max_pen = _held_level(np.asarray(traj.penetration, dtype=np.float64)[contact])
+    max_def = _held_level(np.asarray(traj.deformation, dtype=np.float64)[contact])
     pieces = np.asarray(traj.pieces)[e0:e1]
     pieces_start, pieces_max = int(pieces[0]), int(pieces.max())
     soft_by = [
@@ -478,7 +493,7 @@ def measure_interaction(traj: Trajectory) -> tuple[int, dict[str, Any]]:
         "contact_steps": steps,
         "samples": len(contact),
         "contact": touched,
-        "extent_steps": span,
+        "after_contact_steps": span,
         "contact_fraction": in_contact,
         "longest_run_steps": run,
         "longest_run_fraction": run_fraction,
