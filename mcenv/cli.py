@@ -356,7 +356,11 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("label", help="measure the code of a saved trajectory (.npz), with evidence")
     s.add_argument("trajectory", help="a trajectory file, e.g. DATA/trajectories/CLIP.npz")
     s.set_defaults(func=_cmd_label)
-    s = sub.add_parser("validate", help="check a generated dataset and say what is wrong")
+    s = sub.add_parser(
+        "validate",
+        help="check a generated dataset (files, manifest, and every clip's code re-measured from "
+        "its trajectory) and say what is wrong",
+    )
     s.add_argument("dir", help="dataset folder")
     s.set_defaults(func=_cmd_validate)
     return p

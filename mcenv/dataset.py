@@ -427,7 +427,9 @@ def _write_card(
 
 
 def validate(out: str | Path) -> list[str]:
-    """Problems found in a dataset folder (empty when it is whole and consistent)."""
+    """Problems found in a dataset folder (empty when it is whole and consistent): the manifest
+    and card agree, every video and flow file is there and whole, and every clip's code,
+    re-measured from its stored trajectory by the labeller, is the manifest's."""
     from mcenv.trajectory import Trajectory
     from predictor.video import VideoError, read_video
 
@@ -482,11 +484,21 @@ def validate(out: str | Path) -> list[str]:
 
 
 def _check_trajectory(path: Path, code: MotionCode, where: str, traj_cls: type) -> list[str]:
+    """Re-measure the clip's code from its stored trajectory with the labeller; a problem naming
+    the clip when it is not the manifest's code (the label no longer follows from the physics)."""
+    from mcenv.labeller import InvalidTrajectory, measure_code
+
     try:
         traj = traj_cls.load(path)
     except (OSError, ValueError, KeyError) as err:
         return [f"{where}: trajectory {path.name} unreadable ({err})"]
-    out = []
-    if traj.meta.get("measured") != str(code):
-        out.append(f"{where}: trajectory's measured code {traj.meta.get('measured')} != {code}")
-    return out
+    try:
+        measured, _ = measure_code(traj)
+    except InvalidTrajectory as err:
+        return [f"{where}: clip {path.stem}: trajectory cannot be measured ({err})"]
+    if measured != code:
+        return [
+            f"{where}: clip {path.stem}: its trajectory measures {measured}, "
+            f"the manifest says {code}"
+        ]
+    return []

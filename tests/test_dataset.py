@@ -130,6 +130,44 @@ def test_validate_names_what_is_wrong(one_worker, tmp_path):
     assert r.returncode == 1 and "problem" in r.stderr
 
 
+def test_validate_re_measures_every_clip_and_names_the_one_whose_physics_changed(
+    one_worker, tmp_path
+):
+    """The label is re-derived from the stored trajectory, not read back from what the generator
+    wrote beside it: a trajectory edited so that the active unit never touches the passive object
+    measures a non-contact code, and validate names that clip; one padded with rest does not."""
+    import shutil
+
+    import numpy as np
+
+    from mcenv.labeller import measure_code
+    from mcenv.trajectory import Trajectory
+
+    broken = tmp_path / "edited"
+    shutil.copytree(one_worker, broken)
+    with (broken / "manifest.csv").open(newline="") as f:
+        rows = list(csv.DictReader(f))
+    contact_rows = [r for r in rows if r["motion_code"][0] == "1"]
+    assert len(contact_rows) >= 2
+    clips = [r["video_id"][: -len(r["camera"]) - 1] for r in contact_rows[:2]]
+    edited, padded = (broken / "trajectories" / f"{clip}.npz" for clip in clips)
+    traj = Trajectory.load(edited)
+    traj.contact = np.zeros_like(traj.contact)
+    traj.penetration = np.zeros_like(traj.penetration)
+    traj.save(edited)
+    assert str(measure_code(traj)[0])[:3] == "000"
+    rest = Trajectory.load(padded)
+    keep = np.concatenate([np.arange(len(rest)), np.full(40, len(rest) - 1)])
+    for name in ("active_pos", "active_quat", "passive_pos", "passive_quat", "contact",
+                 "penetration", "deformation", "pieces", "force", "joint_pos", "joint_vel",
+                 "touched"):  # fmt: skip
+        setattr(rest, name, getattr(rest, name)[keep])
+    rest.save(padded)
+    problems = validate(broken)
+    assert len(problems) == 1 and edited.stem in problems[0], problems
+    assert f"the manifest says {contact_rows[0]['motion_code']}" in problems[0]
+
+
 def test_other_arguments_into_the_same_folder_are_refused(one_worker):
     with pytest.raises(ValueError, match="other arguments"):
         generate(_cfg(one_worker, clips=7, flow=True), show_progress=False)
