@@ -557,3 +557,49 @@ def test_invalid_trajectory_is_a_value_error():
 
 def test_single_sample_gives_a_code():
     assert code_of(make(n=1)) == "000-0-00-00-0"
+
+
+# --- physically natural motions and the codes the definitions give -------------------------------
+
+
+def test_a_straight_drawer_pull_is_one_axis_and_the_drawer_moves_on_its_slide():
+    """The hand holds the handle and pulls 15 cm straight out; the drawer runs on its slide, so
+    the hand's path during contact is one axis and the drawer moves on a joint of its own."""
+    n = 100
+    pull = 0.15 * np.clip((np.arange(n) - 20) / 60, 0, 1)
+    hand = np.outer(-pull, X) + np.outer(0.002 * np.sin(np.arange(n)), Y)  # 2 mm wobble
+    drawer = hand + [0.05, 0.0, -0.02]
+    traj = Trajectory(
+        dt=0.04, active_pos=hand, active_quat=np.tile(IDENTITY, (n, 1)),
+        passive_pos=drawer, passive_quat=np.tile(IDENTITY, (n, 1)),
+        contact=(np.arange(n) >= 10) & (np.arange(n) < 90), penetration=np.zeros(n),
+        deformation=np.zeros(n), pieces=np.ones(n, np.int32),
+        joint_pos=-pull, joint_vel=np.gradient(-pull, 0.04), joint_kind="slide",
+    )  # fmt: skip
+    code, ev = measure_code(traj)
+    assert str(code) == "101-0-01-00-1", format_evidence(ev)
+    assert ev["prismatic"]["extents_m"][1] < 0.005 and ev["passive"]["by"] == "joint slide"
+
+
+def test_a_180_degree_flip_with_a_turner_is_101_0_01_01_0():
+    """The paper's example: the turner slides under the patty (contact), lifts it 6 cm and turns
+    it over about one horizontal axis; the patty rides the blade until it falls off at the end."""
+    n = 120
+    t = np.clip((np.arange(n) - 10) / 90, 0, 1)
+    hand = np.outer(0.06 * np.sin(np.pi * t), Z)
+    quat = about(Y, np.pi * t)
+    patty = hand + np.array([_rotate(q, [0.12, 0, 0.01]) for q in quat])
+    contact = np.arange(n) < 105
+    patty[105:] = patty[104] + np.outer(np.linspace(0, 0.05, 15), -Z)  # falls onto the pan
+    traj = make(pos=hand, quat=quat, ppos=patty, pquat=quat, contact=contact, n=n)
+    assert code_of(traj) == "101-0-01-01-0"
+
+
+@pytest.mark.parametrize(("turns", "cyclical"), [(1, "0"), (2, "1"), (4, "1")])
+def test_a_stir_in_the_bowl_is_cyclical_from_two_turns(turns, cyclical):
+    """The spoon goes round the bowl's contents ``turns`` times, 2 cm deep (soft, continuous)."""
+    n = 50 * turns
+    a = np.linspace(0, 2 * np.pi * turns, n)
+    spoon = 0.04 * np.stack([np.cos(a), np.sin(a), np.zeros(n)], axis=1)
+    traj = make(pos=spoon, contact=np.ones(n, bool), penetration=np.full(n, 0.02), n=n)
+    assert code_of(traj) == f"111-{cyclical}-11-00-0"
