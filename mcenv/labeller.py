@@ -4,18 +4,21 @@ The definitions (docs/labeller.md has them at length, with the paper's flip exam
 
 - **Manipulation phase.** From the first to the last moment the active unit acts on the passive
   object: its first and last contact (a run of MIN_CONTACT_STEPS samples; a lone glancing sample
-  does not open or close it). For a non-contact motion (a pour) it is the time the active unit
+  does not open or close it; the last contact sample's pose, taken after the time its contact
+  covers, is left out). For a non-contact motion (a pour) it is the time the active unit
   moves with respect to the passive object: from the last sample still within REST_DISTANCE of
   its starting pose (in the world or relative to the passive object) to the first sample within
   REST_DISTANCE of its final pose. Approach, retreat and rest before or after do not belong to it.
+  (docs/labeller.md defines each component at length.)
 - **Interaction.** Contact: the active unit touches the passive object (the contact list, or an
   overlap with an object whose declared material admits it) on at least MIN_CONTACT_STEPS
-  samples. Soft: during the manipulation the passive (or active) object changes shape by more
-  than SOFT_DEFORMATION, admits the active unit deeper than SOFT_PENETRATION, or comes apart
-  into more pieces. Continuous: contact, once made, holds for most of the manipulation: the
-  longest unbroken contact covers more than CONTINUOUS_MIN_FRACTION of the time from the first
-  contact to the end of the manipulation (its last motion or contact; rest after it does not
-  count), so a press or a tap followed by the retreat is brief and a dab-lift-dab is broken.
+  samples. Soft: while in contact the passive (or active) object changes shape by more than
+  SOFT_DEFORMATION or admits the active unit deeper than SOFT_PENETRATION (each held on
+  SOFT_HOLD_FRACTION of the contact samples), or it comes apart into more pieces. Continuous:
+  contact, once made, holds for most of the manipulation: the longest unbroken contact covers
+  more than CONTINUOUS_MIN_FRACTION of the time from the first contact to the end of the
+  manipulation (its last motion or contact; rest after it does not count), so a press or a tap
+  followed by the retreat is brief and a dab-lift-dab is broken.
 - **Recurrence.** The active unit's path during the phase repeats: along some principal axis of
   its translation or rotation path, swings that return to the same place add up to at least
   CYCLICAL_MIN_CYCLES cycles.
