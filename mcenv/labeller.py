@@ -186,9 +186,10 @@ resolution of its path) and several times the 1-2 mm a rigid part yields under a
 compliance); the smallest mechanism here, a push button, travels 12 mm (assets/stove.xml)."""
 
 PASSIVE_MIN_FRACTION = 0.2
-"""Own motion must be at least a fifth of the world motion: a carried or shaken object lags its
-grasp by millimetres while travelling decimetres (a few percent); an object moving on its own
-joint or slipping free moves mostly on its own."""
+"""A free object's own motion must be at least a fifth of its motion in the world: a carried or
+shaken object lags its grasp by millimetres while travelling decimetres (a few percent); an object
+slipping free or pushed round moves mostly on its own. (A jointed part moves only along its joint,
+so all its motion is its own.)"""
 
 
 class InvalidTrajectory(ValueError):
@@ -744,7 +745,8 @@ def _joint_path(traj: Trajectory) -> float:
 def measure_passive(traj: Trajectory) -> tuple[int, dict[str, Any]]:
     """1 when, during the manipulation phase, the passive object moves on a trajectory of its own.
 
-    An articulated part's own motion is its path along its joint. A free object's: per step the
+    An articulated part's own motion is its path along its joint (all of its motion, so the
+    fraction test does not apply to it). A free object's: per step the
     passive pose moves by ``world`` (in the world) and by ``relative`` (in the active unit's
     frame, turned back into world axes); its own step is the smaller of the two (zero when it
     stays still, zero when it is carried rigidly), less what its change of shape explains. The
@@ -775,9 +777,12 @@ def measure_passive(traj: Trajectory) -> tuple[int, dict[str, Any]]:
         own_path = np.concatenate([start, np.cumsum(own * keep[:, None], axis=0)])
         free_sum = _path_length(own_path, PASSIVE_STEP)
     joint_sum = _joint_path(traj)
-    own_sum = joint_sum if traj.joint_kind else free_sum
-    world_sum = max(world_sum, own_sum)
-    fraction = own_sum / world_sum if world_sum > 0 else 0.0
+    if traj.joint_kind:
+        # A jointed part moves only along its joint: all of its motion is its own.
+        own_sum, fraction = joint_sum, 1.0 if joint_sum > 0 else 0.0
+    else:
+        own_sum = free_sum
+        fraction = own_sum / world_sum if world_sum > 0 else 0.0
     moves = own_sum >= PASSIVE_MIN_OWN and fraction >= PASSIVE_MIN_FRACTION
     evidence = {
         "own_motion_m": own_sum,
