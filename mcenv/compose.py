@@ -167,25 +167,27 @@ _DOOR = Space(((1, 0, 0), (0, 1, 0)), (0.0, 0.0), ((0, 0, 1), (0, 1, 0)), (0.25,
 (the grasp is a ball joint)."""
 
 
-def _handle(v: View) -> np.ndarray:
-    from mcenv.scripts import ABOVE_HANDLE
-
-    return v.first("tip_pos") - (0.0, 0.0, ABOVE_HANDLE)
-
-
 def _door_before(rng: np.random.Generator) -> list[Segment]:
-    return [Reach(_n(rng, 14, 20), None, _handle, speed=0.15), grip(True, _n(rng, 3, 5))]
+    """The open_door task starts with the open hand round the handle: close it."""
+    return [grip(True, _n(rng, 3, 5))]
+
+
+DOOR_REPEATED_SWING = (1.3, 1.5)
+"""Radians of each of the repeated swings: less than a one-way swing, so four swings stay
+smooth (the hand's orientation wobbles on fast wide swings), and still an arc whose sagitta is
+over 16% of its chord (tan(angle / 4) / 2)."""
 
 
 def _door_context(recurrence: int) -> Callable[[np.random.Generator], list[Segment]]:
     """Swing the door open once, or open and shut and open again (a repeated arc)."""
-    from mcenv.scripts import door_hinge
+    from mcenv.scripts import DOOR_SWING, door_hinge
 
     def after(rng: np.random.Generator) -> list[Segment]:
-        angle = rng.uniform(0.8, 1.0)
+        angle = rng.uniform(*DOOR_SWING)
         if recurrence == 0:
             return [Orbit(_n(rng, 40, 55), None, door_hinge, angle), hold(3), grip(False, 3)]
-        swings = [Orbit(_n(rng, 24, 30), None, door_hinge, a) for a in (angle, -angle) * 2]
+        angle = rng.uniform(*DOOR_REPEATED_SWING)
+        swings = [Orbit(_n(rng, 42, 48), None, door_hinge, a) for a in (angle, -angle) * 2]
         return [*swings, hold(3), grip(False, 3)]
 
     return after
@@ -203,9 +205,14 @@ _TAP = Space(((0, 0, 1), (1, 0, 0)), (TAP_STROKE, TAP_STROKE), ((0, 0, 1), (0, 1
 turns about z and y (neither dips the fingers)."""
 
 
+TAP_CLEAR = 0.06
+"""How far (m) the open hand first rises from the rotate task's start (round the cup's top)
+before it closes: the grasp point then lies 8 cm from the cup's centre, out of grasp reach."""
+
+
 def _tap_before(rng: np.random.Generator) -> list[Segment]:
-    """Close the fist well above the cup (out of grasp reach) and bring it to where the taps'
-    low point is TAP_PRESS into the cup's top."""
+    """Rise out of grasp reach, close the fist and bring it to where the taps' low point is
+    TAP_PRESS into the cup's top."""
     from mcenv.scripts import CUP_HALF_HEIGHT, FINGER_BELOW_GRASP
 
     rise = CUP_HALF_HEIGHT + FINGER_BELOW_GRASP + TAP_STROKE / 2 - TAP_PRESS
@@ -213,7 +220,11 @@ def _tap_before(rng: np.random.Generator) -> list[Segment]:
     def over(v: View) -> np.ndarray:
         return v["passive_pos"] + (0.0, 0.0, rise)
 
-    return [grip(True, _n(rng, 3, 5)), Reach(_n(rng, 10, 14), None, over, speed=0.08)]
+    return [
+        move((0.0, 0.0, TAP_CLEAR), _n(rng, 8, 12)),
+        grip(True, _n(rng, 3, 5)),
+        Reach(_n(rng, 10, 14), None, over, speed=0.08),
+    ]
 
 
 _CONTEXTS: tuple[Context, ...] = (

@@ -72,40 +72,30 @@ def _sprinkle(rng: np.random.Generator) -> list[Segment]:
 CUP_HALF_HEIGHT = 0.045
 """Half the cup's height (m), from assets/cup.xml."""
 
-PAD_INNER = 0.044
-"""Distance (m) from the hand's grasp point to the inner face of an open finger pad."""
 
-
-def _roll_to_dip(height: float, dip: float) -> float:
-    """Roll angle (rad) about x at which the inner bottom edge of an open finger pad, with the
-    grasp point ``height`` above the cup's top, comes ``dip`` below that top (within its rim)."""
-    angles = np.linspace(0.0, 1.2, 1201)
-    low = PAD_INNER * np.sin(angles) + FINGER_BELOW_GRASP * np.cos(angles)
-    return float(angles[np.argmax(low >= height + dip)])
-
-
-def _rotate(top: float) -> Plan:
-    """Hold the open hand over the passive object (its top ``top`` m above its centre) and roll
-    it about x until one fingertip taps that top, then roll back and wait: a rotation with one
-    brief touch that leaves the object still. The hand hovers 2.9-3.3 cm over the top: from
-    3.37 cm or more, the larger roll swept the cup 6-7 mm aside (measured passive); below
-    2.9 cm, the smaller roll's fingertip lands beyond the cup's rim and misses it."""
+def _rotate(press: float | None) -> Plan:
+    """Turn the passive object in place about the vertical with the hand on it: the open hand
+    starts round the cup's top (or just over the plate, which it first comes down onto, the
+    grasp point ``press`` m into its top face), closes on it, turns the wrist by ROTATE_ANGLE
+    and lets go. The object turns with the hand, in contact throughout, and stays in place."""
 
     def plan(rng: np.random.Generator) -> list[Segment]:
-        height = rng.uniform(0.029, 0.033)
-        angle = _roll_to_dip(height, rng.uniform(0.0018, 0.0026)) * _sign(rng)
-
-        def over(v: View) -> np.ndarray:
-            return v["passive_pos"] + (0.0, 0.0, top + height)
-
+        angle = rng.uniform(*ROTATE_ANGLE) * _sign(rng)
+        level = None if press is None else _plate_top(press)
         return [
-            Reach(_steps(rng, 8, 12), None, over, speed=0.05),
-            rotate((angle, 0, 0), _steps(rng, 14, 20)),
-            rotate((-angle, 0, 0), _steps(rng, 14, 20)),
-            hold(_steps(rng, 30, 45)),
+            hold(_steps(rng, 2, 4)),
+            move((0, 0, 0), _steps(rng, 8, 12), height=level, keep_height=level is None),
+            grip(True, _steps(rng, 3, 5)),
+            move((0, 0, 0), _steps(rng, 28, 40), (0.0, 0.0, angle), level, level is None),
+            grip(False, _steps(rng, 3, 5)),
         ]
 
     return plan
+
+
+ROTATE_ANGLE = (0.9, 1.4)
+"""Radians the hand turns the object: a quarter turn, more or less, as a person turns a cup
+to bring its handle round."""
 
 
 def _press(rng: np.random.Generator) -> list[Segment]:
@@ -174,6 +164,9 @@ def _plate_top(press: float) -> Callable[[View], float]:
 PLATE_HALF_THICKNESS = 0.004
 """Half the plate's thickness (m), from assets/plate.xml."""
 
+ROTATE_PRESS = 0.0
+"""How far (m) the finger pads press into the plate's top to turn it: a firm touch."""
+
 
 def _stroke(start: tuple[float, float], reach: float) -> Plan:
     """Wipe or spread: one straight stroke of the held tool across the plate, pressed lightly,
@@ -223,14 +216,24 @@ def _shake_slide(rng: np.random.Generator) -> list[Segment]:
 
 
 def _flip(rng: np.random.Generator) -> list[Segment]:
-    """Lift the turner with the patty on its blade while turning it over about the blade's
-    length, and hold it there: the patty rides on the blade."""
-    turn = (rng.uniform(0.3, 0.45) * _sign(rng), 0.0, 0.0)
+    """Turn the patty over: lift the turner with the patty on its blade and turn the turner
+    over (half a turn about its length). The patty rides the tilting blade (it is sticky, see
+    assets/patty.xml) to about 70 degrees, slides off past its edge and lands upside down on
+    the counter beside it. Lifted FLIP_LIFT, the blade's edges clear the counter as it turns."""
+    turn = (np.pi * _sign(rng), 0.0, 0.0)
     return [
-        hold(_steps(rng, 4, 8)),
-        move((0, 0, rng.uniform(0.04, 0.07)), _steps(rng, 25, 35), turn),
-        hold(_steps(rng, 8, 15)),
+        hold(_steps(rng, 2, 4)),
+        move((0, 0, rng.uniform(*FLIP_LIFT)), _steps(rng, 12, 16)),
+        rotate(turn, _steps(rng, 28, 32)),
+        hold(_steps(rng, 6, 10)),
     ]
+
+
+FLIP_LIFT = (0.055, 0.07)
+"""Metres the turner is lifted before it turns over: its blade's edges sweep 4.2 cm round the
+hand, which starts 4.1 cm over the counter; lifted 1-2 cm, the patty came down on its rim
+against the blade and was held up by it (measured), lifted 6 cm it falls clear and lands on
+its top (8 seeds of 8 each way)."""
 
 
 def _quat_rotate(quat: np.ndarray, vec: np.ndarray) -> np.ndarray:
@@ -497,28 +500,22 @@ def door_hinge(view: View) -> np.ndarray:
     return view["passive_pos"] - _quat_rotate(view["passive_quat"], DOOR_CENTRE_FROM_HINGE)
 
 
-ABOVE_HANDLE = get_task("open_door").start.tip[2]
-"""Height (m) above the door's handle the door tasks start at."""
+DOOR_SWING = (1.6, 1.8)
+"""Radians the door is swung open or shut (the hinge stops at 1.9): a person opens a cupboard
+door most of the way. The handle's path is an arc 34 cm from the hinge; over 1.6 rad its
+sagitta is 22% of its chord (tan(angle / 4) / 2), an arc in the plane, not a straight line."""
 
 
 def _door(sign: float) -> Plan:
-    """Come down to the door's handle (for as many steps as its speed needs: 14-20 steps left
-    the slowest draws 5 cm short, out of the grasp's reach), grasp it and swing it open (sign
-    +1) or shut (-1) round its hinge, the hand keeping its orientation (the grasp is a ball
-    joint), then let go."""
+    """Close the open hand on the door's handle (it starts round it), swing the door open
+    (sign +1) or shut (-1) round its hinge, the hand keeping its orientation (the grasp is a
+    ball joint, so the door turns relative to the hand), then let go."""
 
     def plan(rng: np.random.Generator) -> list[Segment]:
-        angle = sign * rng.uniform(0.8, 1.0)
-
-        def handle(v: View) -> np.ndarray:
-            return v.first("tip_pos") - (0.0, 0.0, ABOVE_HANDLE)
-
-        speed = rng.uniform(0.12, 0.18)
-        reach = int(np.ceil(ABOVE_HANDLE / (speed * DEFAULT_DT))) + _steps(rng, 3, 6)
+        angle = sign * rng.uniform(*DOOR_SWING)
         return [
-            Reach(reach, None, handle, speed=speed),
             grip(True, _steps(rng, 3, 6)),
-            Orbit(_steps(rng, 40, 60), None, door_hinge, angle),
+            Orbit(_steps(rng, 65, 85), None, door_hinge, angle),
             hold(_steps(rng, 3, 6)),
             grip(False, _steps(rng, 3, 6)),
         ]
@@ -527,28 +524,26 @@ def _door(sign: float) -> Plan:
 
 
 def _open_drawer(rng: np.random.Generator) -> list[Segment]:
-    """Hook the open hand's far finger behind the drawer's bar handle and pull the drawer out
-    (-x) while the finger slides along the bar and back (y): the drawer runs on its slide, not
-    with the hand."""
-    pull = rng.uniform(0.1, 0.13) / 2
-    slide = rng.uniform(0.045, 0.055)
+    """Hook the open hand's far finger behind the drawer's bar handle and pull the drawer
+    straight out (-x) along its slide: the hand's path while it touches the handle is one axis,
+    and the drawer comes out with the hand (it does not move relative to it)."""
+    pull = rng.uniform(0.1, 0.13)
     return [
         hold(_steps(rng, 2, 5)),
-        move((-pull, slide, 0.0), _steps(rng, 22, 28), keep_height=True),
-        move((-pull, -slide, 0.0), _steps(rng, 22, 28), keep_height=True),
+        move((-pull, 0.0, 0.0), _steps(rng, 40, 55), keep_height=True),
         hold(_steps(rng, 3, 6)),
     ]
 
 
 def _close_drawer(rng: np.random.Generator) -> list[Segment]:
-    """Bring the fist down in front of the open drawer's handle (to 1 cm above it, the fist's
-    bottom clear of the sink's wall beside it), close the gap slowly, then push the drawer in
-    (+x) while the fist slides along the bar (+y)."""
+    """The fist starts in front of the open drawer's handle, at its height: close the gap
+    slowly (a fast first touch knocks the drawer ahead of the fist), then push the drawer
+    straight in (+x) along its slide."""
     push = rng.uniform(0.09, 0.13)
     return [
-        move((0, 0, -0.04), _steps(rng, 10, 14)),
-        move((DRAWER_GAP + START_JITTER, 0, 0), _steps(rng, 8, 10)),
-        move((push, rng.uniform(0.05, 0.06), 0.0), _steps(rng, 35, 50), keep_height=True),
+        hold(_steps(rng, 2, 5)),
+        move((DRAWER_GAP + START_JITTER, 0, 0), _steps(rng, 8, 10), keep_height=True),
+        move((push, 0.0, 0.0), _steps(rng, 35, 50), keep_height=True),
         hold(_steps(rng, 3, 6)),
     ]
 
@@ -566,7 +561,7 @@ pitch (3 cm along the tool, from assets/whisk.xml): the tip leads by this to cen
 PLANS: dict[str, Plan] = {
     "pour": _pour,
     "sprinkle": _sprinkle,
-    "rotate": _rotate(CUP_HALF_HEIGHT),
+    "rotate": _rotate(None),
     "press": _press,
     "turn_knob": _turn_knob,
     "push": _push((1.0, 0.0, 0.0), 0.004, 16.0),
@@ -613,7 +608,7 @@ OBJECT_PLANS: dict[tuple[str, str, str], Plan] = {
     ("beat", "spoon", "bowl"): _STIR_SPOON,
     ("insert", "knife", "patty"): PLANS["pierce"],
     ("pierce", "knife", "loaf"): PLANS["insert"],
-    ("rotate", "hand", "plate"): _rotate(PLATE_HALF_THICKNESS),
+    ("rotate", "hand", "plate"): _rotate(ROTATE_PRESS - FINGER_BELOW_GRASP),
     ("push", "hand", "patty"): _push((0.0, 1.0, 0.0), 0.004, 20.0),
     ("pick_place", "hand", "shaker"): _pick(_carry_shaker_counter, above=SHAKER_GRASP_ABOVE),
     ("put_in", "hand", "shaker"): _pick(

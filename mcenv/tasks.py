@@ -13,7 +13,6 @@ default. The env draws one per episode from its seed (``mcenv.env``).
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field, replace
 
 from mcenv.taxonomy import MotionCode
@@ -61,7 +60,11 @@ class Start:
 
 @dataclass(frozen=True)
 class Task:
-    """One manipulation: verb, active tool, passive object, nouns, declared code, start."""
+    """One manipulation: verb, active tool, passive object, nouns, declared code, start.
+
+    ``code`` is what the scripted motion does by the labeller's definitions (physics decides
+    it); ``table_code`` is the paper's Table II row for the verb, and ``why`` says, where the
+    two differ, what in the motion makes them differ."""
 
     name: str
     verb: str
@@ -71,6 +74,12 @@ class Task:
     code: MotionCode
     start: Start = field(default_factory=Start)
     variant: int = 0
+    table_code: MotionCode | None = None
+    why: str = ""
+
+    def __post_init__(self) -> None:
+        if self.table_code is None:
+            object.__setattr__(self, "table_code", self.code)
 
     @property
     def active(self) -> str:
@@ -90,9 +99,15 @@ def _t(
     passive: str,
     nouns: tuple[str, ...],
     code: str,
+    table: str | None = None,
+    why: str = "",
     **start: object,
 ) -> Task:
-    return Task(name, verb, tool, passive, nouns, MotionCode.parse(code), Start(**start))  # type: ignore[arg-type]
+    declared = MotionCode.parse(code)
+    paper = MotionCode.parse(table) if table is not None else declared
+    return Task(
+        name, verb, tool, passive, nouns, declared, Start(**start), 0, paper, why  # type: ignore[arg-type]
+    )
 
 
 @dataclass(frozen=True)
@@ -130,21 +145,24 @@ _DRY_HANDS = "111-0-01-01-1"
 _FOLD = "111-0-11-00-0"
 _MIX = "111-1-11-00-0"
 
-_OPEN_DOOR = 1.2
-"""Door angle (rad) when a task starts with it open."""
+_OPEN_DOOR = 1.8
+"""Door angle (rad) when a task starts with it open: wide open (the hinge stops at 1.9), so
+closing it swings the handle through most of a quarter circle or more."""
 
 _FINGERS_FORWARD = -90.0
 """Pitch (degrees) that points the fingers along +x (into the door's handle) with the palm
 behind them: a palm above the grasp point would lie in the door's leaf."""
 
-_ABOVE_HANDLE = 0.12
-"""Height (m) above the door's handle where the hand starts: it comes down to the handle, so its
-path spans a vertical axis as well as the door's arc (whose sagitta is small beside its chord)."""
 
 _BEFORE_HANDLE = -0.005
-"""x offset (m, door frame) of the grasp point from the door's handle at the start: the hand
-comes down onto the handle cleanly for offsets from -0.016 to 0.004 (measured without start
-jitter; beyond, a finger lands on the handle's top), so the 4 mm jitter stays inside."""
+"""x offset (m, door frame) of the grasp point from the door's handle at the start: the open
+hand starts round the handle, its fingers either side of it, and closes on it where it is."""
+
+_WHY_DRAWER = (
+    "the drawer is pulled (pushed) straight along its slide: the hand's path is one axis, and "
+    "the drawer moves with the hand, not relative to it (a door turns on its hinge under the "
+    "hand); the table gives the door's row"
+)
 
 _OPEN_DRAWER = -0.15
 """Drawer slide (m) when a task starts with it open."""
@@ -162,7 +180,18 @@ _REGISTRY: tuple[Task, ...] = (
         euler=(0.0, 180.0, 0.0),
         held="shaker",
     ),
-    _t("rotate", "rotate", None, "cup", ("cup",), _ROTATE, tip=(0.0, 0.0, 0.08)),
+    _t(
+        "rotate",
+        "rotate",
+        None,
+        "cup",
+        ("cup",),
+        "101-0-00-01-0",
+        _ROTATE,
+        "the hand holds the object while it turns it, so contact is continuous; the table's "
+        "row is a brief touch",
+        tip=(0.0, 0.0, 0.02),
+    ),
     _t(
         "press",
         "press",
@@ -227,7 +256,7 @@ _REGISTRY: tuple[Task, ...] = (
         "door",
         ("door", "cupboard"),
         _DOOR,
-        tip=(_BEFORE_HANDLE, 0.0, _ABOVE_HANDLE),
+        tip=(_BEFORE_HANDLE, 0.0, 0.0),
         euler=(0.0, _FINGERS_FORWARD, 0.0),
     ),
     _t(
@@ -237,9 +266,9 @@ _REGISTRY: tuple[Task, ...] = (
         "door",
         ("door", "cupboard"),
         _DOOR,
-        tip=(_BEFORE_HANDLE, 0.0, _ABOVE_HANDLE),
+        tip=(_BEFORE_HANDLE, 0.0, 0.0),
         frame="passive",
-        euler=(math.degrees(_OPEN_DOOR), _FINGERS_FORWARD, 0.0),
+        euler=(0.0, _FINGERS_FORWARD, 0.0),
         joints=(("door_hinge", _OPEN_DOOR),),
     ),
     _t(
@@ -248,7 +277,9 @@ _REGISTRY: tuple[Task, ...] = (
         None,
         "drawer",
         ("drawer",),
+        _PUSH,
         _DOOR,
+        _WHY_DRAWER,
         tip=(-0.031, -0.03, 0.0),
         euler=(90.0, 0.0, 0.0),
     ),
@@ -258,8 +289,10 @@ _REGISTRY: tuple[Task, ...] = (
         None,
         "drawer",
         ("drawer",),
+        _PUSH,
         _DOOR,
-        tip=(-0.03, -0.03, 0.05),
+        _WHY_DRAWER,
+        tip=(-0.03, -0.03, 0.01),
         closed=True,
         joints=(("drawer_slide", _OPEN_DRAWER),),
     ),
@@ -449,7 +482,7 @@ _ALTERNATIVES: dict[str, tuple[_Alt, ...]] = {
         _alt("shaker", "plate", ("shaker", "plate"), **_SHAKER_OVER),
         _alt("shaker", "patty", ("shaker", "patty"), **_SHAKER_OVER),
     ),
-    "rotate": (_alt(None, "plate", ("plate",), tip=(0.0, 0.0, 0.04)),),
+    "rotate": (_alt(None, "plate", ("plate",), tip=(0.0, 0.0, 0.02)),),
     "press": (_alt(None, "button_2", ("button", "stove"), tip=(-0.04, 0.0, 0.017), closed=True),),
     "turn_knob": (_alt(None, "knob_2", ("knob", "stove"), tip=(-0.01, 0.035, 0.02)),),
     "push": (
@@ -530,12 +563,15 @@ def tasks_for_code(code: MotionCode | str) -> tuple[Task, ...]:
 
 
 def _check_registry() -> None:
-    """Each declared code must be a row of Table II listing the task's verb; a variant holds
-    its own tool (or its passive object, when the hand moves that)."""
+    """Each task's table code must be a row of Table II listing its verb, and a declared code
+    that differs from it must say why; a variant holds its own tool (or its passive object,
+    when the hand moves that)."""
     for task in _REGISTRY:
-        rows = [r for r in VERB_TABLE if r.code == task.code]
+        rows = [r for r in VERB_TABLE if r.code == task.table_code]
         if not any(task.verb in r.verbs for r in rows):
-            raise RuntimeError(f"task {task.name}: verb {task.verb!r} not in row {task.code}")
+            raise RuntimeError(f"task {task.name}: verb {task.verb!r} not in row {task.table_code}")
+        if (task.code != task.table_code) != bool(task.why):
+            raise RuntimeError(f"task {task.name}: a why exactly when code differs from table")
     for name in _ALTERNATIVES:
         for task in task_variants(name):
             if task.start.held not in (task.tool, task.passive):
