@@ -167,27 +167,34 @@ _DOOR = Space(((1, 0, 0), (0, 1, 0)), (0.0, 0.0), ((0, 0, 1), (0, 1, 0)), (0.25,
 (the grasp is a ball joint)."""
 
 
+DOOR_ABOVE_HANDLE = 0.12
+"""Height (m) the composed door motions first rise above the handle and come down from (the
+open_door task now starts with the hand at the handle): the 12 cm approach the door context
+was measured with, whose vertical axis its one-way codes rely on (its 0.8-1.0 rad arcs alone
+are one axis)."""
+
+
+def _handle(v: View) -> np.ndarray:
+    return v.first("tip_pos")
+
+
 def _door_before(rng: np.random.Generator) -> list[Segment]:
-    """The open_door task starts with the open hand round the handle: close it."""
-    return [grip(True, _n(rng, 3, 5))]
-
-
-DOOR_REPEATED_SWING = (1.3, 1.5)
-"""Radians of each of the repeated swings: less than a one-way swing, so four swings stay
-smooth (the hand's orientation wobbles on fast wide swings), and still an arc whose sagitta is
-over 16% of its chord (tan(angle / 4) / 2)."""
+    return [
+        move((0.0, 0.0, DOOR_ABOVE_HANDLE), _n(rng, 14, 18)),
+        Reach(_n(rng, 14, 20), None, _handle, speed=0.15),
+        grip(True, _n(rng, 3, 5)),
+    ]
 
 
 def _door_context(recurrence: int) -> Callable[[np.random.Generator], list[Segment]]:
     """Swing the door open once, or open and shut and open again (a repeated arc)."""
-    from mcenv.scripts import DOOR_SWING, door_hinge
+    from mcenv.scripts import door_hinge
 
     def after(rng: np.random.Generator) -> list[Segment]:
-        angle = rng.uniform(*DOOR_SWING)
+        angle = rng.uniform(0.8, 1.0)
         if recurrence == 0:
             return [Orbit(_n(rng, 40, 55), None, door_hinge, angle), hold(3), grip(False, 3)]
-        angle = rng.uniform(*DOOR_REPEATED_SWING)
-        swings = [Orbit(_n(rng, 42, 48), None, door_hinge, a) for a in (angle, -angle) * 2]
+        swings = [Orbit(_n(rng, 24, 30), None, door_hinge, a) for a in (angle, -angle) * 2]
         return [*swings, hold(3), grip(False, 3)]
 
     return after

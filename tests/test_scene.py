@@ -96,8 +96,11 @@ def test_variation_stays_within_its_jitter(model: mujoco.MjModel) -> None:
 
 
 def test_every_table_code_has_a_task_and_objects_recur() -> None:
-    codes = {get_task(t).code for t in TASKS}
+    codes = {get_task(t).table_code for t in TASKS}
     assert codes == {row.code for row in VERB_TABLE}
+    for t in TASKS:
+        task = get_task(t)
+        assert (task.code != task.table_code) == bool(task.why), t
     for noun in ("cup", "spoon", "knife", "bowl", "dough"):
         tasks = [t for t in TASKS if noun in get_task(t).nouns]
         assert len({get_task(t).code for t in tasks}) >= 2, noun
