@@ -16,6 +16,7 @@ from mcenv import scene
 from mcenv.motions import (
     DEFAULT_DT,
     Orbit,
+    Oscillate,
     Plan,
     Reach,
     Segment,
@@ -400,26 +401,46 @@ def _stir(radius: tuple[float, float], lead: float) -> Plan:
     return plan
 
 
-def _dry(rng: np.random.Generator) -> list[Segment]:
-    """Dab the held towel down onto the cup's top and lift it, then wipe it across and turn it
-    about the vertical in the air: soft, brief touches, the cup left standing."""
-    press = rng.uniform(0.024, 0.028)
-    angle = rng.uniform(0.0, 2.0 * np.pi)
-    across = np.array([np.cos(angle), np.sin(angle), 0.0]) * rng.uniform(0.035, 0.05)
-    return [
-        hold(_steps(rng, 2, 4)),
-        move((0, 0, -press), _steps(rng, 8, 12)),
-        move((0, 0, press), _steps(rng, 8, 12)),
-        move(across, _steps(rng, 18, 26), (0.0, 0.0, rng.uniform(0.3, 0.5) * _sign(rng))),
-        hold(_steps(rng, 14, 20)),
-    ]
+def _dry(top: float, depth: tuple[float, float] = (0.007, 0.009)) -> Plan:
+    """Rub the object dry: press the held towel onto its top (``top`` m over its centre), its
+    underside ``depth`` m below that top (into its 2.4 cm of cloth, assets/towel.xml, not to its
+    rigid core), and rub it back and forth across the top along the towel's length, several
+    strokes at that depth. The cloth gives round the top; the object stays standing."""
+
+    def plan(rng: np.random.Generator) -> list[Segment]:
+        press = rng.uniform(*depth)
+        cycles = int(rng.integers(3, 5))
+        stroke = np.array([rng.uniform(0.05, 0.065), 0.0, 0.0])
+
+        def level(v: View) -> float:
+            return float(v["passive_pos"][2]) + top - press
+
+        return [
+            hold(_steps(rng, 2, 4)),
+            move((0, 0, 0), _steps(rng, 8, 12), height=level),
+            move(-stroke / 2, _steps(rng, 8, 12), height=level),
+            Oscillate(cycles * _steps(rng, 14, 18), None, stroke, np.zeros(3), cycles),
+            move(stroke / 2, _steps(rng, 8, 12), height=level),
+            hold(_steps(rng, 3, 5)),
+        ]
+
+    return plan
+
+
+SHAKER_CAP_ABOVE = 0.051
+"""Height (m) of the shaker's cap over its centre, from assets/shaker.xml."""
+
+SHAKER_DRY_PRESS = (0.012, 0.014)
+"""How far (m) the towel's underside goes below the shaker's cap: the cap is small (2 cm
+radius), so the cloth gives more round it than round the cup's rim for the same depth (7-9 mm
+below the cap met it only 2.3-3.9 mm deep, measured)."""
 
 
 def _dry_hands(rng: np.random.Generator) -> list[Segment]:
     """Press the open hand into the towel and rub it along its length (within RUB_SPREAD of x,
     either way) while turning the hand about the vertical: the soft towel is dragged along and
     twisted under it, not carried."""
-    depth = rng.uniform(0.0115, 0.0135)
+    depth = rng.uniform(0.014, 0.016)
     angle = rng.uniform(-RUB_SPREAD, RUB_SPREAD) + rng.choice((0.0, np.pi))
     stroke = np.array([np.cos(angle), np.sin(angle), 0.0]) * rng.uniform(0.06, 0.08)
     turn = (0.0, 0.0, rng.uniform(0.45, 0.6) * _sign(rng))
@@ -433,7 +454,10 @@ def _dry_hands(rng: np.random.Generator) -> list[Segment]:
 RUB_SPREAD = 0.5
 """Largest angle (rad) between a dry_hands rub and the towel's length (x): rubbed across its
 width (y) the towel was dragged only 6.4-12 mm over 25 seeds, near PASSIVE_MIN_OWN (6 mm);
-within 0.5 rad of its length, 10.8 mm or more (median 22 mm)."""
+within 0.5 rad of its length, 10.8 mm or more (median 22 mm; measured at cloth friction 1).
+With the cloth's friction at 0.5 (assets/towel.xml) the hand presses 1.4-1.6 cm into it (was
+1.15-1.35): dragged 9.9-24 mm over 12 seeds, the press's 1.5 cm of depth under the 2 cm a
+translation axis needs."""
 
 
 def _wash(rng: np.random.Generator) -> list[Segment]:
@@ -586,7 +610,7 @@ PLANS: dict[str, Plan] = {
     "open_drawer": _open_drawer,
     "close_drawer": _close_drawer,
     "shake_wash": _wash,
-    "dry": _dry,
+    "dry": _dry(CUP_HALF_HEIGHT),
     "dry_hands": _dry_hands,
     "dip": _dip,
     "squeeze_in_hand": _squeeze_in_hand,
@@ -610,6 +634,7 @@ OBJECT_PLANS: dict[tuple[str, str, str], Plan] = {
     ("pierce", "knife", "loaf"): PLANS["insert"],
     ("rotate", "hand", "plate"): _rotate(ROTATE_PRESS - FINGER_BELOW_GRASP),
     ("push", "hand", "patty"): _push((0.0, 1.0, 0.0), 0.004, 20.0),
+    ("dry", "towel", "shaker"): _dry(SHAKER_CAP_ABOVE, SHAKER_DRY_PRESS),
     ("pick_place", "hand", "shaker"): _pick(_carry_shaker_counter, above=SHAKER_GRASP_ABOVE),
     ("put_in", "hand", "shaker"): _pick(
         _carry_shaker_to_sink, (0.08, 0.09), SINK_FLOOR_ABOVE_COUNTER + 0.002, SHAKER_GRASP_ABOVE

@@ -329,7 +329,20 @@ _REGISTRY: tuple[Task, ...] = (
         held="sponge",
         place="sink",
     ),
-    _t("dry", "dry", "towel", "cup", ("towel", "cup"), _DRY, tip=(0.0, 0.0, 0.06), held="towel"),
+    _t(
+        "dry",
+        "dry",
+        "towel",
+        "cup",
+        ("towel", "cup"),
+        "111-1-01-00-0",
+        _DRY,
+        "the towel is rubbed back and forth across the cup's top, pressed into its cloth: soft, "
+        "continuous contact, repeated strokes along one axis, no turn; the table's row is a dab "
+        "with the towel carried about",
+        tip=(0.0, 0.0, 0.045),
+        held="towel",
+    ),
     _t("dry_hands", "dry", None, "towel", ("towel", "hand"), _DRY_HANDS, tip=(0.0, 0.0, 0.024)),
     _t("squeeze_in_hand", "squeeze", None, "dough", ("dough",), _SQUEEZE_HAND, tip=(0.0, 0.0, 0.0)),
     _t("squeeze", "squeeze", None, "dough", ("dough",), _SQUEEZE, tip=(0.0, 0.0, 0.06)),
@@ -495,7 +508,7 @@ _ALTERNATIVES: dict[str, tuple[_Alt, ...]] = {
     "take_out": (_alt(None, "shaker", ("shaker", "sink"), tip=(0.0, 0.0, 0.07), place="sink"),),
     "shake_revolute": (_alt(None, "shaker", ("shaker",), **_HELD_SHAKER),),
     "shake_prismatic": (_alt(None, "cup", ("cup",), **_HELD_CUP),),
-    "dry": (_alt("towel", "shaker", ("towel", "shaker"), tip=(0.0, 0.0, 0.06), held="towel"),),
+    "dry": (_alt("towel", "shaker", ("towel", "shaker"), tip=(0.0, 0.0, 0.051), held="towel"),),
     "dip": (
         _alt(
             "whisk",
