@@ -373,6 +373,60 @@ def _knife_down(
     return plan
 
 
+def _peel(rng: np.random.Generator) -> list[Segment]:
+    """Peel the loaf's heel: the blade's flat lies along the loaf's end face, just inside the
+    14 mm heel, and is drawn along its own length towards the person (-x) while it goes down,
+    edge first, in one straight slanting stroke from the top to the board: the thin layer
+    comes away along the surface (and drops off the board's edge), not chopped from above."""
+    draw = rng.uniform(*PEEL_DRAW)
+
+    def target(view: View) -> np.ndarray:
+        goal = cut_target(PEEL_PLANE)(view)
+        goal[0] = view.first("tip_pos")[0] - draw
+        return goal
+
+    return [
+        hold(_steps(rng, 2, 4)),
+        Reach(_steps(rng, 60, 75), None, target, speed=rng.uniform(0.04, 0.06)),
+        hold(_steps(rng, 10, 14)),
+    ]
+
+
+PEEL_PLANE = get_task("peel").start.cut_plane or 0
+"""The peel's plane: the boundary of the loaf's 14 mm heel (scene.LOAF_SLICES)."""
+
+PEEL_DRAW = (0.04, 0.06)
+"""How far (m) the blade is drawn along its length while it goes down the loaf's 7 cm (it
+starts 2.5 cm past the loaf's middle, see the peel task's start): the stroke slants 30-40
+degrees from the vertical; the 17 cm blade spans the 9 cm loaf throughout, so the whole heel
+comes off."""
+
+
+def _scrape(rng: np.random.Generator) -> list[Segment]:
+    """Scrape the board clean: put the knife's edge down on the board's free end and drag the
+    blade across the board flat-first (along y, square to the blade) in one stroke, the hand
+    held at the height that puts the edge on the surface. The hand's height is set once, not
+    servoed on the edge: pressed on the rigid board the knife tilts in the hand, its edge
+    rises, and a servo on the edge drove the hand 4 cm down (measured)."""
+    dist = rng.uniform(0.06, 0.075)
+    press = rng.uniform(0.0005, 0.001)
+
+    def down(v: View) -> np.ndarray:
+        top = float(v["passive_pos"][2]) + BOARD_HALF_THICKNESS
+        return v["hand_pos"] + (0.0, 0.0, top - press - float(v["tip_pos"][2]))
+
+    return [
+        hold(_steps(rng, 2, 4)),
+        Reach(_steps(rng, 8, 12), None, down, field_name="hand_pos", speed=0.02),
+        move((0, dist, 0), _steps(rng, 35, 50)),
+        hold(_steps(rng, 3, 6)),
+    ]
+
+
+BOARD_HALF_THICKNESS = 0.01
+"""Half the board's thickness (m), from assets/board.xml: its top over its centre."""
+
+
 def _dip(rng: np.random.Generator) -> list[Segment]:
     """Lower the spoon into the bowl's contents, hold, and lift it most of the way."""
     depth = rng.uniform(0.035, 0.05)
@@ -602,8 +656,8 @@ PLANS: dict[str, Plan] = {
     "cut": _knife_down("cut", 0.0, (35, 55)),
     "slice": _knife_down("slice", 0.0, (35, 55)),
     "chop": _knife_down("chop", 0.0, (25, 35), (0.16, 0.25)),
-    "peel": _knife_down("peel", 0.0, (35, 55)),
-    "scrape": _knife_down("scrape", 0.0, (35, 55)),
+    "peel": _peel,
+    "scrape": _scrape,
     "flip": _flip,
     "open_door": _door(1.0),
     "close_door": _door(-1.0),
