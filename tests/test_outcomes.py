@@ -1,6 +1,7 @@
 """Physical outcomes of the scripted verbs, read from the simulator's state (not the labeller):
-the flipped patty ends upside down, a cut leaves two pieces, the drawer is pulled straight, the
-door is swung without an added approach, and a rotated cup turns in place."""
+the flipped patty ends upside down, a cut (or a peel) leaves two pieces, a scrape cuts nothing,
+the drawer is pulled straight, the door is swung without an added approach, and a rotated cup
+turns in place."""
 
 from __future__ import annotations
 
@@ -45,7 +46,7 @@ def test_flip_leaves_the_patty_upside_down(env, seed: int) -> None:
     assert env.data.xpos[patty][2] < scene.COUNTER_TOP + 0.02, "it lies on the counter"
 
 
-@pytest.mark.parametrize("task", ["cut", "chop"])
+@pytest.mark.parametrize("task", ["cut", "chop", "peel"])
 def test_a_cut_leaves_two_pieces(env, task: str) -> None:
     plane = get_task(task).start.cut_plane
     piece, rest = env.model.body(f"loaf_{plane}").id, env.model.body(f"loaf_{plane + 1}").id
@@ -75,6 +76,18 @@ def test_the_door_swings_on_its_hinge_with_no_added_approach(env, task: str) -> 
     assert abs(env.data.qpos[hinge] - start) > 1.4, "the door turned most of a quarter turn"
     height = env.trajectory().active_pos[:, 2]
     assert np.ptp(height) < 0.01, "the hand stays at the handle's height"
+
+
+def test_scrape_drags_the_edge_along_the_board_and_cuts_nothing(env) -> None:
+    welds = [env.model.equality(f"cut_{k}").id for k in range(len(scene.LOAF_SLICES) - 1)]
+    run_episode(env, "scrape", 0)
+    traj = env.trajectory()
+    touching = np.flatnonzero(traj.contact)
+    assert touching.size > 0.9 * (touching[-1] - touching[0] + 1), "the edge stays on the board"
+    along = _extents(traj.active_pos[traj.contact])
+    assert along[0] > 0.05 and along[1] < 0.005, f"hand path in contact spans {along}"
+    assert np.ptp(traj.active_pos[traj.contact][:, 2]) < 0.005, "it is dragged along the surface"
+    assert all(env.data.eq_active[w] for w in welds), "the loaf is left whole"
 
 
 def test_rotate_turns_the_cup_in_place_in_contact(env) -> None:
