@@ -1,9 +1,11 @@
 """The task registry: one manipulation per motion, each with its objects and declared code.
 
 A :class:`Task` names the verb, the active tool (``None`` for the bare hand), the passive object,
-the EPIC-style nouns, the declared code (a row of the paper's Table II) and how the episode
-starts (:class:`Start`). The same object appears in several tasks with different codes (the cup
-is poured, shaken, picked, pushed), so the nouns alone never give the code.
+the EPIC-style nouns, the declared code, the paper's Table II row for the verb and how the
+episode starts (:class:`Start`). The declared code is what the scripted motion does by the
+labeller's definitions; where that is not the table's row, the task says why. The same object
+appears in several tasks with different codes (the cup is poured, shaken, picked, pushed), so
+the nouns alone never give the code.
 
 Many tasks can be done with more than one compatible set of objects (stir with the spoon or the
 whisk, pick up the cup or the shaker): those are the task's *variants*, concrete :class:`Task`
