@@ -274,10 +274,13 @@ class Reach(Segment):
 @dataclass
 class Orbit(Segment):
     """Carry the tip round a vertical axis through ``centre(view)`` (fixed at the start) by
-    ``angle`` (rad), with the bump profile, correcting towards the arc: a door's handle path."""
+    ``angle`` (rad), with the bump profile, correcting towards the arc: a door's handle path.
+    With ``follow`` the hand also turns about the vertical by that fraction of the angle (a
+    wrist that turns part of the way with the handle it holds)."""
 
     centre: Callable[[View], np.ndarray] = field(default=lambda v: v["tip_pos"])
     angle: float = 1.0
+    follow: float = 0.0
     _pivot: np.ndarray = field(default_factory=lambda: np.zeros(3))
     _arm: np.ndarray = field(default_factory=lambda: np.zeros(3))
 
@@ -290,7 +293,7 @@ class Orbit(Segment):
         self._arm[2] = 0.0
 
     def _point(self, fraction: float) -> np.ndarray:
-        phi = self.angle * (fraction - np.sin(2 * np.pi * fraction) / (2 * np.pi))
+        phi = self._phase(fraction)
         c, s = np.cos(phi), np.sin(phi)
         x, y = self._arm[0], self._arm[1]
         return self._pivot + np.array([c * x - s * y, s * x + c * y, 0.0])
@@ -299,7 +302,12 @@ class Orbit(Segment):
         here, ahead = self._point(k / self.steps), self._point((k + 1) / self.steps)
         lin = (ahead - here) / dt + (here - view["tip_pos"]) / (REACH_TIME_STEPS * dt)
         lin[2] = 0.0
-        return lin, np.zeros(3)
+        turn = self.follow * (self._phase((k + 1) / self.steps) - self._phase(k / self.steps))
+        return lin, np.array([0.0, 0.0, turn / dt])
+
+    def _phase(self, fraction: float) -> float:
+        """The arc's angle (rad) at ``fraction`` of the segment: the bump profile's integral."""
+        return self.angle * (fraction - np.sin(2 * np.pi * fraction) / (2 * np.pi))
 
 
 MAX_ARM = 0.4

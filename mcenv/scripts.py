@@ -29,7 +29,7 @@ from mcenv.motions import (
     rotate,
 )
 from mcenv.physics import START_JITTER
-from mcenv.tasks import Task, get_task
+from mcenv.tasks import DOOR_WRIST_FOLLOW, Task, get_task
 
 
 def _sign(rng: np.random.Generator) -> float:
@@ -491,27 +491,41 @@ below the cap met it only 2.3-3.9 mm deep, measured)."""
 
 
 def _dry_hands(rng: np.random.Generator) -> list[Segment]:
-    """Press the open hand into the towel and rub it along its length (within RUB_SPREAD of x,
-    either way) while turning the hand about the vertical: the soft towel is dragged along and
-    twisted under it, not carried."""
-    depth = rng.uniform(0.014, 0.016)
+    """Press the open hand into the towel, its finger pads RUB_DEPTH into the cloth (whatever
+    the start's jitter), and rub it along its length (within RUB_SPREAD of x, either way)
+    while turning the hand about the vertical: the soft towel is dragged along and twisted
+    under it, not carried."""
+    into = rng.uniform(*RUB_DEPTH)
     angle = rng.uniform(-RUB_SPREAD, RUB_SPREAD) + rng.choice((0.0, np.pi))
     stroke = np.array([np.cos(angle), np.sin(angle), 0.0]) * rng.uniform(0.06, 0.08)
     turn = (0.0, 0.0, rng.uniform(0.45, 0.6) * _sign(rng))
+
+    def level(v: View) -> float:
+        return float(v["passive_pos"][2]) + TOWEL_HALF_THICKNESS + FINGER_BELOW_GRASP - into
+
     return [
-        move((0, 0, -depth), _steps(rng, 8, 12)),
-        move(stroke, _steps(rng, 30, 40), turn, keep_height=True),
+        move((0, 0, 0), _steps(rng, 8, 12), height=level),
+        move(stroke, _steps(rng, 30, 40), turn, height=level),
         hold(_steps(rng, 3, 6)),
     ]
+
+
+TOWEL_HALF_THICKNESS = 0.012
+"""Half the towel's cloth thickness (m), from assets/towel.xml."""
+
+RUB_DEPTH = (0.013, 0.015)
+"""How far (m) the finger pads sink into the towel's 2.4 cm of cloth to rub it, a little over
+half: 11-13 mm dragged the towel 13-32 mm on 24 seeds of 25 and 3 mm on one; 13-15 mm, 18-35
+mm on all 25 (the hand's height spans at most 1.5 cm, under the 2 cm of a translation axis)."""
 
 
 RUB_SPREAD = 0.5
 """Largest angle (rad) between a dry_hands rub and the towel's length (x): rubbed across its
 width (y) the towel was dragged only 6.4-12 mm over 25 seeds, near PASSIVE_MIN_OWN (6 mm);
 within 0.5 rad of its length, 10.8 mm or more (median 22 mm; measured at cloth friction 1).
-With the cloth's friction at 0.5 (assets/towel.xml) the hand presses 1.4-1.6 cm into it (was
-1.15-1.35): dragged 9.9-24 mm over 12 seeds, the press's 1.5 cm of depth under the 2 cm a
-translation axis needs."""
+With the cloth's friction at 0.5 (assets/towel.xml) the pads press RUB_DEPTH into it, held
+there from the towel's observed height (a fixed move down left the 4 mm start jitter in the
+depth: one seed in 25 pressed 9 mm and dragged the towel 3 mm)."""
 
 
 def _wash(rng: np.random.Generator) -> list[Segment]:
@@ -586,14 +600,15 @@ sagitta is 22% of its chord (tan(angle / 4) / 2), an arc in the plane, not a str
 
 def _door(sign: float) -> Plan:
     """Close the open hand on the door's handle (it starts round it), swing the door open
-    (sign +1) or shut (-1) round its hinge, the hand keeping its orientation (the grasp is a
-    ball joint, so the door turns relative to the hand), then let go."""
+    (sign +1) or shut (-1) round its hinge, the wrist turning with it by DOOR_WRIST_FOLLOW of
+    the swing (the grasp is a ball joint, so the door turns relative to the hand by the rest),
+    then let go."""
 
     def plan(rng: np.random.Generator) -> list[Segment]:
         angle = sign * rng.uniform(*DOOR_SWING)
         return [
             grip(True, _steps(rng, 3, 6)),
-            Orbit(_steps(rng, 65, 85), None, door_hinge, angle),
+            Orbit(_steps(rng, 65, 85), None, door_hinge, angle, follow=DOOR_WRIST_FOLLOW),
             hold(_steps(rng, 3, 6)),
             grip(False, _steps(rng, 3, 6)),
         ]

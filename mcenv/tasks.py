@@ -15,6 +15,7 @@ default. The env draws one per episode from its seed (``mcenv.env``).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field, replace
 
 from mcenv.taxonomy import MotionCode
@@ -147,6 +148,13 @@ _DRY_HANDS = "111-0-01-01-1"
 _FOLD = "111-0-11-00-0"
 _MIX = "111-1-11-00-0"
 
+DOOR_WRIST_FOLLOW = 0.5
+"""Fraction of the door's swing the hand's wrist turns with it, about the vertical (the door
+scripts' orbit): a hand that kept its orientation through a 1.6 rad swing ran its finger into
+the door's leaf past about 80 degrees, which twisted it (measured), and a person's wrist does
+turn part of the way with a handle. The grasp is a ball joint, so the door still turns
+relative to the hand by the rest of the swing."""
+
 _OPEN_DOOR = 1.8
 """Door angle (rad) when a task starts with it open: wide open (the hinge stops at 1.9), so
 closing it swings the handle through most of a quarter circle or more."""
@@ -159,6 +167,14 @@ behind them: a palm above the grasp point would lie in the door's leaf."""
 _BEFORE_HANDLE = -0.005
 """x offset (m, door frame) of the grasp point from the door's handle at the start: the open
 hand starts round the handle, its fingers either side of it, and closes on it where it is."""
+
+_DOOR_TURNED = "101-0-11-01-1"
+
+_WHY_DOOR = (
+    "the wrist turns about the vertical with the handle, half of the door's swing "
+    "(DOOR_WRIST_FOLLOW): one axis of rotation; the table's row has the hand keep its "
+    "orientation, which over a wide swing runs a finger into the door's leaf"
+)
 
 _WHY_DRAWER = (
     "the drawer is pulled (pushed) straight along its slide: the hand's path is one axis, and "
@@ -257,7 +273,9 @@ _REGISTRY: tuple[Task, ...] = (
         None,
         "door",
         ("door", "cupboard"),
+        _DOOR_TURNED,
         _DOOR,
+        _WHY_DOOR,
         tip=(_BEFORE_HANDLE, 0.0, 0.0),
         euler=(0.0, _FINGERS_FORWARD, 0.0),
     ),
@@ -267,10 +285,12 @@ _REGISTRY: tuple[Task, ...] = (
         None,
         "door",
         ("door", "cupboard"),
+        _DOOR_TURNED,
         _DOOR,
+        _WHY_DOOR,
         tip=(_BEFORE_HANDLE, 0.0, 0.0),
         frame="passive",
-        euler=(0.0, _FINGERS_FORWARD, 0.0),
+        euler=(math.degrees(DOOR_WRIST_FOLLOW * _OPEN_DOOR), _FINGERS_FORWARD, 0.0),
         joints=(("door_hinge", _OPEN_DOOR),),
     ),
     _t(
@@ -345,7 +365,7 @@ _REGISTRY: tuple[Task, ...] = (
         tip=(0.0, 0.0, 0.045),
         held="towel",
     ),
-    _t("dry_hands", "dry", None, "towel", ("towel", "hand"), _DRY_HANDS, tip=(0.0, 0.0, 0.024)),
+    _t("dry_hands", "dry", None, "towel", ("towel", "hand"), _DRY_HANDS, tip=(0.0, 0.0, 0.022)),
     _t("squeeze_in_hand", "squeeze", None, "dough", ("dough",), _SQUEEZE_HAND, tip=(0.0, 0.0, 0.0)),
     _t("squeeze", "squeeze", None, "dough", ("dough",), _SQUEEZE, tip=(0.0, 0.0, 0.06)),
     _t("squeeze_fold", "fold", None, "dough", ("dough",), _FOLD, tip=(0.0, 0.0, 0.01)),
