@@ -220,7 +220,8 @@ def _flip(rng: np.random.Generator) -> list[Segment]:
     """Turn the patty over: lift the turner with the patty on its blade and turn the turner
     over (half a turn about its length). The patty rides the tilting blade (it is sticky, see
     assets/patty.xml) to about 70 degrees, slides off past its edge and lands upside down on
-    the counter beside it. Lifted FLIP_LIFT, the blade's edges clear the counter as it turns."""
+    the counter beside it (it falls free after it leaves the blade: the manipulation ends
+    there). Lifted FLIP_LIFT, the blade's edges clear the counter as it turns."""
     turn = (np.pi * _sign(rng), 0.0, 0.0)
     return [
         hold(_steps(rng, 2, 4)),
@@ -230,11 +231,13 @@ def _flip(rng: np.random.Generator) -> list[Segment]:
     ]
 
 
-FLIP_LIFT = (0.055, 0.07)
-"""Metres the turner is lifted before it turns over: its blade's edges sweep 4.2 cm round the
-hand, which starts 4.1 cm over the counter; lifted 1-2 cm, the patty came down on its rim
-against the blade and was held up by it (measured), lifted 6 cm it falls clear and lands on
-its top (8 seeds of 8 each way)."""
+FLIP_LIFT = (0.1, 0.12)
+"""Metres the turner is lifted before it turns over. Its blade's edges sweep 4.2 cm round the
+hand, which starts 4.1 cm over the counter: lifted 1-2 cm, the patty came down on its rim
+against the blade and was held up by it (measured). Lifted 5.5-7 cm or 10-12 cm it lands on
+its top (25 of 25 and 16 of 16 seeds); the higher lift carries the patty further on the blade
+before it slides off, so the slide is a smaller share of its motion while the turner touches
+it (8-18% at 10-12 cm, 9-24% at 5.5-7 cm: the passive threshold is 20%)."""
 
 
 def _quat_rotate(quat: np.ndarray, vec: np.ndarray) -> np.ndarray:
