@@ -167,14 +167,23 @@ _DOOR = Space(((1, 0, 0), (0, 1, 0)), (0.0, 0.0), ((0, 0, 1), (0, 1, 0)), (0.25,
 (the grasp is a ball joint)."""
 
 
-def _handle(v: View) -> np.ndarray:
-    from mcenv.scripts import ABOVE_HANDLE
+DOOR_ABOVE_HANDLE = 0.12
+"""Height (m) the composed door motions first rise above the handle and come down from (the
+open_door task now starts with the hand at the handle): the 12 cm approach the door context
+was measured with, whose vertical axis its one-way codes rely on (its 0.8-1.0 rad arcs alone
+are one axis)."""
 
-    return v.first("tip_pos") - (0.0, 0.0, ABOVE_HANDLE)
+
+def _handle(v: View) -> np.ndarray:
+    return v.first("tip_pos")
 
 
 def _door_before(rng: np.random.Generator) -> list[Segment]:
-    return [Reach(_n(rng, 14, 20), None, _handle, speed=0.15), grip(True, _n(rng, 3, 5))]
+    return [
+        move((0.0, 0.0, DOOR_ABOVE_HANDLE), _n(rng, 14, 18)),
+        Reach(_n(rng, 14, 20), None, _handle, speed=0.15),
+        grip(True, _n(rng, 3, 5)),
+    ]
 
 
 def _door_context(recurrence: int) -> Callable[[np.random.Generator], list[Segment]]:
@@ -203,9 +212,14 @@ _TAP = Space(((0, 0, 1), (1, 0, 0)), (TAP_STROKE, TAP_STROKE), ((0, 0, 1), (0, 1
 turns about z and y (neither dips the fingers)."""
 
 
+TAP_CLEAR = 0.06
+"""How far (m) the open hand first rises from the rotate task's start (round the cup's top)
+before it closes: the grasp point then lies 8 cm from the cup's centre, out of grasp reach."""
+
+
 def _tap_before(rng: np.random.Generator) -> list[Segment]:
-    """Close the fist well above the cup (out of grasp reach) and bring it to where the taps'
-    low point is TAP_PRESS into the cup's top."""
+    """Rise out of grasp reach, close the fist and bring it to where the taps' low point is
+    TAP_PRESS into the cup's top."""
     from mcenv.scripts import CUP_HALF_HEIGHT, FINGER_BELOW_GRASP
 
     rise = CUP_HALF_HEIGHT + FINGER_BELOW_GRASP + TAP_STROKE / 2 - TAP_PRESS
@@ -213,7 +227,11 @@ def _tap_before(rng: np.random.Generator) -> list[Segment]:
     def over(v: View) -> np.ndarray:
         return v["passive_pos"] + (0.0, 0.0, rise)
 
-    return [grip(True, _n(rng, 3, 5)), Reach(_n(rng, 10, 14), None, over, speed=0.08)]
+    return [
+        move((0.0, 0.0, TAP_CLEAR), _n(rng, 8, 12)),
+        grip(True, _n(rng, 3, 5)),
+        Reach(_n(rng, 10, 14), None, over, speed=0.08),
+    ]
 
 
 _CONTEXTS: tuple[Context, ...] = (

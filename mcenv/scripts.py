@@ -16,6 +16,7 @@ from mcenv import scene
 from mcenv.motions import (
     DEFAULT_DT,
     Orbit,
+    Oscillate,
     Plan,
     Reach,
     Segment,
@@ -28,7 +29,7 @@ from mcenv.motions import (
     rotate,
 )
 from mcenv.physics import START_JITTER
-from mcenv.tasks import Task, get_task
+from mcenv.tasks import DOOR_WRIST_FOLLOW, Task, get_task
 
 
 def _sign(rng: np.random.Generator) -> float:
@@ -72,40 +73,30 @@ def _sprinkle(rng: np.random.Generator) -> list[Segment]:
 CUP_HALF_HEIGHT = 0.045
 """Half the cup's height (m), from assets/cup.xml."""
 
-PAD_INNER = 0.044
-"""Distance (m) from the hand's grasp point to the inner face of an open finger pad."""
 
-
-def _roll_to_dip(height: float, dip: float) -> float:
-    """Roll angle (rad) about x at which the inner bottom edge of an open finger pad, with the
-    grasp point ``height`` above the cup's top, comes ``dip`` below that top (within its rim)."""
-    angles = np.linspace(0.0, 1.2, 1201)
-    low = PAD_INNER * np.sin(angles) + FINGER_BELOW_GRASP * np.cos(angles)
-    return float(angles[np.argmax(low >= height + dip)])
-
-
-def _rotate(top: float) -> Plan:
-    """Hold the open hand over the passive object (its top ``top`` m above its centre) and roll
-    it about x until one fingertip taps that top, then roll back and wait: a rotation with one
-    brief touch that leaves the object still. The hand hovers 2.9-3.3 cm over the top: from
-    3.37 cm or more, the larger roll swept the cup 6-7 mm aside (measured passive); below
-    2.9 cm, the smaller roll's fingertip lands beyond the cup's rim and misses it."""
+def _rotate(press: float | None) -> Plan:
+    """Turn the passive object in place about the vertical with the hand on it: the open hand
+    starts round the cup's top (or just over the plate, which it first comes down onto, the
+    grasp point ``press`` m into its top face), closes on it, turns the wrist by ROTATE_ANGLE
+    and lets go. The object turns with the hand, in contact throughout, and stays in place."""
 
     def plan(rng: np.random.Generator) -> list[Segment]:
-        height = rng.uniform(0.029, 0.033)
-        angle = _roll_to_dip(height, rng.uniform(0.0018, 0.0026)) * _sign(rng)
-
-        def over(v: View) -> np.ndarray:
-            return v["passive_pos"] + (0.0, 0.0, top + height)
-
+        angle = rng.uniform(*ROTATE_ANGLE) * _sign(rng)
+        level = None if press is None else _plate_top(press)
         return [
-            Reach(_steps(rng, 8, 12), None, over, speed=0.05),
-            rotate((angle, 0, 0), _steps(rng, 14, 20)),
-            rotate((-angle, 0, 0), _steps(rng, 14, 20)),
-            hold(_steps(rng, 30, 45)),
+            hold(_steps(rng, 2, 4)),
+            move((0, 0, 0), _steps(rng, 8, 12), height=level, keep_height=level is None),
+            grip(True, _steps(rng, 3, 5)),
+            move((0, 0, 0), _steps(rng, 28, 40), (0.0, 0.0, angle), level, level is None),
+            grip(False, _steps(rng, 3, 5)),
         ]
 
     return plan
+
+
+ROTATE_ANGLE = (0.9, 1.4)
+"""Radians the hand turns the object: a quarter turn, more or less, as a person turns a cup
+to bring its handle round."""
 
 
 def _press(rng: np.random.Generator) -> list[Segment]:
@@ -174,6 +165,9 @@ def _plate_top(press: float) -> Callable[[View], float]:
 PLATE_HALF_THICKNESS = 0.004
 """Half the plate's thickness (m), from assets/plate.xml."""
 
+ROTATE_PRESS = 0.0
+"""How far (m) the finger pads press into the plate's top to turn it: a firm touch."""
+
 
 def _stroke(start: tuple[float, float], reach: float) -> Plan:
     """Wipe or spread: one straight stroke of the held tool across the plate, pressed lightly,
@@ -223,14 +217,27 @@ def _shake_slide(rng: np.random.Generator) -> list[Segment]:
 
 
 def _flip(rng: np.random.Generator) -> list[Segment]:
-    """Lift the turner with the patty on its blade while turning it over about the blade's
-    length, and hold it there: the patty rides on the blade."""
-    turn = (rng.uniform(0.3, 0.45) * _sign(rng), 0.0, 0.0)
+    """Turn the patty over: lift the turner with the patty on its blade and turn the turner
+    over (half a turn about its length). The patty rides the tilting blade (it is sticky, see
+    assets/patty.xml) to about 70 degrees, slides off past its edge and lands upside down on
+    the counter beside it (it falls free after it leaves the blade: the manipulation ends
+    there). Lifted FLIP_LIFT, the blade's edges clear the counter as it turns."""
+    turn = (np.pi * _sign(rng), 0.0, 0.0)
     return [
-        hold(_steps(rng, 4, 8)),
-        move((0, 0, rng.uniform(0.04, 0.07)), _steps(rng, 25, 35), turn),
-        hold(_steps(rng, 8, 15)),
+        hold(_steps(rng, 2, 4)),
+        move((0, 0, rng.uniform(*FLIP_LIFT)), _steps(rng, 12, 16)),
+        rotate(turn, _steps(rng, 28, 32)),
+        hold(_steps(rng, 6, 10)),
     ]
+
+
+FLIP_LIFT = (0.1, 0.12)
+"""Metres the turner is lifted before it turns over. Its blade's edges sweep 4.2 cm round the
+hand, which starts 4.1 cm over the counter: lifted 1-2 cm, the patty came down on its rim
+against the blade and was held up by it (measured). Lifted 5.5-7 cm or 10-12 cm it lands on
+its top (25 of 25 and 16 of 16 seeds); the higher lift carries the patty further on the blade
+before it slides off, so the slide is a smaller share of its motion while the turner touches
+it (8-18% at 10-12 cm, 9-24% at 5.5-7 cm: the passive threshold is 20%)."""
 
 
 def _quat_rotate(quat: np.ndarray, vec: np.ndarray) -> np.ndarray:
@@ -369,6 +376,60 @@ def _knife_down(
     return plan
 
 
+def _peel(rng: np.random.Generator) -> list[Segment]:
+    """Peel the loaf's heel: the blade's flat lies along the loaf's end face, just inside the
+    14 mm heel, and is drawn along its own length towards the person (-x) while it goes down,
+    edge first, in one straight slanting stroke from the top to the board: the thin layer
+    comes away along the surface (and drops off the board's edge), not chopped from above."""
+    draw = rng.uniform(*PEEL_DRAW)
+
+    def target(view: View) -> np.ndarray:
+        goal = cut_target(PEEL_PLANE)(view)
+        goal[0] = view.first("tip_pos")[0] - draw
+        return goal
+
+    return [
+        hold(_steps(rng, 2, 4)),
+        Reach(_steps(rng, 60, 75), None, target, speed=rng.uniform(0.04, 0.06)),
+        hold(_steps(rng, 10, 14)),
+    ]
+
+
+PEEL_PLANE = get_task("peel").start.cut_plane or 0
+"""The peel's plane: the boundary of the loaf's 14 mm heel (scene.LOAF_SLICES)."""
+
+PEEL_DRAW = (0.04, 0.06)
+"""How far (m) the blade is drawn along its length while it goes down the loaf's 7 cm (it
+starts 2.5 cm past the loaf's middle, see the peel task's start): the stroke slants 30-40
+degrees from the vertical; the 17 cm blade spans the 9 cm loaf throughout, so the whole heel
+comes off."""
+
+
+def _scrape(rng: np.random.Generator) -> list[Segment]:
+    """Scrape the board clean: put the knife's edge down on the board's free end and drag the
+    blade across the board flat-first (along y, square to the blade) in one stroke, the hand
+    held at the height that puts the edge on the surface. The hand's height is set once, not
+    servoed on the edge: pressed on the rigid board the knife tilts in the hand, its edge
+    rises, and a servo on the edge drove the hand 4 cm down (measured)."""
+    dist = rng.uniform(0.06, 0.075)
+    press = rng.uniform(0.0005, 0.001)
+
+    def down(v: View) -> np.ndarray:
+        top = float(v["passive_pos"][2]) + BOARD_HALF_THICKNESS
+        return v["hand_pos"] + (0.0, 0.0, top - press - float(v["tip_pos"][2]))
+
+    return [
+        hold(_steps(rng, 2, 4)),
+        Reach(_steps(rng, 8, 12), None, down, field_name="hand_pos", speed=0.02),
+        move((0, dist, 0), _steps(rng, 35, 50)),
+        hold(_steps(rng, 3, 6)),
+    ]
+
+
+BOARD_HALF_THICKNESS = 0.01
+"""Half the board's thickness (m), from assets/board.xml: its top over its centre."""
+
+
 def _dip(rng: np.random.Generator) -> list[Segment]:
     """Lower the spoon into the bowl's contents, hold, and lift it most of the way."""
     depth = rng.uniform(0.035, 0.05)
@@ -397,40 +458,77 @@ def _stir(radius: tuple[float, float], lead: float) -> Plan:
     return plan
 
 
-def _dry(rng: np.random.Generator) -> list[Segment]:
-    """Dab the held towel down onto the cup's top and lift it, then wipe it across and turn it
-    about the vertical in the air: soft, brief touches, the cup left standing."""
-    press = rng.uniform(0.024, 0.028)
-    angle = rng.uniform(0.0, 2.0 * np.pi)
-    across = np.array([np.cos(angle), np.sin(angle), 0.0]) * rng.uniform(0.035, 0.05)
-    return [
-        hold(_steps(rng, 2, 4)),
-        move((0, 0, -press), _steps(rng, 8, 12)),
-        move((0, 0, press), _steps(rng, 8, 12)),
-        move(across, _steps(rng, 18, 26), (0.0, 0.0, rng.uniform(0.3, 0.5) * _sign(rng))),
-        hold(_steps(rng, 14, 20)),
-    ]
+def _dry(top: float, depth: tuple[float, float] = (0.007, 0.009)) -> Plan:
+    """Rub the object dry: press the held towel onto its top (``top`` m over its centre), its
+    underside ``depth`` m below that top (into its 2.4 cm of cloth, assets/towel.xml, not to its
+    rigid core), and rub it back and forth across the top along the towel's length, several
+    strokes at that depth. The cloth gives round the top; the object stays standing."""
+
+    def plan(rng: np.random.Generator) -> list[Segment]:
+        press = rng.uniform(*depth)
+        cycles = int(rng.integers(3, 5))
+        stroke = np.array([rng.uniform(0.05, 0.065), 0.0, 0.0])
+
+        def level(v: View) -> float:
+            return float(v["passive_pos"][2]) + top - press
+
+        return [
+            hold(_steps(rng, 2, 4)),
+            move((0, 0, 0), _steps(rng, 8, 12), height=level),
+            move(-stroke / 2, _steps(rng, 8, 12), height=level),
+            Oscillate(cycles * _steps(rng, 14, 18), None, stroke, np.zeros(3), cycles),
+            move(stroke / 2, _steps(rng, 8, 12), height=level),
+            hold(_steps(rng, 3, 5)),
+        ]
+
+    return plan
+
+
+SHAKER_CAP_ABOVE = 0.051
+"""Height (m) of the shaker's cap over its centre, from assets/shaker.xml."""
+
+SHAKER_DRY_PRESS = (0.012, 0.014)
+"""How far (m) the towel's underside goes below the shaker's cap: the cap is small (2 cm
+radius), so the cloth gives more round it than round the cup's rim for the same depth (7-9 mm
+below the cap met it only 2.3-3.9 mm deep, measured)."""
 
 
 def _dry_hands(rng: np.random.Generator) -> list[Segment]:
-    """Press the open hand into the towel and rub it along its length (within RUB_SPREAD of x,
-    either way) while turning the hand about the vertical: the soft towel is dragged along and
-    twisted under it, not carried."""
-    depth = rng.uniform(0.0115, 0.0135)
+    """Press the open hand into the towel, its finger pads RUB_DEPTH into the cloth (whatever
+    the start's jitter), and rub it along its length (within RUB_SPREAD of x, either way)
+    while turning the hand about the vertical: the soft towel is dragged along and twisted
+    under it, not carried."""
+    into = rng.uniform(*RUB_DEPTH)
     angle = rng.uniform(-RUB_SPREAD, RUB_SPREAD) + rng.choice((0.0, np.pi))
     stroke = np.array([np.cos(angle), np.sin(angle), 0.0]) * rng.uniform(0.06, 0.08)
     turn = (0.0, 0.0, rng.uniform(0.45, 0.6) * _sign(rng))
+
+    def level(v: View) -> float:
+        return float(v["passive_pos"][2]) + TOWEL_HALF_THICKNESS + FINGER_BELOW_GRASP - into
+
     return [
-        move((0, 0, -depth), _steps(rng, 8, 12)),
-        move(stroke, _steps(rng, 30, 40), turn, keep_height=True),
+        move((0, 0, 0), _steps(rng, 8, 12), height=level),
+        move(stroke, _steps(rng, 30, 40), turn, height=level),
         hold(_steps(rng, 3, 6)),
     ]
+
+
+TOWEL_HALF_THICKNESS = 0.012
+"""Half the towel's cloth thickness (m), from assets/towel.xml."""
+
+RUB_DEPTH = (0.013, 0.015)
+"""How far (m) the finger pads sink into the towel's 2.4 cm of cloth to rub it, a little over
+half: 11-13 mm dragged the towel 13-32 mm on 24 seeds of 25 and 3 mm on one; 13-15 mm, 18-35
+mm on all 25 (the hand's height spans at most 1.5 cm, under the 2 cm of a translation axis)."""
 
 
 RUB_SPREAD = 0.5
 """Largest angle (rad) between a dry_hands rub and the towel's length (x): rubbed across its
 width (y) the towel was dragged only 6.4-12 mm over 25 seeds, near PASSIVE_MIN_OWN (6 mm);
-within 0.5 rad of its length, 10.8 mm or more (median 22 mm)."""
+within 0.5 rad of its length, 10.8 mm or more (median 22 mm; measured at cloth friction 1).
+With the cloth's friction at 0.5 (assets/towel.xml) the pads press RUB_DEPTH into it, held
+there from the towel's observed height (a fixed move down left the 4 mm start jitter in the
+depth: one seed in 25 pressed 9 mm and dragged the towel 3 mm)."""
 
 
 def _wash(rng: np.random.Generator) -> list[Segment]:
@@ -497,28 +595,23 @@ def door_hinge(view: View) -> np.ndarray:
     return view["passive_pos"] - _quat_rotate(view["passive_quat"], DOOR_CENTRE_FROM_HINGE)
 
 
-ABOVE_HANDLE = get_task("open_door").start.tip[2]
-"""Height (m) above the door's handle the door tasks start at."""
+DOOR_SWING = (1.6, 1.8)
+"""Radians the door is swung open or shut (the hinge stops at 1.9): a person opens a cupboard
+door most of the way. The handle's path is an arc 34 cm from the hinge; over 1.6 rad its
+sagitta is 22% of its chord (tan(angle / 4) / 2), an arc in the plane, not a straight line."""
 
 
 def _door(sign: float) -> Plan:
-    """Come down to the door's handle (for as many steps as its speed needs: 14-20 steps left
-    the slowest draws 5 cm short, out of the grasp's reach), grasp it and swing it open (sign
-    +1) or shut (-1) round its hinge, the hand keeping its orientation (the grasp is a ball
-    joint), then let go."""
+    """Close the open hand on the door's handle (it starts round it), swing the door open
+    (sign +1) or shut (-1) round its hinge, the wrist turning with it by DOOR_WRIST_FOLLOW of
+    the swing (the grasp is a ball joint, so the door turns relative to the hand by the rest),
+    then let go."""
 
     def plan(rng: np.random.Generator) -> list[Segment]:
-        angle = sign * rng.uniform(0.8, 1.0)
-
-        def handle(v: View) -> np.ndarray:
-            return v.first("tip_pos") - (0.0, 0.0, ABOVE_HANDLE)
-
-        speed = rng.uniform(0.12, 0.18)
-        reach = int(np.ceil(ABOVE_HANDLE / (speed * DEFAULT_DT))) + _steps(rng, 3, 6)
+        angle = sign * rng.uniform(*DOOR_SWING)
         return [
-            Reach(reach, None, handle, speed=speed),
             grip(True, _steps(rng, 3, 6)),
-            Orbit(_steps(rng, 40, 60), None, door_hinge, angle),
+            Orbit(_steps(rng, 65, 85), None, door_hinge, angle, follow=DOOR_WRIST_FOLLOW),
             hold(_steps(rng, 3, 6)),
             grip(False, _steps(rng, 3, 6)),
         ]
@@ -527,28 +620,26 @@ def _door(sign: float) -> Plan:
 
 
 def _open_drawer(rng: np.random.Generator) -> list[Segment]:
-    """Hook the open hand's far finger behind the drawer's bar handle and pull the drawer out
-    (-x) while the finger slides along the bar and back (y): the drawer runs on its slide, not
-    with the hand."""
-    pull = rng.uniform(0.1, 0.13) / 2
-    slide = rng.uniform(0.045, 0.055)
+    """Hook the open hand's far finger behind the drawer's bar handle and pull the drawer
+    straight out (-x) along its slide: the hand's path while it touches the handle is one axis,
+    and the drawer comes out with the hand (it does not move relative to it)."""
+    pull = rng.uniform(0.1, 0.13)
     return [
         hold(_steps(rng, 2, 5)),
-        move((-pull, slide, 0.0), _steps(rng, 22, 28), keep_height=True),
-        move((-pull, -slide, 0.0), _steps(rng, 22, 28), keep_height=True),
+        move((-pull, 0.0, 0.0), _steps(rng, 40, 55), keep_height=True),
         hold(_steps(rng, 3, 6)),
     ]
 
 
 def _close_drawer(rng: np.random.Generator) -> list[Segment]:
-    """Bring the fist down in front of the open drawer's handle (to 1 cm above it, the fist's
-    bottom clear of the sink's wall beside it), close the gap slowly, then push the drawer in
-    (+x) while the fist slides along the bar (+y)."""
+    """The fist starts in front of the open drawer's handle, at its height: close the gap
+    slowly (a fast first touch knocks the drawer ahead of the fist), then push the drawer
+    straight in (+x) along its slide."""
     push = rng.uniform(0.09, 0.13)
     return [
-        move((0, 0, -0.04), _steps(rng, 10, 14)),
-        move((DRAWER_GAP + START_JITTER, 0, 0), _steps(rng, 8, 10)),
-        move((push, rng.uniform(0.05, 0.06), 0.0), _steps(rng, 35, 50), keep_height=True),
+        hold(_steps(rng, 2, 5)),
+        move((DRAWER_GAP + START_JITTER, 0, 0), _steps(rng, 8, 10), keep_height=True),
+        move((push, 0.0, 0.0), _steps(rng, 35, 50), keep_height=True),
         hold(_steps(rng, 3, 6)),
     ]
 
@@ -566,7 +657,7 @@ pitch (3 cm along the tool, from assets/whisk.xml): the tip leads by this to cen
 PLANS: dict[str, Plan] = {
     "pour": _pour,
     "sprinkle": _sprinkle,
-    "rotate": _rotate(CUP_HALF_HEIGHT),
+    "rotate": _rotate(None),
     "press": _press,
     "turn_knob": _turn_knob,
     "push": _push((1.0, 0.0, 0.0), 0.004, 16.0),
@@ -583,15 +674,15 @@ PLANS: dict[str, Plan] = {
     "cut": _knife_down("cut", 0.0, (35, 55)),
     "slice": _knife_down("slice", 0.0, (35, 55)),
     "chop": _knife_down("chop", 0.0, (25, 35), (0.16, 0.25)),
-    "peel": _knife_down("peel", 0.0, (35, 55)),
-    "scrape": _knife_down("scrape", 0.0, (35, 55)),
+    "peel": _peel,
+    "scrape": _scrape,
     "flip": _flip,
     "open_door": _door(1.0),
     "close_door": _door(-1.0),
     "open_drawer": _open_drawer,
     "close_drawer": _close_drawer,
     "shake_wash": _wash,
-    "dry": _dry,
+    "dry": _dry(CUP_HALF_HEIGHT),
     "dry_hands": _dry_hands,
     "dip": _dip,
     "squeeze_in_hand": _squeeze_in_hand,
@@ -613,8 +704,9 @@ OBJECT_PLANS: dict[tuple[str, str, str], Plan] = {
     ("beat", "spoon", "bowl"): _STIR_SPOON,
     ("insert", "knife", "patty"): PLANS["pierce"],
     ("pierce", "knife", "loaf"): PLANS["insert"],
-    ("rotate", "hand", "plate"): _rotate(PLATE_HALF_THICKNESS),
+    ("rotate", "hand", "plate"): _rotate(ROTATE_PRESS - FINGER_BELOW_GRASP),
     ("push", "hand", "patty"): _push((0.0, 1.0, 0.0), 0.004, 20.0),
+    ("dry", "towel", "shaker"): _dry(SHAKER_CAP_ABOVE, SHAKER_DRY_PRESS),
     ("pick_place", "hand", "shaker"): _pick(_carry_shaker_counter, above=SHAKER_GRASP_ABOVE),
     ("put_in", "hand", "shaker"): _pick(
         _carry_shaker_to_sink, (0.08, 0.09), SINK_FLOOR_ABOVE_COUNTER + 0.002, SHAKER_GRASP_ABOVE

@@ -1,9 +1,11 @@
 """The task registry: one manipulation per motion, each with its objects and declared code.
 
 A :class:`Task` names the verb, the active tool (``None`` for the bare hand), the passive object,
-the EPIC-style nouns, the declared code (a row of the paper's Table II) and how the episode
-starts (:class:`Start`). The same object appears in several tasks with different codes (the cup
-is poured, shaken, picked, pushed), so the nouns alone never give the code.
+the EPIC-style nouns, the declared code, the paper's Table II row for the verb and how the
+episode starts (:class:`Start`). The declared code is what the scripted motion does by the
+labeller's definitions; where that is not the table's row, the task says why. The same object
+appears in several tasks with different codes (the cup is poured, shaken, picked, pushed), so
+the nouns alone never give the code.
 
 Many tasks can be done with more than one compatible set of objects (stir with the spoon or the
 whisk, pick up the cup or the shaker): those are the task's *variants*, concrete :class:`Task`
@@ -61,7 +63,11 @@ class Start:
 
 @dataclass(frozen=True)
 class Task:
-    """One manipulation: verb, active tool, passive object, nouns, declared code, start."""
+    """One manipulation: verb, active tool, passive object, nouns, declared code, start.
+
+    ``code`` is what the scripted motion does by the labeller's definitions (physics decides
+    it); ``table_code`` is the paper's Table II row for the verb, and ``why`` says, where the
+    two differ, what in the motion makes them differ."""
 
     name: str
     verb: str
@@ -71,6 +77,12 @@ class Task:
     code: MotionCode
     start: Start = field(default_factory=Start)
     variant: int = 0
+    table_code: MotionCode | None = None
+    why: str = ""
+
+    def __post_init__(self) -> None:
+        if self.table_code is None:
+            object.__setattr__(self, "table_code", self.code)
 
     @property
     def active(self) -> str:
@@ -90,9 +102,15 @@ def _t(
     passive: str,
     nouns: tuple[str, ...],
     code: str,
+    table: str | None = None,
+    why: str = "",
     **start: object,
 ) -> Task:
-    return Task(name, verb, tool, passive, nouns, MotionCode.parse(code), Start(**start))  # type: ignore[arg-type]
+    declared = MotionCode.parse(code)
+    paper = MotionCode.parse(table) if table is not None else declared
+    return Task(
+        name, verb, tool, passive, nouns, declared, Start(**start), 0, paper, why  # type: ignore[arg-type]
+    )
 
 
 @dataclass(frozen=True)
@@ -130,21 +148,39 @@ _DRY_HANDS = "111-0-01-01-1"
 _FOLD = "111-0-11-00-0"
 _MIX = "111-1-11-00-0"
 
-_OPEN_DOOR = 1.2
-"""Door angle (rad) when a task starts with it open."""
+DOOR_WRIST_FOLLOW = 0.5
+"""Fraction of the door's swing the hand's wrist turns with it, about the vertical (the door
+scripts' orbit): a hand that kept its orientation through a 1.6 rad swing ran its finger into
+the door's leaf past about 80 degrees, which twisted it (measured), and a person's wrist does
+turn part of the way with a handle. The grasp is a ball joint, so the door still turns
+relative to the hand by the rest of the swing."""
+
+_OPEN_DOOR = 1.8
+"""Door angle (rad) when a task starts with it open: wide open (the hinge stops at 1.9), so
+closing it swings the handle through most of a quarter circle or more."""
 
 _FINGERS_FORWARD = -90.0
 """Pitch (degrees) that points the fingers along +x (into the door's handle) with the palm
 behind them: a palm above the grasp point would lie in the door's leaf."""
 
-_ABOVE_HANDLE = 0.12
-"""Height (m) above the door's handle where the hand starts: it comes down to the handle, so its
-path spans a vertical axis as well as the door's arc (whose sagitta is small beside its chord)."""
 
 _BEFORE_HANDLE = -0.005
-"""x offset (m, door frame) of the grasp point from the door's handle at the start: the hand
-comes down onto the handle cleanly for offsets from -0.016 to 0.004 (measured without start
-jitter; beyond, a finger lands on the handle's top), so the 4 mm jitter stays inside."""
+"""x offset (m, door frame) of the grasp point from the door's handle at the start: the open
+hand starts round the handle, its fingers either side of it, and closes on it where it is."""
+
+_DOOR_TURNED = "101-0-11-01-1"
+
+_WHY_DOOR = (
+    "the wrist turns about the vertical with the handle, half of the door's swing "
+    "(DOOR_WRIST_FOLLOW): one axis of rotation; the table's row has the hand keep its "
+    "orientation, which over a wide swing runs a finger into the door's leaf"
+)
+
+_WHY_DRAWER = (
+    "the drawer is pulled (pushed) straight along its slide: the hand's path is one axis, and "
+    "the drawer moves with the hand, not relative to it (a door turns on its hinge under the "
+    "hand); the table gives the door's row"
+)
 
 _OPEN_DRAWER = -0.15
 """Drawer slide (m) when a task starts with it open."""
@@ -162,7 +198,18 @@ _REGISTRY: tuple[Task, ...] = (
         euler=(0.0, 180.0, 0.0),
         held="shaker",
     ),
-    _t("rotate", "rotate", None, "cup", ("cup",), _ROTATE, tip=(0.0, 0.0, 0.08)),
+    _t(
+        "rotate",
+        "rotate",
+        None,
+        "cup",
+        ("cup",),
+        "101-0-00-01-0",
+        _ROTATE,
+        "the hand holds the object while it turns it, so contact is continuous; the table's "
+        "row is a brief touch",
+        tip=(0.0, 0.0, 0.02),
+    ),
     _t(
         "press",
         "press",
@@ -226,8 +273,10 @@ _REGISTRY: tuple[Task, ...] = (
         None,
         "door",
         ("door", "cupboard"),
+        _DOOR_TURNED,
         _DOOR,
-        tip=(_BEFORE_HANDLE, 0.0, _ABOVE_HANDLE),
+        _WHY_DOOR,
+        tip=(_BEFORE_HANDLE, 0.0, 0.0),
         euler=(0.0, _FINGERS_FORWARD, 0.0),
     ),
     _t(
@@ -236,10 +285,12 @@ _REGISTRY: tuple[Task, ...] = (
         None,
         "door",
         ("door", "cupboard"),
+        _DOOR_TURNED,
         _DOOR,
-        tip=(_BEFORE_HANDLE, 0.0, _ABOVE_HANDLE),
+        _WHY_DOOR,
+        tip=(_BEFORE_HANDLE, 0.0, 0.0),
         frame="passive",
-        euler=(math.degrees(_OPEN_DOOR), _FINGERS_FORWARD, 0.0),
+        euler=(math.degrees(DOOR_WRIST_FOLLOW * _OPEN_DOOR), _FINGERS_FORWARD, 0.0),
         joints=(("door_hinge", _OPEN_DOOR),),
     ),
     _t(
@@ -248,7 +299,9 @@ _REGISTRY: tuple[Task, ...] = (
         None,
         "drawer",
         ("drawer",),
+        _PUSH,
         _DOOR,
+        _WHY_DRAWER,
         tip=(-0.031, -0.03, 0.0),
         euler=(90.0, 0.0, 0.0),
     ),
@@ -258,8 +311,10 @@ _REGISTRY: tuple[Task, ...] = (
         None,
         "drawer",
         ("drawer",),
+        _PUSH,
         _DOOR,
-        tip=(-0.03, -0.03, 0.05),
+        _WHY_DRAWER,
+        tip=(-0.03, -0.03, 0.01),
         closed=True,
         joints=(("drawer_slide", _OPEN_DRAWER),),
     ),
@@ -296,8 +351,21 @@ _REGISTRY: tuple[Task, ...] = (
         held="sponge",
         place="sink",
     ),
-    _t("dry", "dry", "towel", "cup", ("towel", "cup"), _DRY, tip=(0.0, 0.0, 0.06), held="towel"),
-    _t("dry_hands", "dry", None, "towel", ("towel", "hand"), _DRY_HANDS, tip=(0.0, 0.0, 0.024)),
+    _t(
+        "dry",
+        "dry",
+        "towel",
+        "cup",
+        ("towel", "cup"),
+        "111-1-01-00-0",
+        _DRY,
+        "the towel is rubbed back and forth across the cup's top, pressed into its cloth: soft, "
+        "continuous contact, repeated strokes along one axis, no turn; the table's row is a dab "
+        "with the towel carried about",
+        tip=(0.0, 0.0, 0.045),
+        held="towel",
+    ),
+    _t("dry_hands", "dry", None, "towel", ("towel", "hand"), _DRY_HANDS, tip=(0.0, 0.0, 0.022)),
     _t("squeeze_in_hand", "squeeze", None, "dough", ("dough",), _SQUEEZE_HAND, tip=(0.0, 0.0, 0.0)),
     _t("squeeze", "squeeze", None, "dough", ("dough",), _SQUEEZE, tip=(0.0, 0.0, 0.06)),
     _t("squeeze_fold", "fold", None, "dough", ("dough",), _FOLD, tip=(0.0, 0.0, 0.01)),
@@ -372,7 +440,7 @@ _REGISTRY: tuple[Task, ...] = (
         "loaf",
         ("knife", "bread"),
         _CUT,
-        tip=(0.0, 0.0, 0.012),
+        tip=(0.025, 0.0, 0.008),
         held="knife",
         cut_plane=0,
     ),
@@ -380,13 +448,15 @@ _REGISTRY: tuple[Task, ...] = (
         "scrape",
         "scrape",
         "knife",
-        "loaf",
-        ("knife", "bread"),
+        "board",
+        ("knife", "board"),
+        _PUSH,
         _CUT,
-        tip=(0.0, 0.0, 0.012),
-        euler=(0.0, 0.0, 20.0),
+        "the blade's edge is dragged across the rigid board: nothing gives or comes apart, and "
+        "the board stays put; the table's row counts what is scraped off, which the kitchen "
+        "does not model",
+        tip=(0.0, 0.1, 0.023),
         held="knife",
-        cut_plane=0,
     ),
     _t(
         "mix",
@@ -449,7 +519,7 @@ _ALTERNATIVES: dict[str, tuple[_Alt, ...]] = {
         _alt("shaker", "plate", ("shaker", "plate"), **_SHAKER_OVER),
         _alt("shaker", "patty", ("shaker", "patty"), **_SHAKER_OVER),
     ),
-    "rotate": (_alt(None, "plate", ("plate",), tip=(0.0, 0.0, 0.04)),),
+    "rotate": (_alt(None, "plate", ("plate",), tip=(0.0, 0.0, 0.02)),),
     "press": (_alt(None, "button_2", ("button", "stove"), tip=(-0.04, 0.0, 0.017), closed=True),),
     "turn_knob": (_alt(None, "knob_2", ("knob", "stove"), tip=(-0.01, 0.035, 0.02)),),
     "push": (
@@ -462,7 +532,7 @@ _ALTERNATIVES: dict[str, tuple[_Alt, ...]] = {
     "take_out": (_alt(None, "shaker", ("shaker", "sink"), tip=(0.0, 0.0, 0.07), place="sink"),),
     "shake_revolute": (_alt(None, "shaker", ("shaker",), **_HELD_SHAKER),),
     "shake_prismatic": (_alt(None, "cup", ("cup",), **_HELD_CUP),),
-    "dry": (_alt("towel", "shaker", ("towel", "shaker"), tip=(0.0, 0.0, 0.06), held="towel"),),
+    "dry": (_alt("towel", "shaker", ("towel", "shaker"), tip=(0.0, 0.0, 0.051), held="towel"),),
     "dip": (
         _alt(
             "whisk",
@@ -530,12 +600,15 @@ def tasks_for_code(code: MotionCode | str) -> tuple[Task, ...]:
 
 
 def _check_registry() -> None:
-    """Each declared code must be a row of Table II listing the task's verb; a variant holds
-    its own tool (or its passive object, when the hand moves that)."""
+    """Each task's table code must be a row of Table II listing its verb, and a declared code
+    that differs from it must say why; a variant holds its own tool (or its passive object,
+    when the hand moves that)."""
     for task in _REGISTRY:
-        rows = [r for r in VERB_TABLE if r.code == task.code]
+        rows = [r for r in VERB_TABLE if r.code == task.table_code]
         if not any(task.verb in r.verbs for r in rows):
-            raise RuntimeError(f"task {task.name}: verb {task.verb!r} not in row {task.code}")
+            raise RuntimeError(f"task {task.name}: verb {task.verb!r} not in row {task.table_code}")
+        if (task.code != task.table_code) != bool(task.why):
+            raise RuntimeError(f"task {task.name}: a why exactly when code differs from table")
     for name in _ALTERNATIVES:
         for task in task_variants(name):
             if task.start.held not in (task.tool, task.passive):
