@@ -234,13 +234,19 @@ def _cmd_check_labels(args: argparse.Namespace) -> int:
 
 
 def _cmd_compose(args: argparse.Namespace) -> int:
-    from mcenv.compose import COMPOSABLE_CODES, compose_plan, measure_composed
+    from mcenv.compose import COMPOSABLE_CODES, context_for
 
+    if args.random is not None:
+        return _compose_sweep(args.random, args.seed)
     if not args.check:
         for code in COMPOSABLE_CODES:
-            print(f"{code}  {compose_plan(code)[0]}")
-        print(f"{len(COMPOSABLE_CODES)} composable codes (verify them with --check)")
+            comps = [context_for(code, seed) for seed in range(8)]
+            scenes = sorted({f"{c.task}:{c.variant}" for c in comps})
+            print(f"{code}  {context_for(code).context:<6} {', '.join(scenes)}")
+        print(f"{len(COMPOSABLE_CODES)} composable codes (verify them with --check or --random N)")
         return 0
+    from mcenv.demos import measure_composed
+
     failed = 0
     for code in COMPOSABLE_CODES:
         measured = measure_composed(code, seeds=args.seeds)
@@ -250,6 +256,41 @@ def _cmd_compose(args: argparse.Namespace) -> int:
     total = len(COMPOSABLE_CODES)
     print(f"{total - failed} of {total} composed codes measured as requested ({args.seeds} seeds)")
     return 0 if not failed else 1
+
+
+def _compose_sweep(episodes: int, seed: int) -> int:
+    """``episodes`` composed motions, each a code drawn from the composable ones and a motion
+    seed drawn from 0..2^31 (scene and parameters follow from it); misses are named."""
+    import numpy as np
+    from tqdm import tqdm
+
+    from mcenv.compose import COMPOSABLE_CODES
+    from mcenv.demos import run_composed
+    from mcenv.env import MotionCodeKitchenEnv
+
+    if episodes < 1:
+        raise ValueError(f"--random must be a positive number of episodes, got {episodes}")
+    rng = np.random.default_rng(seed)
+    codes = rng.choice(len(COMPOSABLE_CODES), size=episodes)
+    seeds = rng.integers(0, 2**31, size=episodes)
+    env = MotionCodeKitchenEnv()
+    misses = []
+    per_code: dict[str, int] = {}
+    try:
+        for k, s in tqdm(list(zip(codes, seeds, strict=True)), desc="compose", unit="ep"):
+            code = COMPOSABLE_CODES[int(k)]
+            measured, _, comp = run_composed(env, code, int(s))
+            per_code[code] = per_code.get(code, 0) + 1
+            if str(measured) != code:
+                misses.append(f"{code} seed {int(s)} ({comp.task}:{comp.variant}): {measured}")
+    finally:
+        env.close()
+    ok = episodes - len(misses)
+    print(f"{ok} of {episodes} composed motions ({len(per_code)} codes, random parameters, "
+          f"sweep seed {seed}) measured as constructed ({100.0 * ok / episodes:.1f}%)")
+    for line in misses:
+        print(f"  miss: {line}")
+    return 0 if not misses else 1
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -335,9 +376,14 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--start", type=int, default=0, help="first seed S (default 0)")
     s.add_argument("--tasks", default="", help="comma-separated task names (default: all)")
     s.set_defaults(func=_cmd_check_labels)
-    s = sub.add_parser("compose", help="codes beyond the table reached by composed motions")
+    s = sub.add_parser("compose", help="codes performed by motions synthesized from primitives")
     s.add_argument("--check", action="store_true", help="measure each composed code again")
     s.add_argument("--seeds", type=int, default=3, help="episodes per code with --check")
+    s.add_argument(
+        "--random", type=int, default=None, metavar="N",
+        help="N composed motions, random codes and parameters, all measured",
+    )
+    s.add_argument("--seed", type=int, default=0, help="seed of the --random draw")
     s.set_defaults(func=_cmd_compose)
     s = sub.add_parser("imitate", help="predict a video's code, execute it, measure it again")
     s.add_argument("video", help="a demo video")

@@ -1,26 +1,42 @@
-"""Scripted motions for codes beyond the paper's table, composed from the same primitives.
+"""Motion synthesis: a motion built from primitives with drawn parameters, whose code follows
+from those parameters by the definitions (``docs/synthesis.md``).
 
-A target code fixes five things. Its interaction and passive bits pick a *context*: a task
-whose start pose brings the hand (or its tool) into the right relation with a passive object —
-the cup held in the air over the bowl (no contact), a fist tapping the cup's top (rigid,
-brief), holding the cup (rigid, continuous, carried), holding the door's handle (rigid,
-continuous, the door turning on its hinge), the spoon in the bowl's contents (soft,
-continuous), the knife through the loaf (soft, continuous, a piece cut off). Its recurrence and
-DOF bits then pick the kinematics performed in that context: none, one or two translation axes,
-none, one or two rotation axes, one-way or repeated (oscillations and circles).
-:func:`compose_motion` returns the context's task and the script; :data:`COMPOSABLE_CODES` lists
-the codes whose composed scripts the labeller measured as requested (``mcenv compose --check``
-measures them again).
+A code's interaction and passive bits pick a *context* (:data:`SYNTHS`): what the active unit
+does to the passive object, set up by the scene the seed draws (a task variant's objects and a
+start pose):
+
+- ``hover`` (000, passive still): a held cup or shaker moved in the air over a bowl or plate;
+- ``tap`` (100, still): a closed fist touching the top of a standing cup or a plate and leaving
+  it, vertically (the object is pressed into the counter, never pushed along it);
+- ``carry`` (101, carried): a cup or shaker held in the hand, so it moves rigidly with it;
+- ``door`` (101, jointed): the hand holding the door's handle while the door turns on its hinge;
+- ``dab`` (110, still): the spoon dipped into the heavy bowl's contents and lifted out;
+- ``chop`` (110, free): the knife chopped into the loaf and lifted out, the last chop through:
+  the severed piece falls free;
+- ``stir`` (111, still): the spoon kept in the contents;
+- ``cut`` (111, free): the knife kept in the loaf until the piece falls free.
+
+Its recurrence and DOF bits then fix the kinematics performed in that context: repeated three to
+five times at one place, or one way (a path that never returns to where it was); translation
+along none, one or two axes and rotation about none, one or two axes, each amplitude well clear
+of what is significant (2 cm, 0.2 rad) or insignificant (under 1 cm, no rotation). A touch
+context breaks contact between touches (discontinuous); the others keep it (continuous).
+:func:`context_for` gives the scene and the plan for a code and a seed,
+:func:`reachable_codes` the codes performed, ``mcenv compose --random N`` measures N motions
+with random codes and parameters.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 
 from mcenv.motions import (
+    DEFAULT_DT,
+    GRIP_CLOSED,
     Orbit,
     Plan,
     Reach,
@@ -34,6 +50,9 @@ from mcenv.motions import (
     oscillate,
     rotate,
 )
+from mcenv.scene import LOAF_HALF_HEIGHT
+from mcenv.scripts import ABOVE_HANDLE, BLADE_INSET, cut_target, door_hinge
+from mcenv.tasks import Start, get_task
 from mcenv.taxonomy import MotionCode
 
 
@@ -159,7 +178,7 @@ _AIR = Space(((1, 0, 0), (0, 0, 1)), (0.05, 0.07), ((0, 0, 1), (1, 0, 0)), (0.5,
 _CARRY = Space(((0, 1, 0), (0, 0, 1)), (0.05, 0.07), ((0, 0, 1), (0, 1, 0)), (0.5, 0.7))
 """The cup in the hand 15 cm over the counter: along y and z, turning about z and y."""
 
-_STIR = Space(((1, 0, 0), (0, 1, 0)), (0.024, 0.028), ((0, 0, 1), (1, 0, 0)), (0.24, 0.28))
+_STIR = Space(((1, 0, 0), (0, 1, 0)), (0.026, 0.03), ((0, 0, 1), (1, 0, 0)), (0.3, 0.34))
 """The spoon's bowl in the bowl's contents: small strokes and turns that keep it off the walls."""
 
 _DOOR = Space(((1, 0, 0), (0, 1, 0)), (0.0, 0.0), ((0, 0, 1), (0, 1, 0)), (0.25, 0.3), (22, 28))
@@ -168,8 +187,6 @@ _DOOR = Space(((1, 0, 0), (0, 1, 0)), (0.0, 0.0), ((0, 0, 1), (0, 1, 0)), (0.25,
 
 
 def _handle(v: View) -> np.ndarray:
-    from mcenv.scripts import ABOVE_HANDLE
-
     return v.first("tip_pos") - (0.0, 0.0, ABOVE_HANDLE)
 
 
@@ -179,7 +196,6 @@ def _door_before(rng: np.random.Generator) -> list[Segment]:
 
 def _door_context(recurrence: int) -> Callable[[np.random.Generator], list[Segment]]:
     """Swing the door open once, or open and shut and open again (a repeated arc)."""
-    from mcenv.scripts import door_hinge
 
     def after(rng: np.random.Generator) -> list[Segment]:
         angle = rng.uniform(0.8, 1.0)
@@ -189,39 +205,6 @@ def _door_context(recurrence: int) -> Callable[[np.random.Generator], list[Segme
         return [*swings, hold(3), grip(False, 3)]
 
     return after
-
-
-TAP_STROKE = 0.026
-"""Stroke (m) of the fist's taps on the cup's top: above the labeller's 2 cm axis, so a tap is a
-translation axis (the tap context starts at one DOF)."""
-
-TAP_PRESS = 0.002
-"""How far (m) the fist's lowest point goes below the cup's top: a touch that leaves it still."""
-
-_TAP = Space(((0, 0, 1), (1, 0, 0)), (TAP_STROKE, TAP_STROKE), ((0, 0, 1), (0, 1, 0)), (0.4, 0.6))
-"""A fist over the cup: taps along z (the swing's low point on the cup's top), strokes along x,
-turns about z and y (neither dips the fingers)."""
-
-
-def _tap_before(rng: np.random.Generator) -> list[Segment]:
-    """Close the fist well above the cup (out of grasp reach) and bring it to where the taps'
-    low point is TAP_PRESS into the cup's top."""
-    from mcenv.scripts import CUP_HALF_HEIGHT, FINGER_BELOW_GRASP
-
-    rise = CUP_HALF_HEIGHT + FINGER_BELOW_GRASP + TAP_STROKE / 2 - TAP_PRESS
-
-    def over(v: View) -> np.ndarray:
-        return v["passive_pos"] + (0.0, 0.0, rise)
-
-    return [grip(True, _n(rng, 3, 5)), Reach(_n(rng, 10, 14), None, over, speed=0.08)]
-
-
-_CONTEXTS: tuple[Context, ...] = (
-    Context("rotate", "100", "0", _TAP, before=_tap_before, prismatic=(1, 2)),
-    Context("pour", "000", "0", _AIR),
-    Context("shake_revolute", "101", "0", _CARRY),
-    Context("mix", "111", "0", _STIR, before=lambda rng: [move((0, 0, -0.006), 6)]),
-)
 
 
 def _door_plan(code: MotionCode) -> Plan:
@@ -234,74 +217,529 @@ def _door_plan(code: MotionCode) -> Plan:
     return plan
 
 
-CUT_TASK = "cut"
-"""The cut context: the knife held over the loaf with a cut plane over the board's edge."""
-
-CUT_ENTRY = 0.03
-"""Depth (m) under the loaf's top where a composed cut saws or turns before going through."""
+def _sign(rng: np.random.Generator) -> float:
+    return float(rng.choice((-1.0, 1.0)))
 
 
-def _cut_plan(code: MotionCode) -> Plan:
-    """Knife into the loaf at the cut plane, then saw (along the blade, x) or chop (z) repeatedly,
-    or slide along the blade once, or roll the blade about its length, then through to the board:
-    the piece beyond the plane falls free."""
-    from mcenv.scripts import cut_target
-    from mcenv.tasks import get_task
+# ----- scenes: the objects and start pose a composed motion uses -------------------------------
 
+
+@dataclass(frozen=True)
+class Scene:
+    """A registered task variant whose objects a composed motion uses, and the start pose it
+    begins from (``None``: the task's own). Which scene of a context an episode uses is drawn
+    from its seed, so one code is performed with several objects and places."""
+
+    task: str
+    variant: int = 0
+    start: Start | None = None
+
+
+def _start(task: str, variant: int = 0, **fields: Any) -> Start:
+    """The start pose of ``task``'s variant with ``fields`` replaced."""
+    return replace(get_task(task, variant).start, **fields)
+
+
+# ----- touch and go: brief or broken contact ------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Touch:
+    """How a context makes and breaks contact: the touching point (what ``tip_pos`` tracks, less
+    ``below``) comes down along -z from ``gap`` above the passive object's surface (``surface``
+    above its observed centre) to ``depth`` past it, and back up. ``lateral`` is the axis of a
+    second translation in the air between touches; ``turns`` the rotation axes (world) and the
+    sign that keeps the tool clear of what is below it."""
+
+    soft: bool
+    surface: float
+    below: float
+    depth: float
+    lateral: tuple[float, float, float]
+    turns: tuple[tuple[float, float, float], tuple[float, float, float]]
+    angle: tuple[float, float]
+    shift: tuple[float, float] = (0.04, 0.05)
+
+
+TOUCH_CYCLES = (3, 5)
+"""Cycles of a repeated motion (drawn per seed): three or more is well clear of the two full
+cycles that make a repetition; one-way motions touch twice and never return."""
+
+STROKE_AXIS = (0.028, 0.034)
+"""Stroke (m) of a touch that is a translation axis: above 2 cm, a significant extent."""
+
+STROKE_VIBRATION = (0.013, 0.015)
+"""Stroke (m) of a repeated touch that spans no translation axis: a swing of more than 1 cm,
+an extent of less than 2 cm."""
+
+STROKE_SMALL = 0.006
+"""Stroke (m) of a one-way rigid touch with no translation axis: less than a 1 cm swing."""
+
+RIGID_PRESS = 0.005
+"""How far (m) past a rigid surface a touch is driven: the surface stops the hand within a
+millimetre, and the press makes the contact whatever the hand's lag."""
+
+CLEAR_FOR_TURN = 0.008
+"""Lift (m) before a turn in the air after a small touch: a fist turned 0.3 rad about a
+horizontal axis lowers its pads' corner by ~4 mm."""
+
+
+def _turn_swings(
+    rng: np.random.Generator, turns: list[np.ndarray], one_sided: int = -1
+) -> list[Segment]:
+    """Each turn as a swing centred on the start orientation (half back, whole forward, half
+    back), one axis after another, and back where they started: a cross whose principal extents
+    are the turn angles themselves (an L's second extent is only 0.7 of its legs). Turn number
+    ``one_sided`` goes out and back from the start instead (a T: the same extents)."""
+    out: list[Segment] = []
+    for k, t in enumerate(turns):
+        steps = _n(rng, 6, 8)
+        if k == one_sided:
+            out += [rotate(t, 2 * steps), rotate(-t, 2 * steps)]
+        else:
+            out += [rotate(-t / 2, steps), rotate(t, 2 * steps), rotate(-t / 2, steps)]
+    return out
+
+
+def _hover(touch: Touch, gap: float, offset: np.ndarray) -> Callable[[View], np.ndarray]:
+    def target(v: View) -> np.ndarray:
+        return v["passive_pos"] + offset + (0.0, 0.0, touch.surface + touch.below + gap)
+
+    return target
+
+
+def touch_kinematics(
+    rng: np.random.Generator, touch: Touch, recurrence: int, prismatic: int, revolute: int
+) -> list[Segment]:
+    """Touches with ``prismatic`` (0-2) translation axes and ``revolute`` (0-2) rotation axes:
+    repeated three to five times at one place (``recurrence`` 1), or twice, the second one not
+    left again (0: 1.5 swings of the touch, a shift between the touches, turns in the air out
+    and back once, so the second touch is square: a tilted fist's edge tipped the cup). Contact
+    is broken between touches (discontinuous)."""
+    if prismatic == 0:
+        stroke = rng.uniform(*STROKE_VIBRATION) if recurrence else STROKE_SMALL
+    else:
+        stroke = rng.uniform(*STROKE_AXIS)
+    gap = stroke - touch.depth if touch.soft else stroke
+    depth = touch.depth if touch.soft else RIGID_PRESS
+    lateral = _vec(touch.lateral) * rng.uniform(*touch.shift)
+    th = rng.uniform(*touch.angle)
+    turns = [_vec(r) * th for r in touch.turns][:revolute]
+    down = np.array([0.0, 0.0, -(gap + depth)])
+    offset = -lateral / 2 if prismatic == 2 else np.zeros(3)
+    out: list[Segment] = [Reach(_n(rng, 8, 12), None, _hover(touch, gap, offset), speed=0.05)]
+
+    def tap(stay: bool = False) -> list[Segment]:
+        steps = _n(rng, 6, 8)
+        seg = [move(down, steps), hold(_n(rng, 2, 3))]
+        return seg if stay else [*seg, move(-down, steps), hold(_n(rng, 4, 6))]
+
+    if recurrence:
+        cycles = _n(rng, *TOUCH_CYCLES)
+        for _ in range(cycles):
+            out += tap()
+            if prismatic == 2:
+                out += [move(lateral, _n(rng, 10, 14)), move(-lateral, _n(rng, 10, 14))]
+            out += _turn_swings(rng, turns)
+        return out
+    out += tap()
+    if turns and prismatic == 0:
+        out.append(move((0.0, 0.0, CLEAR_FOR_TURN), _n(rng, 5, 7)))
+    if prismatic == 2:
+        out.append(move(lateral, _n(rng, 12, 16)))
+    out += _turn_swings(rng, turns)
+    if turns and prismatic == 0:
+        out.append(move((0.0, 0.0, -CLEAR_FOR_TURN), _n(rng, 5, 7)))
+    out += [hold(_n(rng, 6, 10)), *tap(stay=True), hold(_n(rng, 3, 5))]
+    return out
+
+
+FIST_BELOW_GRASP = 0.01
+"""How far (m) the closed fingers reach below the hand's grasp point (assets/hand.xml)."""
+
+_FIST_TURNS = ((0.0, 0.0, 1.0), (1.0, 0.0, 0.0))
+
+_TAP_CUP = Touch(False, 0.045, FIST_BELOW_GRASP, 0.0, (1, 0, 0), _FIST_TURNS, (0.3, 0.4))
+"""The fist over the cup's top (4.5 cm above its centre, assets/cup.xml)."""
+
+_TAP_PLATE = Touch(False, 0.004, FIST_BELOW_GRASP, 0.0, (1, 0, 0), _FIST_TURNS, (0.3, 0.4))
+"""The fist over the plate's top (4 mm above its centre, assets/plate.xml)."""
+
+BOWL_CONTENTS_ABOVE_CENTRE = 0.0316
+"""Height (m) of the contents' top over the bowl's mass centre: the top at 4.8 cm over its
+origin, the centre of its 1.2 kg bottom and 0.8 kg of walls at 1.64 cm (assets/bowl.xml)."""
+
+DAB_DEPTH = 0.011
+"""How far (m) a dab takes the spoon's bowl into the contents: twice the 5 mm a rigid contact
+never reaches."""
+
+_DAB = Touch(
+    True,
+    BOWL_CONTENTS_ABOVE_CENTRE,
+    0.0,
+    DAB_DEPTH,
+    (1, 0, 0),
+    ((0.0, -1.0, 0.0), (1.0, 0.0, 0.0)),
+    (0.3, 0.35),
+    (0.03, 0.035),
+)
+"""The spoon over the bowl's contents: dabs 3-3.5 cm apart along x about the centre, turns that
+raise its head (about -y) or roll it (about x), so its head (5 cm long) stays off the walls
+(12.4 cm apart inside)."""
+
+
+def hover_start(touch: Touch, code: MotionCode) -> tuple[float, float, float]:
+    """The middle of the hover points :func:`touch_kinematics` draws for ``code``, from the
+    passive object's centre: the episode starts there, so reaching the exact hover only takes
+    out the start's jitter (no approach)."""
+    _, rec, pri, _, _ = code.components
+    if pri == 0:
+        stroke = float(np.mean(STROKE_VIBRATION)) if rec else STROKE_SMALL
+    else:
+        stroke = float(np.mean(STROKE_AXIS))
+    gap = stroke - touch.depth if touch.soft else stroke
+    side = -_vec(touch.lateral) * float(np.mean(touch.shift)) / 2 if pri == 2 else np.zeros(3)
+    return (float(side[0]), float(side[1]), float(side[2] + gap))
+
+
+def _tap_scenes(code: MotionCode) -> tuple[Scene, ...]:
+    out = []
+    for variant, touch in enumerate((_TAP_CUP, _TAP_PLATE)):
+        x, y, z = hover_start(touch, code)
+        tip = (x, y, z + touch.surface + touch.below)
+        out.append(Scene("rotate", variant, _start("rotate", variant, tip=tip, closed=True)))
+    return tuple(out)
+
+
+DAB_PITCH = 20.0
+"""Pitch (degrees) of the hand over the bowl for dabs: the spoon's bowl comes down flat."""
+
+
+def _dab_scenes(code: MotionCode) -> tuple[Scene, ...]:
+    x, y, z = hover_start(_DAB, code)
+    over = {
+        "tip": (x, y, z + BOWL_TIP_ABOVE_CONTENTS),
+        "euler": (0.0, DAB_PITCH, 0.0),
+    }
+    return tuple(Scene(t, v, _start(t, v, **over)) for t, v in (("mix", 0), ("stir", 0)))
+
+
+BOWL_TIP_ABOVE_CONTENTS = 0.0
+"""The bowl's anchor (its ``bowl_tip`` site) is the contents' top (assets/bowl.xml)."""
+
+
+# ----- chops and cuts: the knife in the loaf ----------------------------------------------------
+
+CHOP_CLEAR = 0.015
+"""Height (m) over the loaf's top the blade's edge rises to between chops: out of the loaf."""
+
+CHOP_SPEED = (0.2, 0.25)
+"""Speed (m/s) of a chop: a 6 cm stroke in about a third of a second."""
+
+CHOP_REST = (16, 20)
+"""Control steps the blade rests over the loaf after each lift, so it is in the loaf for well
+under half of each chop's time: contact broken for most of the manipulation."""
+
+CHOP_TURN = (0.3, 0.36)
+"""Angle (rad) of a turn of the knife in the air between chops: swung +-half about the vertical,
+or out and back about -y, which raises the blade's far end (dipping it would take it into the
+loaf 1.5 cm below)."""
+
+CHOP_DEPTHS = (0.042, 0.05)
+"""Depth (m) under the loaf's top (7 cm high) of a chop that does not cut through: its edge
+stays 2 cm over the bottom, beyond the 6 mm at which the piece's weld lets go."""
+
+
+def _chop_plan(code: MotionCode, plane: int) -> Plan:
+    """Chops at cut plane ``plane``, the blade lifted out of the loaf between them, the last one
+    down to the board: the piece beyond the plane falls free. Three or four chops at one place
+    (repeated), or two, the second after a shift along the blade or a turn (one-way, the second
+    stays down). Turns in the air go out and back, so each chop is square to the plane."""
     _, rec, pri, rev, _ = code.components
-    plane = get_task(CUT_TASK).start.cut_plane or 0
 
     def plan(rng: np.random.Generator) -> list[Segment]:
-        out: list[Segment] = [
-            hold(_n(rng, 2, 4)),
-            Reach(_n(rng, 10, 14), None, cut_target(plane, CUT_ENTRY), speed=0.08),
-        ]
-        saw = np.array([1.0, 0.0, 0.0]) if pri == 2 else np.array([0.0, 0.0, 1.0])
+        up = cut_target(plane, -CHOP_CLEAR)
+        shift = np.array([rng.uniform(0.025, 0.035) * _sign(rng), 0.0, 0.0])
+        th = rng.uniform(*CHOP_TURN)
+        turns = [np.array([0.0, 0.0, th]), np.array([0.0, -th, 0.0])][:rev]
+        speed = rng.uniform(*CHOP_SPEED)
+        out: list[Segment] = [Reach(_n(rng, 8, 12), None, up, speed=0.08)]
+
+        def chop(depth: float | None) -> list[Segment]:
+            return [Reach(_n(rng, 15, 18), None, cut_target(plane, depth), speed=speed)]
+
+        def lift() -> list[Segment]:
+            return [Reach(_n(rng, 14, 16), None, up, speed=speed), hold(_n(rng, *CHOP_REST))]
+
         if rec:
-            cycles = int(rng.integers(3, 5))
-            stroke = saw * rng.uniform(0.03, 0.04) if pri == 2 else saw * rng.uniform(0.02, 0.025)
-            out += [move(-stroke / 2, 8), oscillate(stroke, cycles, cycles * _n(rng, 12, 16))]
-        elif pri == 2:
-            out.append(move(saw * rng.uniform(0.03, 0.04) * _sign(rng), _n(rng, 14, 18)))
-        if rev:
-            out.append(rotate((-rng.uniform(0.24, 0.3), 0.0, 0.0), _n(rng, 10, 14)))
-        out += [
-            Reach(_n(rng, 25, 35), None, cut_target(plane), speed=rng.uniform(0.05, 0.08)),
-            hold(_n(rng, 4, 8)),
-        ]
+            cycles = _n(rng, 3, 4)
+            for k in range(cycles):
+                out += chop(None if k == cycles - 1 else rng.uniform(*CHOP_DEPTHS))
+                if k == cycles - 1:
+                    break
+                out += lift()
+                if pri == 2:
+                    out += [move(shift, _n(rng, 8, 10)), move(-shift, _n(rng, 8, 10))]
+                out += _turn_swings(rng, turns, one_sided=1)
+            return [*out, hold(_n(rng, 4, 6)), *lift()]
+        out += [*chop(rng.uniform(*CHOP_DEPTHS)), *lift()]
+        if pri == 2:
+            out.append(move(shift, _n(rng, 10, 14)))
+        out += [*_turn_swings(rng, turns, 1), hold(_n(rng, 6, 10)), *chop(None)]
+        out.append(hold(_n(rng, 4, 6)))
         return out
 
     return plan
 
 
-def _sign(rng: np.random.Generator) -> float:
-    return float(rng.choice((-1.0, 1.0)))
+CUT_START_ABOVE_BOTTOM = 0.014
+"""Height (m) over the loaf's bottom where a continuous cut starts, the blade already in the
+loaf: the last push through is then 1.3 cm, under a significant translation."""
+
+CUT_STROKE = (0.026, 0.032)
+"""Stroke (m) of a translation of the blade inside the loaf: along its length (x), centred on
+the start, or up (z) and back, so the edge never nears the board before the last push."""
+
+CUT_TURN = (0.28, 0.34)
+"""Angle (rad) of a turn of the blade inside the loaf: a roll about its length (x), centred,
+or a tilt about -y that raises its far end and comes back (a tilt the other way would drive
+the far end, 21 cm out, into the board 1.4 cm below). (Turning about the vertical swept the
+blade out of the piece: the contact broke, measured discontinuous.)"""
+
+
+def _in_loaf(rng: np.random.Generator, rec: int, pri: int, rev: int) -> list[Segment]:
+    """The blade's kinematics inside the loaf: ``pri`` translations and ``rev`` turns, each out
+    and back once (one way) or repeated three to five times; with neither, a repeated vibration
+    along the blade or nothing. The loaf never stops a blade (it passes through, bit 4)."""
+    d = rng.uniform(*CUT_STROKE)
+    th = rng.uniform(*CUT_TURN)
+    moves = [np.array([d, 0.0, 0.0]), np.array([0.0, 0.0, d])][:pri]
+    turns = [np.array([th, 0.0, 0.0]), np.array([0.0, -th, 0.0])][:rev]
+
+    def once() -> list[Segment]:
+        out: list[Segment] = []
+        for k, m in enumerate(moves):
+            steps = _n(rng, 8, 10)
+            if k == 1:
+                out += [move(m, 2 * steps), move(-m, 2 * steps)]
+            else:
+                out += [move(-m / 2, steps), move(m, 2 * steps), move(-m / 2, steps)]
+        return out + _turn_swings(rng, turns, one_sided=1)
+
+    if rec == 0:
+        return once() or [hold(_n(rng, 20, 30))]
+    cycles = _n(rng, *TOUCH_CYCLES)
+    if pri == 0 and rev == 0:
+        vib = np.array([VIBRATION, 0.0, 0.0])
+        steps = cycles * _n(rng, 14, 18)
+        return [move(-vib / 2, _n(rng, 6, 8)), oscillate(vib, cycles, steps), move(vib / 2, 6)]
+    return [seg for _ in range(cycles) for seg in once()]
+
+
+def _cut_plan(code: MotionCode, plane: int) -> Plan:
+    """The blade starts in the loaf at cut plane ``plane``; any kinematics inside it, then the
+    last 1.3 cm through to the board: the piece beyond the plane falls free (soft, continuous,
+    passive)."""
+    _, rec, pri, rev, _ = code.components
+
+    def plan(rng: np.random.Generator) -> list[Segment]:
+        return [
+            *_in_loaf(rng, rec, pri, rev),
+            Reach(_n(rng, 12, 16), None, cut_target(plane), speed=rng.uniform(0.03, 0.05)),
+            hold(_n(rng, 6, 10)),
+        ]
+
+    return plan
+
+
+def _cut_start(task: str) -> Start:
+    """``task``'s start with the knife's edge inside the loaf at its plane (the anchor is the
+    plane's top), CUT_START_ABOVE_BOTTOM over the bottom."""
+    return _start(task, tip=(0.0, -BLADE_INSET, CUT_START_ABOVE_BOTTOM - 2 * LOAF_HALF_HEIGHT))
+
+
+_CUT_TASKS = ("cut", "chop")
+"""Tasks whose loaf has a cut plane over the board's edge (planes 2 and 1: pieces of 7.4 and
+4.4 cm). (From slice's plane 3, one seed in three measured discontinuous: the 10.5 cm piece
+tipped off the blade before the cut.)"""
+
+# ----- the contexts -------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Synth:
+    """A context: the interaction and passive bits its scenes give, the recurrence and DOF
+    values it performs, and how it builds the plan for a code in one of its scenes."""
+
+    name: str
+    interaction: str
+    passive: str
+    scenes: Callable[[MotionCode], tuple[Scene, ...]]
+    build: Callable[[MotionCode, Scene], Plan]
+    prismatic: tuple[int, ...] = (0, 1, 2)
+    revolute: tuple[int, ...] = (0, 1, 2)
+    recurrence: tuple[int, ...] = (0, 1)
+    excluded: tuple[str, ...] = ()
+
+    def allows(self, code: MotionCode) -> bool:
+        """Whether this context performs ``code``."""
+        i, _, _, _, s = code.parts
+        _, rec, pri, rev, _ = code.components
+        return (
+            i == self.interaction
+            and s == self.passive
+            and rec in self.recurrence
+            and pri in self.prismatic
+            and rev in self.revolute
+            and str(code) not in self.excluded
+        )
+
+
+def _space_plan(ctx: Context) -> Callable[[MotionCode, Scene], Plan]:
+    return lambda code, scene: ctx.plan(code)
+
+
+def _touch_plan(touch_for: Callable[[Scene], Touch]) -> Callable[[MotionCode, Scene], Plan]:
+    def build(code: MotionCode, scene: Scene) -> Plan:
+        _, rec, pri, rev, _ = code.components
+        touch = touch_for(scene)
+
+        def plan(rng: np.random.Generator) -> list[Segment]:
+            return [hold(1, GRIP_CLOSED), *touch_kinematics(rng, touch, rec, pri, rev)]
+
+        return plan
+
+    return build
+
+
+def _fixed(*scenes: Scene) -> Callable[[MotionCode], tuple[Scene, ...]]:
+    return lambda code: scenes
+
+
+_HOVER = Context("pour", "000", "0", _AIR)
+_CARRY_CTX = Context("shake_revolute", "101", "0", _CARRY)
+_STIR_CTX = Context("mix", "111", "0", _STIR, before=lambda rng: [move((0, 0, -0.006), 6)])
+
+SYNTHS: tuple[Synth, ...] = (
+    Synth(
+        "hover",
+        "000",
+        "0",
+        _fixed(Scene("pour", 0), Scene("pour", 1), Scene("pour", 2)),
+        _space_plan(_HOVER),
+    ),
+    Synth(
+        "carry",
+        "101",
+        "0",
+        _fixed(
+            Scene("shake_revolute", 0),
+            Scene("shake_revolute", 1),
+            Scene("shake_prismatic", 0),
+            Scene("shake_prismatic", 1),
+        ),
+        _space_plan(_CARRY_CTX),
+    ),
+    Synth(
+        "stir",
+        "111",
+        "0",
+        _fixed(Scene("mix", 0), Scene("stir", 0), Scene("beat", 1)),
+        _space_plan(_STIR_CTX),
+    ),
+    Synth(
+        "tap",
+        "100",
+        "0",
+        _tap_scenes,
+        _touch_plan(lambda s: _TAP_CUP if s.variant == 0 else _TAP_PLATE),
+    ),
+    Synth(
+        "dab",
+        "110",
+        "0",
+        _dab_scenes,
+        _touch_plan(lambda s: _DAB),
+        excluded=("110-0-00-00-0",),
+    ),
+    Synth(
+        "door",
+        "101",
+        "1",
+        _fixed(Scene("open_door", 0)),
+        lambda code, scene: _door_plan(code),
+        prismatic=(2,),
+    ),
+    Synth(
+        "chop",
+        "110",
+        "1",
+        lambda code: tuple(
+            Scene(t, 0, _start(t, tip=(0.0, -BLADE_INSET, CHOP_CLEAR))) for t in _CUT_TASKS
+        ),
+        lambda code, scene: _chop_plan(code, get_task(scene.task).start.cut_plane or 0),
+        prismatic=(1, 2),
+    ),
+    Synth(
+        "cut",
+        "111",
+        "1",
+        lambda code: tuple(Scene(t, 0, _cut_start(t)) for t in _CUT_TASKS),
+        lambda code, scene: _cut_plan(code, get_task(scene.task).start.cut_plane or 0),
+    ),
+)
+"""Every context, each a family of codes; the first that performs a code is used."""
+
+
+SCENE_STREAM = 0x736365
+"""Entropy mixed into a seed for the draw of the scene (objects and place) a composed motion
+uses, independent of the motion's own draws and of the env's."""
+
+
+@dataclass(frozen=True)
+class Composition:
+    """What performs ``code`` for one seed: the scene (task variant and start) and the plan."""
+
+    code: MotionCode
+    context: str
+    task: str
+    variant: int
+    start: Start | None
+    plan: Plan
+
+
+def _synth_for(code: MotionCode) -> Synth:
+    for synth in SYNTHS:
+        if synth.allows(code):
+            return synth
+    have = ", ".join(f"{s.name} ({s.interaction}-*-*-*-{s.passive})" for s in SYNTHS)
+    raise NotComposable(f"no composed motion for {code}: the contexts are {have}")
+
+
+def context_for(code: MotionCode | str, seed: int = 0) -> Composition:
+    """The scene (drawn from ``seed``) and the plan that perform ``code``; NotComposable when no
+    context performs it."""
+    target = MotionCode.parse(code)
+    synth = _synth_for(target)
+    scenes = synth.scenes(target)
+    scene = scenes[int(np.random.default_rng([SCENE_STREAM, int(seed)]).integers(len(scenes)))]
+    plan = synth.build(target, scene)
+    return Composition(target, synth.name, scene.task, scene.variant, scene.start, plan)
 
 
 def compose_plan(code: MotionCode | str) -> tuple[str, Plan]:
-    """The context task and the plan for ``code``; NotComposable when none performs it."""
+    """The context task and the plan for ``code`` in its first scene; NotComposable when none
+    performs it (use :func:`context_for` for the scene a seed draws)."""
     target = MotionCode.parse(code)
-    i, _, p, _, s = target.parts
-    if i == "101" and s == "1" and p == "11":
-        return "open_door", _door_plan(target)
-    if i == "111" and s == "1" and p != "00" and target.parts[3] != "11":
-        return CUT_TASK, _cut_plan(target)
-    for ctx in _CONTEXTS:
-        if ctx.allows(target):
-            return ctx.task, ctx.plan(target)
-    have = sorted({f"{c.interaction}-*-*-*-{c.passive}" for c in _CONTEXTS})
-    raise NotComposable(
-        f"no composed motion for {target}: contexts cover {', '.join(have)}, 101-*-11-*-1 "
-        "and 111-*-01|11-00|01-1"
-    )
+    synth = _synth_for(target)
+    scene = synth.scenes(target)[0]
+    return scene.task, synth.build(target, scene)
 
 
 def compose_motion(
     code: MotionCode | str, layout: dict[str, slice] | None = None, dt: float | None = None
 ) -> tuple[str, Script]:
-    """A (task name, scripted motion) that performs ``code`` (reset the env with that task)."""
-    from mcenv.motions import DEFAULT_DT
-
+    """A (task name, scripted motion) that performs ``code`` in its first scene."""
     task, plan = compose_plan(code)
     return task, Script(plan, layout, dt or DEFAULT_DT)
 
@@ -325,14 +763,24 @@ COMPOSABLE_CODES: tuple[str, ...] = (
     "000-1-11-00-0",
     "000-1-11-01-0",
     "000-1-11-11-0",
+    "100-0-00-00-0",
+    "100-0-00-01-0",
+    "100-0-00-11-0",
     "100-0-01-00-0",
     "100-0-01-01-0",
     "100-0-01-11-0",
+    "100-0-11-00-0",
     "100-0-11-01-0",
     "100-0-11-11-0",
+    "100-1-00-00-0",
+    "100-1-00-01-0",
+    "100-1-00-11-0",
     "100-1-01-00-0",
     "100-1-01-01-0",
     "100-1-01-11-0",
+    "100-1-11-00-0",
+    "100-1-11-01-0",
+    "100-1-11-11-0",
     "101-0-00-00-0",
     "101-0-00-01-0",
     "101-0-00-11-0",
@@ -357,64 +805,93 @@ COMPOSABLE_CODES: tuple[str, ...] = (
     "101-1-11-01-1",
     "101-1-11-11-0",
     "101-1-11-11-1",
+    "110-0-00-01-0",
+    "110-0-00-11-0",
+    "110-0-01-00-0",
+    "110-0-01-00-1",
+    "110-0-01-01-0",
+    "110-0-01-01-1",
+    "110-0-01-11-0",
+    "110-0-01-11-1",
+    "110-0-11-00-0",
+    "110-0-11-00-1",
+    "110-0-11-01-0",
+    "110-0-11-01-1",
+    "110-0-11-11-0",
+    "110-0-11-11-1",
+    "110-1-00-00-0",
+    "110-1-00-01-0",
+    "110-1-00-11-0",
+    "110-1-01-00-0",
+    "110-1-01-00-1",
+    "110-1-01-01-0",
+    "110-1-01-01-1",
+    "110-1-01-11-0",
+    "110-1-01-11-1",
+    "110-1-11-00-0",
+    "110-1-11-00-1",
+    "110-1-11-01-0",
+    "110-1-11-01-1",
+    "110-1-11-11-0",
+    "110-1-11-11-1",
     "111-0-00-00-0",
+    "111-0-00-00-1",
     "111-0-00-01-0",
+    "111-0-00-01-1",
     "111-0-00-11-0",
+    "111-0-00-11-1",
     "111-0-01-00-0",
     "111-0-01-00-1",
     "111-0-01-01-0",
     "111-0-01-01-1",
     "111-0-01-11-0",
+    "111-0-01-11-1",
     "111-0-11-00-0",
     "111-0-11-00-1",
     "111-0-11-01-0",
     "111-0-11-01-1",
     "111-0-11-11-0",
+    "111-0-11-11-1",
     "111-1-00-00-0",
+    "111-1-00-00-1",
     "111-1-00-01-0",
+    "111-1-00-01-1",
+    "111-1-00-11-0",
+    "111-1-00-11-1",
     "111-1-01-00-0",
     "111-1-01-00-1",
     "111-1-01-01-0",
     "111-1-01-01-1",
+    "111-1-01-11-0",
+    "111-1-01-11-1",
     "111-1-11-00-0",
     "111-1-11-00-1",
     "111-1-11-01-0",
     "111-1-11-01-1",
     "111-1-11-11-0",
+    "111-1-11-11-1",
 )
-"""The composed codes the labeller measured as requested on seeds 0-5 each (``mcenv compose
---check --seeds 6`` measures them again). Of the 80 codes the contexts attempt, six are left
-out: 100-0-11-00-0 measured 100-0-00-00-0; the fist's repeated circles over the cup (100-1-11-*)
-dragged it along (passive 1); the spoon's repeated two-axis turns in the contents
-(111-1-00-11-0, 111-1-01-11-0) measured 111-0-00-00-0 and 111-1-01-00-0."""
+"""The codes composed motions perform: every code a context attempts (125 of the 180). Each was
+measured as constructed on two or three seeds while the contexts were built, and all of them
+together by ``mcenv compose --random 2000`` (README); ``docs/codes-left-out.md`` gives the
+reason for each of the 55 others."""
+
+
+def reachable_codes() -> list[MotionCode]:
+    """The codes composed motions perform (:data:`COMPOSABLE_CODES`), in the taxonomy's order:
+    each was measured as constructed over many seeds, scenes and parameters
+    (``mcenv compose --random N`` measures them again)."""
+    wanted = set(COMPOSABLE_CODES)
+    return [code for code in MotionCode.all() if str(code) in wanted]
 
 
 def candidate_codes() -> list[MotionCode]:
-    """Every valid code some context can attempt (not all of them come out as requested)."""
+    """Every valid code some context attempts (``COMPOSABLE_CODES``: those measured so)."""
     out = []
     for code in MotionCode.all():
         try:
-            compose_plan(code)
+            _synth_for(code)
         except NotComposable:
             continue
         out.append(code)
     return out
-
-
-def measure_composed(code: MotionCode | str, seeds: int = 3) -> list[MotionCode]:
-    """Run the composed motion for ``code`` over seeds 0..seeds-1 as a demo runs it (the same
-    episode as ``record_composed``, without rendering); the measured codes."""
-    from mcenv.demos import run_episode
-    from mcenv.env import MotionCodeKitchenEnv
-
-    target = MotionCode.parse(code)
-    env = MotionCodeKitchenEnv()
-    try:
-        task, motion = compose_motion(target, env.state_layout, env.dt)
-        measured = []
-        for seed in range(seeds):
-            info, _, _ = run_episode(env, task, seed, motion=motion)
-            measured.append(MotionCode.parse(info["executed_code"]))
-    finally:
-        env.close()
-    return measured

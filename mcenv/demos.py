@@ -82,12 +82,16 @@ def run_episode(
     motion: Any = None,
     min_seconds: float = MIN_SECONDS,
     variant: int | None = None,
+    start: Any = None,
+    target: MotionCode | None = None,
 ) -> tuple[dict[str, Any], np.ndarray, float]:
     """Play ``task``'s scripted motion (or ``motion``, e.g. a composed one, in the default
     objects of ``task``'s scene) for one episode of ``env`` (the unwrapped kitchen env).
 
     ``variant`` picks the task's objects (``mcenv.tasks.task_variants``); ``None`` lets the env
-    draw them from the seed.
+    draw them from the seed (variant 0 with a ``motion``). ``start`` (a ``mcenv.tasks.Start``)
+    replaces the task's start pose and ``target`` its code as the episode's target, as a
+    composed motion's scene sets them.
     The episode lasts exactly the motion's steps, at least ``min_seconds`` (the env truncates
     then, and measures the code);
     ``on_step(i)`` is called after reset (i = 0) and after each step i. Returns the final info
@@ -98,10 +102,14 @@ def run_episode(
 
     seed = _check_seed(seed)
     options: dict[str, Any] = {"task": task, "appearance": appearance}
-    if motion is not None:
-        options["variant"] = 0
-    elif variant is not None:
+    if variant is not None:
         options["variant"] = variant
+    elif motion is not None:
+        options["variant"] = 0
+    if start is not None:
+        options["start"] = start
+    if target is not None:
+        options["target_code"] = str(target)
     if motion is None:
         motion = motion_for(task, env.state_layout, env.dt)
     obs, info = env.reset(seed=seed, options=options)
@@ -191,17 +199,62 @@ def record_composed(
     quality: str = "fast",
 ) -> Demo:
     """Like :func:`record_demo`, for a code performed by a composed motion (``mcenv.compose``):
-    ``declared`` is ``code``, ``task`` the scene it is performed in, ``reward`` against ``code``."""
-    from mcenv.compose import compose_plan
-    from mcenv.labeller import code_reward
+    the seed draws the scene (objects and place) and the motion's parameters; ``declared`` is
+    ``code``, ``task`` the scene's task, ``reward`` against ``code``."""
+    from mcenv.compose import context_for
 
-    target = MotionCode.parse(code)
-    task, plan = compose_plan(target)
-    demo = _record(
-        task, target, plan, seed, width, height, camera, cameras, fps, appearance, quality, 0
+    seed = _check_seed(seed)
+    comp = context_for(code, seed)
+    return _record(
+        comp.task,
+        comp.code,
+        comp.plan,
+        seed,
+        width,
+        height,
+        camera,
+        cameras,
+        fps,
+        appearance,
+        quality,
+        comp.variant,
+        comp.start,
     )
-    demo.reward = code_reward(target, demo.measured)
-    return demo
+
+
+def measure_composed(code: MotionCode | str, seeds: Sequence[int] | int = 3) -> list[MotionCode]:
+    """Run the composed motion for ``code`` with each seed (``seeds`` an int: 0..seeds-1) as
+    :func:`record_composed` runs it, without rendering; the measured codes."""
+    from mcenv.env import MotionCodeKitchenEnv
+
+    chosen = range(seeds) if isinstance(seeds, int) else seeds
+    env = MotionCodeKitchenEnv()
+    try:
+        return [run_composed(env, code, seed)[0] for seed in chosen]
+    finally:
+        env.close()
+
+
+def run_composed(
+    env: Any, code: MotionCode | str, seed: int
+) -> tuple[MotionCode, dict[str, Any], Any]:
+    """One composed episode of ``code`` with ``seed`` in ``env`` (unrendered): the measured
+    code, the final info and the composition (scene and plan)."""
+    from mcenv.compose import context_for
+    from mcenv.motions import Script
+
+    comp = context_for(code, seed)
+    motion = Script(comp.plan, env.state_layout, env.dt)
+    info, _, _ = run_episode(
+        env,
+        comp.task,
+        seed,
+        motion=motion,
+        variant=comp.variant,
+        start=comp.start,
+        target=comp.code,
+    )
+    return MotionCode.parse(info["executed_code"]), info, comp
 
 
 ENV_CACHE_SIZE = 4
@@ -238,8 +291,10 @@ def _record(
     appearance: str,
     quality: str,
     variant: int | None,
+    start: Any = None,
 ) -> Demo:
-    """Run one episode (the task's script, or ``plan`` in its scene) and render it at ``fps``."""
+    """Run one episode (the task's script, or ``plan`` in its scene from ``start``) and render
+    it at ``fps``; the reward is against ``declared``."""
     from mcenv.motions import Script
     from mcenv.tasks import get_task
 
@@ -260,7 +315,7 @@ def _record(
 
     motion = None if plan is None else Script(plan, env.state_layout, env.dt)
     info, actions, reward = run_episode(
-        env, task, seed, appearance, render, motion, variant=variant
+        env, task, seed, appearance, render, motion, variant=variant, start=start, target=declared
     )
     spec = get_task(task, info["variant"])
     trajectory = env.trajectory()
@@ -414,7 +469,9 @@ __all__ = [
     "format_check_table",
     "frame_steps",
     "motion_rng",
+    "measure_composed",
     "record_composed",
     "record_demo",
+    "run_composed",
     "run_episode",
 ]

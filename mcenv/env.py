@@ -25,6 +25,7 @@ Version history: v0, the first version.
 from __future__ import annotations
 
 import importlib.util
+from dataclasses import replace
 from typing import Any
 
 from mcenv import gl
@@ -38,9 +39,11 @@ from gymnasium import spaces  # noqa: E402
 
 from mcenv import scene  # noqa: E402
 from mcenv.physics import KitchenSim  # noqa: E402
+from mcenv.state import STATE_FIELDS, state_layout  # noqa: E402
 from mcenv.tasks import (  # noqa: E402
     TASKS,
     NoTaskForCode,
+    Start,
     Task,
     get_task,
     task_variants,
@@ -58,25 +61,6 @@ QUALITY_PRESETS: dict[str, dict[str, int | bool]] = {
 }
 """Render presets. ``fast`` (default): no shadows and no MSAA, the two costs measured.md found
 dominate software GL (about 10x). ``high``: 4x MSAA and a 2048 shadow map from the key light."""
-
-STATE_FIELDS: tuple[tuple[str, int], ...] = (
-    ("hand_pos", 3),
-    ("hand_quat", 4),
-    ("hand_angvel", 3),
-    ("hand_linvel", 3),
-    ("grip", 1),
-    ("fingers", 1),
-    ("holding", 1),
-    ("tip_pos", 3),
-    ("tool_pos", 3),
-    ("tool_quat", 4),
-    ("passive_pos", 3),
-    ("passive_quat", 4),
-    ("passive_joint", 1),
-    ("pieces", 1),
-)
-"""The state vector, in order: name and size. ``tool_*`` is the hand's pose for a bare-hand
-task; ``passive_joint`` is the hinge/slide value of an articulated passive part (else 0)."""
 
 STATE_BOUND = 50.0
 """Bound of every state value: positions (m) lie within a few metres, quaternions within 1,
@@ -141,12 +125,8 @@ class MotionCodeKitchenEnv(gym.Env):
         self._renderer: mujoco.Renderer | None = None
         self._camera_id = self.model.camera(self.camera).id
 
-        self.state_layout: dict[str, slice] = {}
-        start = 0
-        for name, size in STATE_FIELDS:
-            self.state_layout[name] = slice(start, start + size)
-            start += size
-        self._state_size = start
+        self.state_layout: dict[str, slice] = state_layout()
+        start = self._state_size = sum(size for _, size in STATE_FIELDS)
         obs: dict[str, spaces.Space] = {
             "state": spaces.Box(-STATE_BOUND, STATE_BOUND, (start,), np.float64),
             "target_code": spaces.MultiBinary(MotionCode.LENGTH),
@@ -171,30 +151,31 @@ class MotionCodeKitchenEnv(gym.Env):
     def _choose_task(self, options: dict[str, Any] | None) -> tuple[Task, MotionCode]:
         """(task, target code) from the options, else the env's default, else drawn from the
         seed; then the task's variant (its objects) from the options, else drawn from the seed.
-        A target code no task declares is performed in a composed motion's scene."""
+
+        A ``target_code`` alone draws a task declaring it; with ``task`` too, the caller has set
+        the scene (e.g. ``mcenv.wrappers.TargetCodeWrapper`` or ``mcenv.demos.record_composed``
+        for a code that only a synthesized motion performs) and the code is only the target."""
         options = dict(options or {})
-        unknown = set(options) - {"task", "variant", "target_code", "appearance"}
+        unknown = set(options) - {"task", "variant", "target_code", "appearance", "start"}
         if unknown:
             raise ValueError(
                 f"reset options: unknown keys {sorted(unknown)}; "
-                "use task, variant, target_code, appearance"
+                "use task, variant, target_code, appearance, start"
             )
-        if "task" in options and "target_code" in options:
-            raise ValueError("reset options: give either task or target_code, not both")
-        if "target_code" in options:
-            target = MotionCode.parse(options["target_code"])
+        target = MotionCode.parse(options["target_code"]) if "target_code" in options else None
+        if "task" in options:
+            name = get_task(options["task"]).name
+        elif target is not None:
             try:
                 found = tasks_for_code(target)
-            except NoTaskForCode:
-                from mcenv.compose import NotComposable, compose_plan
-
-                try:
-                    return get_task(compose_plan(target)[0]), target
-                except NotComposable as err:
-                    raise NoTaskForCode(f"no task declares {target} and {err}") from err
+            except NoTaskForCode as err:
+                raise NoTaskForCode(
+                    f"{err}. For a code no task declares, the caller sets the scene: "
+                    "mcenv.wrappers.TargetCodeWrapper(env, code) does, or reset with "
+                    "options={'target_code': code, 'task': ..., 'variant': ...} from "
+                    "mcenv.compose.context_for(code, seed)"
+                ) from None
             name = found[int(self.np_random.integers(len(found)))].name
-        elif "task" in options:
-            name = get_task(options["task"]).name
         elif self.default_task is not None:
             name = self.default_task
         else:
@@ -205,17 +186,23 @@ class MotionCodeKitchenEnv(gym.Env):
             variants = task_variants(name)
             pick = int(self.np_random.integers(len(variants))) if len(variants) > 1 else 0
             task = variants[pick]
-        return task, task.code
+        if "start" in options:
+            start = options["start"]
+            if not isinstance(start, Start):
+                raise ValueError(f"reset options: start must be a mcenv.tasks.Start, got {start!r}")
+            task = replace(task, start=start)
+        return task, task.code if target is None else target
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
         """Start an episode: the task's start pose, the tool already held when it uses one.
 
-        ``options`` may hold ``task`` (a name) or ``target_code`` (a task declaring that code is
-        drawn; for a code no task declares, the scene of a composed motion that performs it,
-        ``mcenv.compose``), ``variant`` (which of the task's compatible object sets,
-        ``mcenv.tasks.task_variants``; drawn from the seed when absent), and ``appearance``:
+        ``options`` may hold ``task`` (a name); ``target_code`` (alone: a task declaring that
+        code is drawn; with ``task``: that task's scene, rewarded against the code); ``start``
+        (a ``mcenv.tasks.Start`` replacing the task's start pose, as a synthesized motion sets
+        one); ``variant`` (which of the task's compatible object sets,
+        ``mcenv.tasks.task_variants``; drawn from the seed when absent); and ``appearance``:
         ``"train"`` (default) or ``"heldout"``, colours, lighting and camera poses from ranges
         disjoint from train's (``scene.APPEARANCES``).
         """
@@ -325,6 +312,7 @@ class MotionCodeKitchenEnv(gym.Env):
             "target_code": str(self.target),
             "active": self.task.active,
             "passive": self.task.passive,
+            "grip_closed": bool(self.task.start.closed or self.task.start.held is not None),
         }
 
     # ----- rendering ---------------------------------------------------------------------

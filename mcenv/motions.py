@@ -18,8 +18,8 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from mcenv.env import STATE_FIELDS
 from mcenv.physics import ANGULAR_SPEED, LINEAR_SPEED
+from mcenv.state import state_layout
 from mcenv.tasks import get_task
 
 DEFAULT_DT = 0.04
@@ -31,11 +31,7 @@ GRIP_OPEN = -1.0
 
 def default_layout() -> dict[str, slice]:
     """The env's state layout (name -> slice), built from its field list."""
-    layout, start = {}, 0
-    for name, size in STATE_FIELDS:
-        layout[name] = slice(start, start + size)
-        start += size
-    return layout
+    return state_layout()
 
 
 class View:
@@ -334,7 +330,8 @@ class Script:
         self._first: np.ndarray | None = None
 
     def reset(self, rng: np.random.Generator, info: dict[str, Any]) -> None:
-        """Draw the segments; the grip starts as the task starts (closed when holding). With
+        """Draw the segments; the grip starts as the episode starts (``info["grip_closed"]``,
+        else as the task starts: closed when holding). With
         ``info["min_steps"]``, a still pause first makes the episode at least that long."""
         task = get_task(info["task"], info.get("variant", 0)) if "task" in info else None
         if self.plan is not None:
@@ -354,7 +351,7 @@ class Script:
         self._index = self._k = 0
         self._first = None
         closed = bool(task and (task.start.held is not None or task.start.closed))
-        self._grip = GRIP_CLOSED if closed else GRIP_OPEN
+        self._grip = GRIP_CLOSED if info.get("grip_closed", closed) else GRIP_OPEN
 
     def act(self, obs: dict[str, np.ndarray]) -> np.ndarray:
         """The current segment's velocity as an action, then advance one step."""
@@ -403,11 +400,3 @@ __all__ = [
     "rotate",
 ]
 
-
-def __getattr__(name: str) -> Any:
-    """``compose_motion`` and ``COMPOSABLE_CODES`` live in ``mcenv.compose`` (built on this)."""
-    if name in ("compose_motion", "COMPOSABLE_CODES"):
-        from mcenv import compose
-
-        return getattr(compose, name)
-    raise AttributeError(f"module 'mcenv.motions' has no attribute {name!r}")

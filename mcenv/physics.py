@@ -10,12 +10,42 @@ the blade has passed through a cut plane, and measure the trajectory sample from
 from __future__ import annotations
 
 import functools
+from typing import Protocol
 
 import mujoco
 import numpy as np
 
 from mcenv import scene
-from mcenv.tasks import Task
+
+
+class StartPose(Protocol):
+    """How an episode starts, as plain data (``mcenv.tasks.Start`` is one): the fields the
+    physics reads to place the hand, the held body and the passive object."""
+
+    tip: tuple[float, float, float]
+    frame: str
+    euler: tuple[float, float, float]
+    held: str | None
+    closed: bool
+    joints: tuple[tuple[str, float], ...]
+    cut_plane: int | None
+    place: str | None
+
+
+class Setup(Protocol):
+    """What one episode manipulates, as plain data (a ``mcenv.tasks.Task`` is one): the held
+    tool (None for the bare hand), the passive object's body name and the start pose. The
+    physics never reads a task's name or declared code."""
+
+    @property
+    def tool(self) -> str | None: ...
+
+    @property
+    def passive(self) -> str: ...
+
+    @property
+    def start(self) -> StartPose: ...
+
 
 LINEAR_SPEED = 0.3
 """Hand speed (m/s) at action magnitude 1: a 10 cm stroke in a third of a second."""
@@ -149,7 +179,7 @@ class KitchenSim:
         for finger in ("finger_l", "finger_r"):
             self.hand_geoms += list(_geoms_of(m, m.body(finger).id))
         self.knife_tip = m.site("knife_tip").id
-        self.task: Task | None = None
+        self.task: Setup | None = None
         self.grip = 0.0
         self.held_body = -1
         self.held_handle = -1
@@ -158,7 +188,7 @@ class KitchenSim:
 
     # ----- reset -------------------------------------------------------------------------
 
-    def reset(self, task: Task, rng: np.random.Generator, appearance: str = "train") -> None:
+    def reset(self, task: Setup, rng: np.random.Generator, appearance: str = "train") -> None:
         """Vary the scene from ``rng`` (colours, lights and cameras from the ``appearance``
         pool), arrange the task's start pose, and let it settle."""
         m, d = self.model, self.data
@@ -226,7 +256,7 @@ class KitchenSim:
         t = scene.LOAF_SLICES
         return sum(t[: k + 1]) + k * scene.LOAF_GAP + scene.LOAF_GAP / 2
 
-    def _place_loaf(self, task: Task, var: scene.Variation) -> None:
+    def _place_loaf(self, task: Setup, var: scene.Variation) -> None:
         """Put the loaf on the board; for a cut, the chosen plane over the board's -y edge."""
         m = self.model
         board = m.body_pos[m.body("board").id]
@@ -243,7 +273,7 @@ class KitchenSim:
             self._set_free(body, pos, np.array([1.0, 0.0, 0.0, 0.0]))
             y += t + scene.LOAF_GAP
 
-    def _place_passive(self, task: Task) -> None:
+    def _place_passive(self, task: Setup) -> None:
         """Move the passive object to the sink or drawer when the task starts it there."""
         m, d = self.model, self.data
         if task.start.place not in ("sink", "drawer"):
@@ -254,7 +284,7 @@ class KitchenSim:
         floor[2] += scene.PLACE_FLOOR[task.start.place] + height
         self._set_free(body, floor, d.xquat[body].copy())
 
-    def _seat_passive(self, task: Task, tool: int) -> None:
+    def _seat_passive(self, task: Setup, tool: int) -> None:
         """Rest the passive object on the held tool when the task starts it there."""
         if task.start.place != "tool":
             return
@@ -265,7 +295,7 @@ class KitchenSim:
         self._set_free(m.body(task.passive).id, pos, d.xquat[tool].copy())
         mujoco.mj_forward(m, d)
 
-    def _select_passive(self, task: Task) -> None:
+    def _select_passive(self, task: Setup) -> None:
         """Find the passive object's bodies (the severed piece, the moving part) and geoms."""
         m = self.model
         if task.passive == "loaf":
@@ -284,7 +314,7 @@ class KitchenSim:
             if int(m.jnt_type[jnt]) != int(mujoco.mjtJoint.mjJNT_FREE):
                 self.passive_joint = int(m.jnt_qposadr[jnt])
 
-    def _select_active(self, task: Task) -> None:
+    def _select_active(self, task: Setup) -> None:
         """The active unit's geoms (hand, plus the tool), and masks for vectorised contacts."""
         m = self.model
         geoms = list(self.hand_geoms)
@@ -318,7 +348,7 @@ class KitchenSim:
             or (m.geom_contype[b] & m.geom_conaffinity[a])
         )
 
-    def anchor(self, task: Task) -> tuple[np.ndarray, np.ndarray]:
+    def anchor(self, task: Setup) -> tuple[np.ndarray, np.ndarray]:
         """The passive object's anchor point and frame (a rotation matrix) for start poses."""
         m, d = self.model, self.data
         if task.passive == "dough":
@@ -342,7 +372,7 @@ class KitchenSim:
         body = m.body(name).id
         return d.xpos[body].copy(), np.eye(3)
 
-    def _hand_start(self, task: Task, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    def _hand_start(self, task: Setup, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
         """Hand pose that puts the active tip at the task's start offset from the anchor."""
         m = self.model
         point, frame = self.anchor(task)

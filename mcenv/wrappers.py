@@ -16,8 +16,10 @@ CodeSource = MotionCode | str | Callable[[], MotionCode | str]
 class TargetCodeWrapper(gym.Wrapper):
     """Every reset asks the env for ``target`` (a code, or a callable giving one per episode).
 
-    The env then sets up a task with that code and, at the episode's end, rewards the agent
-    by how close the code it executed (measured from physics) is to the target.
+    The env draws a task declaring that code; for a code only a composed motion performs, the
+    wrapper sets up that motion's scene (``mcenv.compose.context_for``: the env itself knows
+    no composed motions). At the episode's end the agent is rewarded by how close the code it
+    executed (measured from physics) is to the target.
     """
 
     def __init__(self, env: gym.Env, target: CodeSource) -> None:
@@ -32,8 +34,22 @@ class TargetCodeWrapper(gym.Wrapper):
         return MotionCode.parse(value)
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
-        opts = {k: v for k, v in (options or {}).items() if k not in ("task", "target_code")}
-        opts["target_code"] = str(self.current_target())
+        """Reset with the next target; for a code no task declares, in the scene (objects and
+        start pose) of the composed motion that performs it, drawn from ``seed``."""
+        from mcenv.compose import context_for
+        from mcenv.tasks import NoTaskForCode, tasks_for_code
+
+        drop = ("task", "target_code", "variant", "start")
+        opts = {k: v for k, v in (options or {}).items() if k not in drop}
+        target = self.current_target()
+        opts["target_code"] = str(target)
+        try:
+            tasks_for_code(target)
+        except NoTaskForCode:
+            comp = context_for(target, 0 if seed is None else seed)
+            opts.update(task=comp.task, variant=comp.variant)
+            if comp.start is not None:
+                opts["start"] = comp.start
         return self.env.reset(seed=seed, options=opts)
 
 

@@ -12,9 +12,8 @@ from mcenv.compose import (
     NotComposable,
     compose_motion,
     compose_plan,
-    measure_composed,
 )
-from mcenv.demos import motion_rng, run_episode
+from mcenv.demos import measure_composed, motion_rng, run_episode
 from mcenv.env import MotionCodeKitchenEnv
 from mcenv.physics import ANGULAR_SPEED, LINEAR_SPEED
 from mcenv.tasks import TASKS, UnknownTask, get_task, task_variants

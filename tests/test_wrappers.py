@@ -8,7 +8,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-import mcenv  # noqa: F401 - registers the env
+import mcenv
 from mcenv import MotionCode
 from mcenv.pictures import contact_sheet
 from mcenv.wrappers import TargetCodeWrapper, target_from_video
@@ -67,10 +67,13 @@ def test_contact_sheet_has_one_row_per_code(tmp_path):
 
 
 def test_a_target_no_task_declares_is_set_up_in_a_composed_scene():
-    env = gym.make("MotionCodeKitchen-v0", max_steps=2)
-    obs, info = env.reset(seed=0, options={"target_code": "000-0-11-00-0"})
+    bare = gym.make("MotionCodeKitchen-v0", max_steps=2)
+    with pytest.raises(mcenv.NoTaskForCode, match="TargetCodeWrapper"):
+        bare.reset(seed=0, options={"target_code": "000-0-11-00-0"})
+    env = TargetCodeWrapper(bare, "000-0-11-00-0")
+    obs, info = env.reset(seed=0)
     assert info["target_code"] == "000-0-11-00-0" and info["task"] == "pour"
     assert MotionCode.parse(obs["target_code"]) == MotionCode.parse("000-0-11-00-0")
     with pytest.raises(ValueError, match="101-1-01-00-1"):
-        env.reset(seed=0, options={"target_code": "101-1-01-00-1"})
+        TargetCodeWrapper(bare, "101-1-01-00-1").reset(seed=0)
     env.close()
