@@ -237,7 +237,7 @@ def _cmd_compose(args: argparse.Namespace) -> int:
     from mcenv.compose import COMPOSABLE_CODES, context_for
 
     if args.random is not None:
-        return _compose_sweep(args.random, args.seed)
+        return _compose_sweep(args.random, args.seed, args.workers)
     if not args.check:
         for code in COMPOSABLE_CODES:
             comps = [context_for(code, seed) for seed in range(8)]
@@ -258,39 +258,61 @@ def _cmd_compose(args: argparse.Namespace) -> int:
     return 0 if not failed else 1
 
 
-def _compose_sweep(episodes: int, seed: int) -> int:
-    """``episodes`` composed motions, each a code drawn from the composable ones and a motion
-    seed drawn from 0..2^31 (scene and parameters follow from it); misses are named."""
+def _compose_sweep(episodes: int, seed: int, workers: int = 1) -> int:
+    """``episodes`` composed motions: codes dealt from shuffled rounds of all composable codes
+    (each about equally often), each with a motion seed drawn from 0..2^31 (its scene and
+    parameters follow from it); every miss is named."""
+    import multiprocessing
+
     import numpy as np
-    from tqdm import tqdm
 
     from mcenv.compose import COMPOSABLE_CODES
-    from mcenv.demos import run_composed
-    from mcenv.env import MotionCodeKitchenEnv
 
     if episodes < 1:
         raise ValueError(f"--random must be a positive number of episodes, got {episodes}")
+    if workers < 1:
+        raise ValueError(f"--workers must be a positive int, got {workers}")
     rng = np.random.default_rng(seed)
-    codes = rng.choice(len(COMPOSABLE_CODES), size=episodes)
-    seeds = rng.integers(0, 2**31, size=episodes)
-    env = MotionCodeKitchenEnv()
-    misses = []
-    per_code: dict[str, int] = {}
-    try:
-        for k, s in tqdm(list(zip(codes, seeds, strict=True)), desc="compose", unit="ep"):
-            code = COMPOSABLE_CODES[int(k)]
-            measured, _, comp = run_composed(env, code, int(s))
-            per_code[code] = per_code.get(code, 0) + 1
-            if str(measured) != code:
-                misses.append(f"{code} seed {int(s)} ({comp.task}:{comp.variant}): {measured}")
-    finally:
-        env.close()
+    rounds = -(-episodes // len(COMPOSABLE_CODES))
+    order = np.concatenate([rng.permutation(len(COMPOSABLE_CODES)) for _ in range(rounds)])
+    jobs = [
+        (COMPOSABLE_CODES[int(k)], int(s))
+        for k, s in zip(order[:episodes], rng.integers(0, 2**31, size=episodes), strict=True)
+    ]
+    chunks = [jobs[w::workers] for w in range(workers)]
+    if workers == 1:
+        results = [_sweep_chunk(jobs)]
+    else:
+        with multiprocessing.get_context("spawn").Pool(workers) as pool:
+            results = pool.map(_sweep_chunk, chunks)
+    misses = [m for part in results for m in part]
     ok = episodes - len(misses)
-    print(f"{ok} of {episodes} composed motions ({len(per_code)} codes, random parameters, "
-          f"sweep seed {seed}) measured as constructed ({100.0 * ok / episodes:.1f}%)")
+    print(
+        f"{ok} of {episodes} composed motions ({len({c for c, _ in jobs})} codes, random "
+        f"parameters, sweep seed {seed}) measured as constructed ({100.0 * ok / episodes:.1f}%)"
+    )
     for line in misses:
         print(f"  miss: {line}")
     return 0 if not misses else 1
+
+
+def _sweep_chunk(jobs: list[tuple[str, int]]) -> list[str]:
+    """Run (code, seed) composed episodes in one env; the misses, one line each."""
+    from tqdm import tqdm
+
+    from mcenv.demos import run_composed
+    from mcenv.env import MotionCodeKitchenEnv
+
+    env = MotionCodeKitchenEnv()
+    misses = []
+    try:
+        for code, seed in tqdm(jobs, desc="compose", unit="ep", mininterval=30):
+            measured, _, comp = run_composed(env, code, seed)
+            if str(measured) != code:
+                misses.append(f"{code} seed {seed} ({comp.task}:{comp.variant}): {measured}")
+    finally:
+        env.close()
+    return misses
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -384,6 +406,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="N composed motions, random codes and parameters, all measured",
     )
     s.add_argument("--seed", type=int, default=0, help="seed of the --random draw")
+    s.add_argument("--workers", type=int, default=1, help="processes for --random")
     s.set_defaults(func=_cmd_compose)
     s = sub.add_parser("imitate", help="predict a video's code, execute it, measure it again")
     s.add_argument("video", help="a demo video")
