@@ -44,7 +44,7 @@ _LAZY = {
     "record_demo": "mcenv.demos",
     "record_composed": "mcenv.demos",
     "check_labels": "mcenv.demos",
-    "motion_for": "mcenv.motions",
+    "motion_for": "mcenv.scripts",
     "measure_composed": "mcenv.demos",
     "compose_motion": "mcenv.compose",
     "context_for": "mcenv.compose",

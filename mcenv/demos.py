@@ -1,6 +1,6 @@
 """Scripted demonstrations: run a task's motion in the kitchen, render it, measure its code.
 
-:func:`record_demo` plays the task's scripted motion (``mcenv.motions``) in
+:func:`record_demo` plays the task's scripted motion (``mcenv.scripts``) in
 ``MotionCodeKitchen-v0`` and renders frames at ``fps`` only (rendering is the cost), for one
 camera or several, and returns a :class:`Demo`: the frames, the declared code (the task's) and
 the measured code (the labeller's, from the physics, with its evidence). :func:`check_labels`
@@ -98,7 +98,7 @@ def run_episode(
     (``executed_code``, ``evidence``...), the actions (N, 7) and the reward (against the task's
     declared code).
     """
-    from mcenv.motions import motion_for
+    from mcenv.scripts import motion_for
 
     seed = _check_seed(seed)
     options: dict[str, Any] = {"task": task, "appearance": appearance}

@@ -5,9 +5,9 @@ cycles, direction, pauses) and then maps each observation to a 7-d action of
 ``MotionCodeKitchen-v0`` (hand linear velocity, angular velocity, grip). It reads the observation
 by name through the env's state layout and acts only through the action interface: it never sets
 an object's pose. A script is a list of segments (hold, move along an axis, rotate about an axis,
-oscillate, circle, orbit a point, reach a point, grip); :func:`motion_for` gives the script of
-each task in ``mcenv.tasks.TASKS`` (the plans are in ``mcenv.scripts``) and
-:func:`mcenv.compose.compose_motion` builds one for a target code.
+oscillate, circle, orbit a point, reach a point, grip); :func:`mcenv.scripts.motion_for` gives
+the script of each task in ``mcenv.tasks.TASKS`` and :func:`mcenv.compose.compose_motion` builds
+one for a target code (both build on this module, which imports neither).
 """
 
 from __future__ import annotations
@@ -311,15 +311,21 @@ Plan = Callable[[np.random.Generator], list[Segment]]
 class Script:
     """A :class:`Motion` that plays the segments a plan draws from the episode's generator.
 
-    With ``plan=None`` (what :func:`motion_for` gives) the plan is the scripted one of the task
-    variant named by the reset ``info`` (``info["task"]``, ``info["variant"]``), so reset the
-    motion with the info the env's ``reset`` returned: the env draws the variant (its objects).
+    With ``plan=None`` and a ``planner`` (what :func:`mcenv.scripts.motion_for` gives) the plan
+    is ``planner(task)`` for the task variant named by the reset ``info`` (``info["task"]``,
+    ``info["variant"]``), so reset the motion with the info the env's ``reset`` returned: the
+    env draws the variant (its objects).
     """
 
     def __init__(
-        self, plan: Plan | None, layout: dict[str, slice] | None = None, dt: float = DEFAULT_DT
+        self,
+        plan: Plan | None,
+        layout: dict[str, slice] | None = None,
+        dt: float = DEFAULT_DT,
+        planner: Callable[[Any], Plan] | None = None,
     ) -> None:
         self.plan = plan
+        self.planner = planner
         self.layout = layout or default_layout()
         self.dt = dt
         self.segments: list[Segment] = []
@@ -336,12 +342,12 @@ class Script:
         task = get_task(info["task"], info.get("variant", 0)) if "task" in info else None
         if self.plan is not None:
             plan = self.plan
-        elif task is not None:
-            from mcenv.scripts import plan_for
-
-            plan = plan_for(task)
+        elif task is not None and self.planner is not None:
+            plan = self.planner(task)
         else:
-            raise ValueError("a task's script needs the reset info's 'task' (and 'variant')")
+            raise ValueError(
+                "a task's script needs a planner and the reset info's 'task' (and 'variant')"
+            )
         self.segments = plan(rng)
         self.steps = sum(s.steps for s in self.segments)
         pad = int(info.get("min_steps", 0)) - self.steps
@@ -376,15 +382,6 @@ class Script:
         action[3:6] = ang / ANGULAR_SPEED
         action[6] = self._grip
         return np.clip(action, -1.0, 1.0)
-
-
-def motion_for(
-    task_name: str, layout: dict[str, slice] | None = None, dt: float = DEFAULT_DT
-) -> Script:
-    """The scripted motion of a registered task (UnknownTask for an unknown name); it plays the
-    plan of the variant the reset info names (``Script.reset``)."""
-    get_task(task_name)
-    return Script(None, layout, dt)
 
 
 __all__ = [

@@ -18,6 +18,7 @@ from mcenv.motions import (
     Orbit,
     Plan,
     Reach,
+    Script,
     Segment,
     View,
     circle,
@@ -633,3 +634,12 @@ a variant not listed plays its task's plan in :data:`PLANS`."""
 def plan_for(task: Task) -> Plan:
     """The scripted plan of a task variant: its own (:data:`OBJECT_PLANS`) or its task's."""
     return OBJECT_PLANS.get((task.name, task.active, task.passive), PLANS[task.name])
+
+
+def motion_for(
+    task_name: str, layout: dict[str, slice] | None = None, dt: float = DEFAULT_DT
+) -> Script:
+    """The scripted motion of a registered task (UnknownTask for an unknown name); it plays the
+    plan of the variant the reset info names (``Script.reset``)."""
+    get_task(task_name)
+    return Script(None, layout, dt, planner=plan_for)

@@ -95,7 +95,7 @@ print(",".join(bad))
         ("mcenv.env", {"mcenv.compose", "mcenv.motions", "mcenv.scripts", "mcenv.demos"}),
         ("mcenv.physics", {"mcenv.tasks", "mcenv.env"}),
         ("mcenv.scene", {"mcenv.tasks", "mcenv.physics"}),
-        ("mcenv.motions", {"mcenv.env", "mcenv.compose", "mcenv.demos"}),
+        ("mcenv.motions", {"mcenv.env", "mcenv.compose", "mcenv.demos", "mcenv.scripts"}),
         ("mcenv.compose", {"mcenv.env", "mcenv.demos"}),
         ("mcenv.labeller", {"mcenv.env", "mcenv.motions", "mcenv.compose", "mcenv.scripts"}),
     ],

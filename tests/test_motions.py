@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from mcenv import motions
+from mcenv import motions, scripts
 from mcenv.compose import (
     COMPOSABLE_CODES,
     NotComposable,
@@ -94,7 +94,7 @@ def test_script_is_deterministic_bounded_and_holds_the_start_grip(env) -> None:
     obs, info = env.reset(seed=0, options={"task": "cut"})
     runs = []
     for _ in range(2):
-        m = motions.motion_for("cut", env.state_layout, env.dt)
+        m = scripts.motion_for("cut", env.state_layout, env.dt)
         m.reset(motion_rng(7), info)
         runs.append(np.array([m.act(obs) for _ in range(m.steps)]))
     np.testing.assert_array_equal(runs[0], runs[1])
@@ -104,7 +104,7 @@ def test_script_is_deterministic_bounded_and_holds_the_start_grip(env) -> None:
 
 def test_motion_for_unknown_task_names_the_valid_ones() -> None:
     with pytest.raises(UnknownTask, match="valid tasks"):
-        motions.motion_for("juggle")
+        scripts.motion_for("juggle")
 
 
 # ----- every task against the labeller --------------------------------------------------------
@@ -126,7 +126,7 @@ def test_scripted_motion_measures_as_declared(env, task: str, variant: int) -> N
 
 
 def test_seeds_vary_the_script() -> None:
-    a, b = motions.motion_for("stir"), motions.motion_for("stir")
+    a, b = scripts.motion_for("stir"), scripts.motion_for("stir")
     a.reset(motion_rng(0), {"task": "stir"})
     b.reset(motion_rng(1), {"task": "stir"})
     assert a.steps != b.steps or any(
