@@ -133,43 +133,23 @@ def _swing(
     return out
 
 
-@dataclass(frozen=True)
-class Context:
-    """A task whose start sets the interaction and passive bits, and the kinematics it allows."""
+def _space_plan(
+    space: Space,
+    before: Callable[[np.random.Generator], list[Segment]] = lambda rng: [],
+    after: Callable[[np.random.Generator], list[Segment]] = lambda rng: [hold(4)],
+) -> Callable[[MotionCode, Scene], Plan]:
+    """Plans that play ``before``, then the :func:`kinematics` of the code in ``space``, then
+    ``after`` (a context that holds its contact, or its distance, throughout)."""
 
-    task: str
-    interaction: str
-    passive: str
-    space: Space
-    before: Callable[[np.random.Generator], list[Segment]] = lambda rng: []
-    after: Callable[[np.random.Generator], list[Segment]] = lambda rng: [hold(4)]
-    prismatic: tuple[int, ...] = (0, 1, 2)
-    revolute: tuple[int, ...] = (0, 1, 2)
-    recurrence: tuple[int, ...] = (0, 1)
-
-    def plan(self, code: MotionCode) -> Plan:
+    def build(code: MotionCode, scene: Scene) -> Plan:
         _, rec, pri, rev, _ = code.components
 
         def plan(rng: np.random.Generator) -> list[Segment]:
-            return [
-                *self.before(rng),
-                *kinematics(rng, self.space, rec, pri, rev),
-                *self.after(rng),
-            ]
+            return [*before(rng), *kinematics(rng, space, rec, pri, rev), *after(rng)]
 
         return plan
 
-    def allows(self, code: MotionCode) -> bool:
-        """Whether this context can perform ``code``."""
-        i, _, _, _, s = code.parts
-        _, rec, pri, rev, _ = code.components
-        return (
-            i == self.interaction
-            and s == self.passive
-            and rec in self.recurrence
-            and pri in self.prismatic
-            and rev in self.revolute
-        )
+    return build
 
 
 _AIR = Space(((1, 0, 0), (0, 0, 1)), (0.05, 0.07), ((0, 0, 1), (1, 0, 0)), (0.5, 0.7))
@@ -595,10 +575,6 @@ class Synth:
         )
 
 
-def _space_plan(ctx: Context) -> Callable[[MotionCode, Scene], Plan]:
-    return lambda code, scene: ctx.plan(code)
-
-
 def _touch_plan(touch_for: Callable[[Scene], Touch]) -> Callable[[MotionCode, Scene], Plan]:
     def build(code: MotionCode, scene: Scene) -> Plan:
         _, rec, pri, rev, _ = code.components
@@ -616,9 +592,6 @@ def _fixed(*scenes: Scene) -> Callable[[MotionCode], tuple[Scene, ...]]:
     return lambda code: scenes
 
 
-_HOVER = Context("pour", "000", "0", _AIR)
-_CARRY_CTX = Context("shake_revolute", "101", "0", _CARRY)
-_STIR_CTX = Context("mix", "111", "0", _STIR, before=lambda rng: [move((0, 0, -0.006), 6)])
 
 SYNTHS: tuple[Synth, ...] = (
     Synth(
@@ -626,7 +599,7 @@ SYNTHS: tuple[Synth, ...] = (
         "000",
         "0",
         _fixed(Scene("pour", 0), Scene("pour", 1), Scene("pour", 2)),
-        _space_plan(_HOVER),
+        _space_plan(_AIR),
     ),
     Synth(
         "carry",
@@ -638,14 +611,14 @@ SYNTHS: tuple[Synth, ...] = (
             Scene("shake_prismatic", 0),
             Scene("shake_prismatic", 1),
         ),
-        _space_plan(_CARRY_CTX),
+        _space_plan(_CARRY),
     ),
     Synth(
         "stir",
         "111",
         "0",
         _fixed(Scene("mix", 0), Scene("stir", 0), Scene("beat", 1)),
-        _space_plan(_STIR_CTX),
+        _space_plan(_STIR, before=lambda rng: [move((0, 0, -0.006), 6)]),
     ),
     Synth(
         "tap",
