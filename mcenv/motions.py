@@ -5,9 +5,9 @@ cycles, direction, pauses) and then maps each observation to a 7-d action of
 ``MotionCodeKitchen-v0`` (hand linear velocity, angular velocity, grip). It reads the observation
 by name through the env's state layout and acts only through the action interface: it never sets
 an object's pose. A script is a list of segments (hold, move along an axis, rotate about an axis,
-oscillate, circle, orbit a point, reach a point, grip); :func:`motion_for` gives the script of
-each task in ``mcenv.tasks.TASKS`` (the plans are in ``mcenv.scripts``) and
-:func:`mcenv.compose.compose_motion` builds one for a target code.
+oscillate, circle, orbit a point, reach a point, grip); :func:`mcenv.scripts.motion_for` gives
+the script of each task in ``mcenv.tasks.TASKS`` and :func:`mcenv.compose.compose_motion` builds
+one for a target code (both build on this module, which imports neither).
 """
 
 from __future__ import annotations
@@ -18,8 +18,8 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from mcenv.env import STATE_FIELDS
 from mcenv.physics import ANGULAR_SPEED, LINEAR_SPEED
+from mcenv.state import state_layout
 from mcenv.tasks import get_task
 
 DEFAULT_DT = 0.04
@@ -31,11 +31,7 @@ GRIP_OPEN = -1.0
 
 def default_layout() -> dict[str, slice]:
     """The env's state layout (name -> slice), built from its field list."""
-    layout, start = {}, 0
-    for name, size in STATE_FIELDS:
-        layout[name] = slice(start, start + size)
-        start += size
-    return layout
+    return state_layout()
 
 
 class View:
@@ -323,15 +319,21 @@ Plan = Callable[[np.random.Generator], list[Segment]]
 class Script:
     """A :class:`Motion` that plays the segments a plan draws from the episode's generator.
 
-    With ``plan=None`` (what :func:`motion_for` gives) the plan is the scripted one of the task
-    variant named by the reset ``info`` (``info["task"]``, ``info["variant"]``), so reset the
-    motion with the info the env's ``reset`` returned: the env draws the variant (its objects).
+    With ``plan=None`` and a ``planner`` (what :func:`mcenv.scripts.motion_for` gives) the plan
+    is ``planner(task)`` for the task variant named by the reset ``info`` (``info["task"]``,
+    ``info["variant"]``), so reset the motion with the info the env's ``reset`` returned: the
+    env draws the variant (its objects).
     """
 
     def __init__(
-        self, plan: Plan | None, layout: dict[str, slice] | None = None, dt: float = DEFAULT_DT
+        self,
+        plan: Plan | None,
+        layout: dict[str, slice] | None = None,
+        dt: float = DEFAULT_DT,
+        planner: Callable[[Any], Plan] | None = None,
     ) -> None:
         self.plan = plan
+        self.planner = planner
         self.layout = layout or default_layout()
         self.dt = dt
         self.segments: list[Segment] = []
@@ -342,17 +344,18 @@ class Script:
         self._first: np.ndarray | None = None
 
     def reset(self, rng: np.random.Generator, info: dict[str, Any]) -> None:
-        """Draw the segments; the grip starts as the task starts (closed when holding). With
+        """Draw the segments; the grip starts as the episode starts (``info["grip_closed"]``,
+        else as the task starts: closed when holding). With
         ``info["min_steps"]``, a still pause first makes the episode at least that long."""
         task = get_task(info["task"], info.get("variant", 0)) if "task" in info else None
         if self.plan is not None:
             plan = self.plan
-        elif task is not None:
-            from mcenv.scripts import plan_for
-
-            plan = plan_for(task)
+        elif task is not None and self.planner is not None:
+            plan = self.planner(task)
         else:
-            raise ValueError("a task's script needs the reset info's 'task' (and 'variant')")
+            raise ValueError(
+                "a task's script needs a planner and the reset info's 'task' (and 'variant')"
+            )
         self.segments = plan(rng)
         self.steps = sum(s.steps for s in self.segments)
         pad = int(info.get("min_steps", 0)) - self.steps
@@ -362,7 +365,7 @@ class Script:
         self._index = self._k = 0
         self._first = None
         closed = bool(task and (task.start.held is not None or task.start.closed))
-        self._grip = GRIP_CLOSED if closed else GRIP_OPEN
+        self._grip = GRIP_CLOSED if info.get("grip_closed", closed) else GRIP_OPEN
 
     def act(self, obs: dict[str, np.ndarray]) -> np.ndarray:
         """The current segment's velocity as an action, then advance one step."""
@@ -389,15 +392,6 @@ class Script:
         return np.clip(action, -1.0, 1.0)
 
 
-def motion_for(
-    task_name: str, layout: dict[str, slice] | None = None, dt: float = DEFAULT_DT
-) -> Script:
-    """The scripted motion of a registered task (UnknownTask for an unknown name); it plays the
-    plan of the variant the reset info names (``Script.reset``)."""
-    get_task(task_name)
-    return Script(None, layout, dt)
-
-
 __all__ = [
     "Motion",
     "Script",
@@ -411,11 +405,3 @@ __all__ = [
     "rotate",
 ]
 
-
-def __getattr__(name: str) -> Any:
-    """``compose_motion`` and ``COMPOSABLE_CODES`` live in ``mcenv.compose`` (built on this)."""
-    if name in ("compose_motion", "COMPOSABLE_CODES"):
-        from mcenv import compose
-
-        return getattr(compose, name)
-    raise AttributeError(f"module 'mcenv.motions' has no attribute {name!r}")

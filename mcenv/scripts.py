@@ -19,6 +19,7 @@ from mcenv.motions import (
     Oscillate,
     Plan,
     Reach,
+    Script,
     Segment,
     View,
     circle,
@@ -99,23 +100,22 @@ ROTATE_ANGLE = (0.9, 1.4)
 to bring its handle round."""
 
 
+PRESS_NEAR = 0.028
+"""How far (m) the fist first comes along +x, to 5 mm short of the cap (its face is ~3.3 cm
+from the task's start): the reach to the button, before the press."""
+
+
 def _press(rng: np.random.Generator) -> list[Segment]:
-    """Push the button in with the fist along +x, slide up off it so it springs back on its own,
-    and wait away from it (the brief contact of a press)."""
+    """Bring the fist to just short of the button, press it in with one quick push straight
+    along +x (the cap bottoms out), draw the fist straight back to where it started and wait
+    away from it: the finger moves on one axis, the cap travels on its slide while pressed and
+    springs back as the fist leaves (the brief contact of a press)."""
     depth = rng.uniform(0.05, 0.056)
-    clear = rng.uniform(0.002, 0.004)
-
-    def above(v: View) -> np.ndarray:
-        tip = v["tip_pos"]
-        tip[2] = v["passive_pos"][2] + BUTTON_RADIUS + FINGER_BELOW_GRASP + clear
-        return tip
-
     return [
         hold(_steps(rng, 2, 6)),
-        move((depth, 0, 0), _steps(rng, 12, 18)),
-        hold(_steps(rng, 1, 3)),
-        Reach(_steps(rng, 4, 6), None, above, speed=0.3),
-        Reach(_steps(rng, 10, 14), None, lambda v: v.first("tip_pos"), speed=0.12),
+        move((PRESS_NEAR, 0, 0), _steps(rng, 10, 14)),
+        move((depth - PRESS_NEAR, 0, 0), _steps(rng, 5, 7)),
+        Reach(_steps(rng, 10, 14), None, lambda v: v.first("tip_pos"), speed=0.3),
         hold(_steps(rng, 30, 45)),
     ]
 
@@ -725,3 +725,12 @@ a variant not listed plays its task's plan in :data:`PLANS`."""
 def plan_for(task: Task) -> Plan:
     """The scripted plan of a task variant: its own (:data:`OBJECT_PLANS`) or its task's."""
     return OBJECT_PLANS.get((task.name, task.active, task.passive), PLANS[task.name])
+
+
+def motion_for(
+    task_name: str, layout: dict[str, slice] | None = None, dt: float = DEFAULT_DT
+) -> Script:
+    """The scripted motion of a registered task (UnknownTask for an unknown name); it plays the
+    plan of the variant the reset info names (``Script.reset``)."""
+    get_task(task_name)
+    return Script(None, layout, dt, planner=plan_for)

@@ -176,10 +176,20 @@ _WHY_DOOR = (
     "orientation, which over a wide swing runs a finger into the door's leaf"
 )
 
+_DRAWER_PULL = "101-0-01-00-1"
+
 _WHY_DRAWER = (
-    "the drawer is pulled (pushed) straight along its slide: the hand's path is one axis, and "
-    "the drawer moves with the hand, not relative to it (a door turns on its hinge under the "
-    "hand); the table gives the door's row"
+    "the drawer is pulled (pushed) straight along its slide: the hand's path is one axis; the "
+    "drawer travels on its slide, a jointed part's own motion by the labeller's definition "
+    "(docs/labeller.md, passive motion); the table gives the door's row, two axes"
+)
+
+_SQUEEZED_IN_PLACE = "111-0-00-01-0"
+
+_WHY_SQUEEZE = (
+    "the hand squeezes the dough and twists it in place: it does not translate while in "
+    "contact (the table row's translation axis was the approach, outside the manipulation "
+    "phase)"
 )
 
 _OPEN_DRAWER = -0.15
@@ -299,7 +309,7 @@ _REGISTRY: tuple[Task, ...] = (
         None,
         "drawer",
         ("drawer",),
-        _PUSH,
+        _DRAWER_PULL,
         _DOOR,
         _WHY_DRAWER,
         tip=(-0.031, -0.03, 0.0),
@@ -311,7 +321,7 @@ _REGISTRY: tuple[Task, ...] = (
         None,
         "drawer",
         ("drawer",),
-        _PUSH,
+        _DRAWER_PULL,
         _DOOR,
         _WHY_DRAWER,
         tip=(-0.03, -0.03, 0.01),
@@ -367,7 +377,17 @@ _REGISTRY: tuple[Task, ...] = (
     ),
     _t("dry_hands", "dry", None, "towel", ("towel", "hand"), _DRY_HANDS, tip=(0.0, 0.0, 0.022)),
     _t("squeeze_in_hand", "squeeze", None, "dough", ("dough",), _SQUEEZE_HAND, tip=(0.0, 0.0, 0.0)),
-    _t("squeeze", "squeeze", None, "dough", ("dough",), _SQUEEZE, tip=(0.0, 0.0, 0.06)),
+    _t(
+        "squeeze",
+        "squeeze",
+        None,
+        "dough",
+        ("dough",),
+        _SQUEEZED_IN_PLACE,
+        _SQUEEZE,
+        _WHY_SQUEEZE,
+        tip=(0.0, 0.0, 0.06),
+    ),
     _t("squeeze_fold", "fold", None, "dough", ("dough",), _FOLD, tip=(0.0, 0.0, 0.01)),
     _t(
         "dip",

@@ -16,6 +16,7 @@ from gymnasium.utils.env_checker import check_env
 import mcenv
 from mcenv.env import STATE_FIELDS, MotionCodeKitchenEnv
 from mcenv.tasks import TASKS, NoTaskForCode, UnknownTask, get_task
+from mcenv.taxonomy import MotionCode
 
 SMALL = {"width": 32, "height": 32}
 
@@ -239,7 +240,8 @@ def test_truncation_reports_the_executed_code() -> None:
     assert truncated and not terminated
     assert set(info) >= {"executed_code", "code_hamming", "evidence"}
     assert 0.0 <= reward <= 1.0
-    assert info["code_hamming"] == get_task("press").code.hamming(info["executed_code"])
+    target, executed = get_task("press").code.bits, MotionCode.parse(info["executed_code"]).bits
+    assert info["code_hamming"] == sum(a != b for a, b in zip(target, executed, strict=True))
     env.close()
 
 
