@@ -18,16 +18,16 @@ def test_score_any_callable_on_fresh_demos():
         return pick
 
     result = score(
-        always_pick, clips=4, seed=2, tasks=("pick_place", "press"), size=32, progress=False
+        always_pick, clips=4, seed=2, tasks=("pick_place", "pour"), size=32, progress=False
     )
     assert len(result.clips) == 4 and len(seen) == 4
     assert all(shape[1:] == (32, 32, 3) for shape, _ in seen)
     right = [c for c in result.clips if c.true == pick]
     assert result.metrics["Entire code"] == pytest.approx(100 * len(right) / 4)
     assert result.per_task["pick_place"]["entire_code"] == pytest.approx(100.0)
-    assert result.per_task["press"]["entire_code"] == pytest.approx(0.0)
-    press = str(get_task("press").code)
-    assert result.confusions[0][:2] == (press, str(pick))
+    assert result.per_task["pour"]["entire_code"] == pytest.approx(0.0)
+    pour = str(get_task("pour").code)
+    assert result.confusions[0][:2] == (pour, str(pick))
     assert "per task" in result.report()
 
 
