@@ -349,9 +349,11 @@ BOWL_CONTENTS_ABOVE_CENTRE = 0.0316
 """Height (m) of the contents' top over the bowl's mass centre: the top at 4.8 cm over its
 origin, the centre of its 1.2 kg bottom and 0.8 kg of walls at 1.64 cm (assets/bowl.xml)."""
 
-DAB_DEPTH = 0.011
-"""How far (m) a dab takes the spoon's bowl into the contents: twice the 5 mm a rigid contact
-never reaches."""
+DAB_DEPTH = 0.009
+"""How far (m) a dab takes the spoon's bowl into the contents: nearly twice the 5 mm a rigid
+contact never reaches, and shallow enough that a repeated dab with no translation axis (a
+1.3-1.5 cm stroke) clears the contents by 4-6 mm between dabs: at 1.1 cm deep the 2-4 mm it
+cleared them by was lost to the hand's lag on 1 of 16 random seeds (measured continuous)."""
 
 _DAB = Touch(
     True,
@@ -511,7 +513,7 @@ def _in_loaf(rng: np.random.Generator, rec: int, pri: int, rev: int) -> list[Seg
     cycles = _n(rng, *TOUCH_CYCLES)
     if pri == 0 and rev == 0:
         vib = np.array([VIBRATION, 0.0, 0.0])
-        steps = cycles * _n(rng, 14, 18)
+        steps = cycles * _n(rng, 20, 26)
         return [move(-vib / 2, _n(rng, 6, 8)), oscillate(vib, cycles, steps), move(vib / 2, 6)]
     return [seg for _ in range(cycles) for seg in once()]
 
@@ -532,10 +534,17 @@ def _cut_plan(code: MotionCode, plane: int) -> Plan:
     return plan
 
 
+CUT_INSIDE = 0.008
+"""How far (m) inside the piece, from the cut plane, the blade starts: a roll of 0.17 rad moves
+its edge 5 mm sideways, so it stays in the piece (from 3 mm inside, the blade left it on 9 of
+2,000 random motions: contact broken, measured discontinuous); the last push brings it back to
+BLADE_INSET, well within the 1 cm at which the cut releases."""
+
+
 def _cut_start(task: str) -> Start:
-    """``task``'s start with the knife's edge inside the loaf at its plane (the anchor is the
+    """``task``'s start with the knife's edge inside the piece at its plane (the anchor is the
     plane's top), CUT_START_ABOVE_BOTTOM over the bottom."""
-    return _start(task, tip=(0.0, -BLADE_INSET, CUT_START_ABOVE_BOTTOM - 2 * LOAF_HALF_HEIGHT))
+    return _start(task, tip=(0.0, -CUT_INSIDE, CUT_START_ABOVE_BOTTOM - 2 * LOAF_HALF_HEIGHT))
 
 
 _CUT_TASKS = ("cut", "chop")
