@@ -273,13 +273,19 @@ def _cmd_check_labels(args: argparse.Namespace) -> int:
 
 
 def _cmd_compose(args: argparse.Namespace) -> int:
-    from mcenv.compose import COMPOSABLE_CODES, compose_plan, measure_composed
+    from mcenv.compose import COMPOSABLE_CODES, context_for
 
+    if args.random is not None:
+        return _compose_sweep(args.random, args.seed, args.workers)
     if not args.check:
         for code in COMPOSABLE_CODES:
-            print(f"{code}  {compose_plan(code)[0]}")
-        print(f"{len(COMPOSABLE_CODES)} composable codes (verify them with --check)")
+            comps = [context_for(code, seed) for seed in range(8)]
+            scenes = sorted({f"{c.task}:{c.variant}" for c in comps})
+            print(f"{code}  {context_for(code).context:<6} {', '.join(scenes)}")
+        print(f"{len(COMPOSABLE_CODES)} composable codes (verify them with --check or --random N)")
         return 0
+    from mcenv.demos import measure_composed
+
     failed = 0
     for code in COMPOSABLE_CODES:
         measured = measure_composed(code, seeds=args.seeds)
@@ -289,6 +295,63 @@ def _cmd_compose(args: argparse.Namespace) -> int:
     total = len(COMPOSABLE_CODES)
     print(f"{total - failed} of {total} composed codes measured as requested ({args.seeds} seeds)")
     return 0 if not failed else 1
+
+
+def _compose_sweep(episodes: int, seed: int, workers: int = 1) -> int:
+    """``episodes`` composed motions: codes dealt from shuffled rounds of all composable codes
+    (each about equally often), each with a motion seed drawn from 0..2^31 (its scene and
+    parameters follow from it); every miss is named."""
+    import multiprocessing
+
+    import numpy as np
+
+    from mcenv.compose import COMPOSABLE_CODES
+
+    if episodes < 1:
+        raise ValueError(f"--random must be a positive number of episodes, got {episodes}")
+    if workers < 1:
+        raise ValueError(f"--workers must be a positive int, got {workers}")
+    rng = np.random.default_rng(seed)
+    rounds = -(-episodes // len(COMPOSABLE_CODES))
+    order = np.concatenate([rng.permutation(len(COMPOSABLE_CODES)) for _ in range(rounds)])
+    jobs = [
+        (COMPOSABLE_CODES[int(k)], int(s))
+        for k, s in zip(order[:episodes], rng.integers(0, 2**31, size=episodes), strict=True)
+    ]
+    chunks = [jobs[w::workers] for w in range(workers)]
+    if workers == 1:
+        results = [_sweep_chunk(jobs)]
+    else:
+        with multiprocessing.get_context("spawn").Pool(workers) as pool:
+            results = pool.map(_sweep_chunk, chunks)
+    misses = [m for part in results for m in part]
+    ok = episodes - len(misses)
+    print(
+        f"{ok} of {episodes} composed motions ({len({c for c, _ in jobs})} codes, random "
+        f"parameters, sweep seed {seed}) measured as constructed ({100.0 * ok / episodes:.1f}%)"
+    )
+    for line in misses:
+        print(f"  miss: {line}")
+    return 0 if not misses else 1
+
+
+def _sweep_chunk(jobs: list[tuple[str, int]]) -> list[str]:
+    """Run (code, seed) composed episodes in one env; the misses, one line each."""
+    from tqdm import tqdm
+
+    from mcenv.demos import run_composed
+    from mcenv.env import MotionCodeKitchenEnv
+
+    env = MotionCodeKitchenEnv()
+    misses = []
+    try:
+        for code, seed in tqdm(jobs, desc="compose", unit="ep", mininterval=30):
+            measured, _, comp = run_composed(env, code, seed)
+            if str(measured) != code:
+                misses.append(f"{code} seed {seed} ({comp.task}:{comp.variant}): {measured}")
+    finally:
+        env.close()
+    return misses
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -443,9 +506,15 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--start", type=int, default=0, help="first seed S (default 0)")
     s.add_argument("--tasks", default="", help="comma-separated task names (default: all)")
     s.set_defaults(func=_cmd_check_labels)
-    s = sub.add_parser("compose", help="codes beyond the table reached by composed motions")
+    s = sub.add_parser("compose", help="codes performed by motions synthesized from primitives")
     s.add_argument("--check", action="store_true", help="measure each composed code again")
     s.add_argument("--seeds", type=int, default=3, help="episodes per code with --check")
+    s.add_argument(
+        "--random", type=int, default=None, metavar="N",
+        help="N composed motions, random codes and parameters, all measured",
+    )
+    s.add_argument("--seed", type=int, default=0, help="seed of the --random draw")
+    s.add_argument("--workers", type=int, default=1, help="processes for --random")
     s.set_defaults(func=_cmd_compose)
     s = sub.add_parser("imitate", help="predict a video's code, execute it, measure it again")
     s.add_argument("video", help="a video (mp4, avi, webm, mov, mkv) or a folder of frames")
@@ -470,7 +539,11 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("label", help="measure the code of a saved trajectory (.npz), with evidence")
     s.add_argument("trajectory", help="a trajectory file, e.g. DATA/trajectories/CLIP.npz")
     s.set_defaults(func=_cmd_label)
-    s = sub.add_parser("validate", help="check a generated dataset and say what is wrong")
+    s = sub.add_parser(
+        "validate",
+        help="check a generated dataset (files, manifest, and every clip's code re-measured from "
+        "its trajectory) and say what is wrong",
+    )
     s.add_argument("dir", help="dataset folder")
     s.set_defaults(func=_cmd_validate)
     return p

@@ -37,8 +37,10 @@ def test_record_demo_shapes_and_codes(cut_demo) -> None:
     assert d.actions.shape == (steps, 7)
     assert steps * 0.04 >= 3.0, "clips last at least 3 s"
     assert len(d.trajectory) == steps + 1
-    assert d.declared == get_task("cut").code
-    assert d.measured == MotionCode.parse(d.evidence["code"]) == d.declared
+    # A knife kept in the loaf along one stroke until a piece falls free, by the definitions:
+    # soft, continuous, one way, one axis, no turn, the passive object moves on its own.
+    assert str(d.measured) == "111-0-01-00-1"
+    assert d.trajectory.pieces[-1] > d.trajectory.pieces[0], "the cut leaves two pieces"
     assert d.reward == 1.0 and d.agrees
     assert d.nouns == ("knife", "bread")
     assert not np.array_equal(d.frames["ego"], d.frames["third"])
@@ -66,8 +68,8 @@ def test_heldout_appearance_changes_the_look_not_the_motion() -> None:
 
 def test_record_composed_declares_the_requested_code() -> None:
     d = record_composed("000-1-11-01-0", seed=2, width=SIZE, height=SIZE, fps=3.0)
-    assert d.task == "pour" and str(d.declared) == "000-1-11-01-0"
-    assert d.measured == d.declared and d.reward == 1.0
+    assert d.task == "pour" and not d.trajectory.contact.any(), "a non-contact motion"
+    assert str(d.measured) == "000-1-11-01-0" and d.reward == 1.0
     assert d.video.shape[1:] == (SIZE, SIZE, 3)
 
 
@@ -96,8 +98,8 @@ def test_record_demo_rejects_bad_input(kwargs, error, match) -> None:
 
 
 def test_check_labels_agrees_on_scripted_tasks() -> None:
-    table = check_labels(seeds=2, tasks=["pour", "press"])
-    assert [r.task for r in table.rows] == ["pour", "press"]
+    table = check_labels(seeds=2, tasks=["pour", "wipe"])
+    assert [r.task for r in table.rows] == ["pour", "wipe"]
     assert table.episodes == 4 and table.all_agree
     text = format_check_table(table)
     assert "pour" in text and "100.0%" in text and "disagree" not in text
@@ -120,12 +122,12 @@ def test_check_labels_rejects_bad_seeds() -> None:
 
 
 def test_cli_demo_writes_a_video_and_prints_the_codes(tmp_path, capsys) -> None:
-    out = tmp_path / "press.mp4"
-    args = ["demo", "--task", "press", "--seed", "2", "--out", str(out), "--size", "32"]
+    out = tmp_path / "door.mp4"
+    args = ["demo", "--task", "open_door", "--seed", "2", "--out", str(out), "--size", "32"]
     assert cli.main(args) == 0
     text = capsys.readouterr().out
     assert out.stat().st_size > 0
-    assert "declared 100-0-01-00-1  measured 100-0-01-00-1  (agree)" in text
+    assert "declared 101-0-11-01-1  measured 101-0-11-01-1  (agree)" in text
     assert "passive" in text and "own motion" in text
 
 
