@@ -10,7 +10,7 @@ from mcenv.imitation import choose_task, execute_code, loop_rate
 
 
 def test_a_table_code_runs_the_task_that_fits_the_nouns():
-    straight = MotionCode.parse("101-0-01-00-0")
+    straight = MotionCode.parse("101-0-01-00-1")  # a straight pull of the drawer on its slide
     assert choose_task(straight, ["drawer"]) == ("open_drawer", 0, False)
     door = MotionCode.parse("101-0-11-00-1")
     assert choose_task(door, ["door"])[0] in ("open_door", "close_door")
@@ -34,12 +34,12 @@ def test_loop_rate_tells_a_right_predictor_from_a_wrong_one():
     def oracle(frames, nouns):
         return by_nouns[tuple(nouns)]
 
-    for name in ("press", "cut"):
+    for name in ("open_door", "cut"):
         t = get_task(name)
         by_nouns[tuple(t.nouns)] = t.code
     from mcenv import dataset
 
-    tasks = ("press", "cut")
+    tasks = ("open_door", "cut")
     plans = dataset.plan_clips(dataset.GenerateConfig(out="", clips=2, seed=0), tasks)
     assert {p.task for p in plans} == set(tasks)
     right = loop_rate(oracle, clips=2, seed=0, tasks=tasks, size=32, progress=False)

@@ -276,9 +276,11 @@ def test_the_same_motion_slower_or_faster_has_the_same_code(kind, name, factor):
 
 @pytest.mark.parametrize(("kind", "name"), all_cases())
 @PROPERTY
+# No subnormal draws: a library loaded earlier in the test process can set flush-to-zero, under
+# which hypothesis refuses ranges that span zero with subnormals allowed.
 @given(
-    yaw=st.floats(-np.pi, np.pi),
-    offset=st.tuples(st.floats(-2, 2), st.floats(-2, 2), st.floats(-0.5, 0.5)),
+    yaw=st.floats(-np.pi, np.pi, allow_subnormal=False),
+    offset=st.tuples(*(st.floats(-r, r, allow_subnormal=False) for r in (2, 2, 0.5))),
 )
 def test_turned_about_the_vertical_and_moved_it_has_the_same_code(kind, name, yaw, offset):
     traj = case(kind, name)

@@ -147,18 +147,18 @@ def test_score_takes_codes_a_view_and_an_appearance() -> None:
     from mcenv.scoring import score, tasks_for_codes
     from mcenv.tasks import get_task
 
-    press = str(get_task("press").code)
-    assert set(tasks_for_codes([press])) == {"press"}
+    pour = str(get_task("pour").code)
+    assert set(tasks_for_codes([pour])) == {"pour"}
     shapes = []
 
     def guess(frames, nouns):
         shapes.append(frames.shape)
-        return press
+        return pour
 
-    result = score(guess, clips=2, seed=3, codes=[press], camera="ego-heldout", size=32,
+    result = score(guess, clips=2, seed=3, codes=[pour], camera="ego-heldout", size=32,
                    appearance="heldout", progress=False)  # fmt: skip
-    assert {c.task for c in result.clips} == {"press"} and len(shapes) == 2
-    assert result.per_code[press]["clips"] == sum(str(c.true) == press for c in result.clips)
+    assert {c.task for c in result.clips} == {"pour"} and len(shapes) == 2
+    assert result.per_code[pour]["clips"] == sum(str(c.true) == pour for c in result.clips)
     with pytest.raises(ValueError, match="no task declares code 110-0-00-00-0"):
         tasks_for_codes(["110-0-00-00-0"])
 
