@@ -59,7 +59,7 @@ case "$cmd" in
         ;;
     test-lerobot)
         setup_lerobot
-        exec .venv-lerobot/bin/python -m pytest tests/test_lerobot_export.py "$@"
+        MCENV_REQUIRE_LEROBOT=1 exec .venv-lerobot/bin/python -m pytest tests/test_lerobot_export.py "$@"
         ;;
     lint)
         setup

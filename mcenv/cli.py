@@ -200,7 +200,13 @@ def _cmd_score(args: argparse.Namespace) -> int:
             workers=args.workers,
         )
     else:
-        data, split = args.data, None if args.split == "all" else args.split
+        if tasks or args.appearance != "train" or args.camera != "ego":
+            raise UsageError(
+                "mcenv score --data scores that dataset's clips as they are: --tasks, --codes, "
+                "--camera and --appearance choose what to generate, so give them without --data"
+            )
+        data = args.data
+        split = {"all": None, "appearance": "heldout_appearance"}.get(args.split, args.split)
     result = evaluate(args.checkpoint, data, split=split, out=out)
     print(table_markdown(result["table"], result["n_clips"]))
     print("per task (entire code / within one bit, %):")

@@ -19,7 +19,7 @@ start pose):
 Its recurrence and DOF bits then fix the kinematics performed in that context: repeated three to
 five times at one place, or one way (a path that never returns to where it was); translation
 along none, one or two axes and rotation about none, one or two axes, each amplitude well clear
-of what is significant (2 cm, 0.2 rad) or insignificant (under 1 cm, no rotation). A touch
+of what is significant (1 cm, 0.2 rad) or insignificant (under 1 cm, no rotation). A touch
 context breaks contact between touches (discontinuous); the others keep it (continuous).
 :func:`context_for` gives the scene and the plan for a code and a seed,
 :func:`reachable_codes` the codes performed, ``mcenv compose --random N`` measures N motions
@@ -252,7 +252,8 @@ TOUCH_CYCLES = (3, 5)
 cycles that make a repetition; one-way motions touch twice and never return."""
 
 STROKE_AXIS = (0.028, 0.034)
-"""Stroke (m) of a touch that is a translation axis: above 2 cm, a significant extent."""
+"""Stroke (m) of a touch that is a translation axis: well above the 1 cm of a significant
+extent."""
 
 STROKE_VIBRATION = (0.0075, 0.0085)
 """Stroke (m) of a repeated touch that spans no translation axis: a swing of more than 6 mm

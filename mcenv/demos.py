@@ -95,8 +95,8 @@ def run_episode(
     The episode lasts exactly the motion's steps, at least ``min_seconds`` (the env truncates
     then, and measures the code);
     ``on_step(i)`` is called after reset (i = 0) and after each step i. Returns the final info
-    (``executed_code``, ``evidence``...), the actions (N, 7) and the reward (against the task's
-    declared code).
+    (``executed_code``, ``evidence``...), the actions (N, 7) and the reward (against ``target``
+    when given, else the task's declared code).
     """
     from mcenv.scripts import motion_for
 

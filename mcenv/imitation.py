@@ -75,7 +75,7 @@ def execute_code(
         demo = record_demo(
             task, seed=seed, width=size, height=size, camera=camera, fps=fps, variant=variant
         )
-    return Execution(code, task, composed, demo.measured, demo.video, demo.fps)
+    return Execution(code, demo.task, composed, demo.measured, demo.video, demo.fps)
 
 
 class VideoPredictor(Protocol):

@@ -13,7 +13,7 @@ from pathlib import Path
 
 @dataclass
 class MainConfig:
-    """Sizes of the end-to-end run (the defaults took 11 minutes on 2 CPU cores; budget 30)."""
+    """Sizes of the end-to-end run (budget: 30 minutes on 2 CPU cores; README: the time taken)."""
 
     out: str = "out/main"
     clips: int = 1000

@@ -519,7 +519,8 @@ TOWEL_HALF_THICKNESS = 0.012
 RUB_DEPTH = (0.013, 0.015)
 """How far (m) the finger pads sink into the towel's 2.4 cm of cloth to rub it, a little over
 half: 11-13 mm dragged the towel 13-32 mm on 24 seeds of 25 and 3 mm on one; 13-15 mm, 18-35
-mm on all 25 (the hand's height spans at most 1.5 cm, under the 2 cm of a translation axis)."""
+mm on all 25. The hand's height spans up to 1.5 cm while it rubs, over the labeller's 1 cm axis:
+on a few seeds dry_hands measures a second translation axis (a known miss, see README)."""
 
 
 RUB_SPREAD = 0.5

@@ -21,6 +21,8 @@ from mcenv.trajectory import Trajectory  # noqa: E402
 try:
     from ledataset.datasets import lerobot_dataset as lerobot
 except (ImportError, RuntimeError, OSError) as err:  # torchvision built for another torch
+    if os.environ.get("MCENV_REQUIRE_LEROBOT") == "1":  # ./dev.sh test-lerobot: never skip there
+        raise
     pytest.skip(f"lerobot-dataset does not import here: {err}", allow_module_level=True)
 
 REPO = "mcenv-test/kitchen"
