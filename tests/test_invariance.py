@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from test_labeller import qmul
 
 from mcenv import labeller as L
 from mcenv.labeller import measure_code
@@ -153,17 +154,8 @@ def rigid(traj: Trajectory, yaw: float, offset: np.ndarray) -> Trajectory:
     qz = np.array([np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)])
 
     def turn(q: np.ndarray) -> np.ndarray:
-        w1, x1, y1, z1 = qz
-        w2, x2, y2, z2 = np.asarray(q, float).T
-        return np.stack(
-            [
-                w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
-                w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
-                w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
-                w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
-            ],
-            axis=1,
-        )
+        q = np.asarray(q, float)
+        return qmul(np.broadcast_to(qz, q.shape), q)
 
     return rebuild(
         traj,
