@@ -18,7 +18,6 @@ with the codes named, as is a verb with no row. Table II's qualifiers that depen
 
 from __future__ import annotations
 
-import ast
 import csv
 import os
 from collections import Counter, defaultdict
@@ -28,7 +27,7 @@ from pathlib import Path
 
 from mcenv.taxonomy import MotionCode
 from mcenv.verbs import VERB_TABLE, codes_for, normalise_verb
-from predictor.data import ID_COLUMNS, AnnotationError, _read_csv, read_codes
+from predictor.data import ID_COLUMNS, AnnotationError, _literal_list, _read_csv, read_codes
 
 COMPANIONS = {
     "verb_classes": {"epic100": "EPIC_100_verb_classes.csv", "epic55": "EPIC_verb_classes.csv"},
@@ -104,12 +103,11 @@ class Coverage:
 
 
 def _verb_list(text: str, path: Path, line: int) -> tuple[str, ...]:
+    """A verb-class row's list of verbs (duplicates dropped, order kept)."""
     try:
-        value = ast.literal_eval(text)
-    except (ValueError, SyntaxError) as err:
-        raise AnnotationError(f"verb classes {path} line {line}: {text!r} is not a list") from err
-    if not isinstance(value, list | tuple) or not all(isinstance(v, str) for v in value):
-        raise AnnotationError(f"verb classes {path} line {line}: expected a list of verbs")
+        value = _literal_list(text, f"verb classes {path} line {line}: verbs", str)
+    except ValueError as err:
+        raise AnnotationError(str(err)) from err
     return tuple(dict.fromkeys(value))
 
 
