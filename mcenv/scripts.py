@@ -9,12 +9,14 @@ plan over many seeds and compares the labeller's measured code with the task's d
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from mcenv import scene
 from mcenv.motions import (
     DEFAULT_DT,
+    REACH_TIME_STEPS,
     Orbit,
     Oscillate,
     Plan,
@@ -127,14 +129,90 @@ FINGER_BELOW_GRASP = 0.01
 """How far (m) the finger pads reach below the hand's grasp point, from assets/hand.xml."""
 
 
+KNOB_FIN = np.array([-0.034, 0.0, 0.02])
+"""Where the fingers pinch the knob's fin (m, knob frame, from its hinge at the panel's face):
+at the fin's front, 2 cm out from the hinge (the fin is 1.2 cm deep, 8 mm thick and stands 2.8
+cm out from the axis, assets/stove.xml). The finger tips, 1 cm ahead of the grasp point, then
+stop at the cap's face, 8 mm short of the push buttons beside the knob: the open fingers (8.6
+cm apart) do not fit round the cap itself between the knob and its button."""
+
+KNOB_AXIS = np.array([-1.0, 0.0, 0.0])
+"""The knob's hinge axis in its own frame, from assets/stove.xml."""
+
+KNOB_TURN = (1.0, 1.3)
+"""Radians the wrist turns the knob: a quarter turn or a little less, a stove's knob from off to
+on. The palm (11 cm wide) swings round the knob's axis 6 cm above the counter; past about 1.4
+rad its corner comes within 3 mm of the counter."""
+
+
+@dataclass
+class _Twist(Segment):
+    """Turn the hand by ``angle`` (rad) about the line through ``pivot(view)`` along
+    ``axis(view)`` (both fixed at the start), with the bump profile: the grasp point goes round
+    that line on its arc (corrected towards it), the hand turning with it, as a wrist turns a
+    knob it pinches."""
+
+    pivot: Callable[[View], np.ndarray] = field(default=lambda v: v["tip_pos"])
+    axis: Callable[[View], np.ndarray] = field(default=lambda v: np.array([0.0, 0.0, 1.0]))
+    angle: float = 1.0
+    _centre: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    _unit: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, 1.0]))
+    _arm: np.ndarray = field(default_factory=lambda: np.zeros(3))
+
+    def start(self, view: View) -> None:
+        self._centre = np.asarray(self.pivot(view), float)
+        unit = np.asarray(self.axis(view), float)
+        self._unit = unit / np.linalg.norm(unit)
+        self._arm = view["tip_pos"] - self._centre
+
+    def _phase(self, fraction: float) -> float:
+        return self.angle * (fraction - np.sin(2 * np.pi * fraction) / (2 * np.pi))
+
+    def _point(self, fraction: float) -> np.ndarray:
+        phi, u, r = self._phase(fraction), self._unit, self._arm
+        turned = r * np.cos(phi) + np.cross(u, r) * np.sin(phi) + u * (u @ r) * (1 - np.cos(phi))
+        return self._centre + turned
+
+    def velocity(self, k: int, view: View, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        here, ahead = self._point(k / self.steps), self._point((k + 1) / self.steps)
+        lin = (ahead - here) / dt + (here - view["tip_pos"]) / (REACH_TIME_STEPS * dt)
+        turn = self._phase((k + 1) / self.steps) - self._phase(k / self.steps)
+        return lin, self._unit * (turn / dt)
+
+
+KNOB_CENTRE_FROM_HINGE = np.array([-0.01429, 0.0, 0.002])
+"""The knob's mass centre (its observed position) from its hinge on the panel's face (m, knob
+frame): cap (30 g, 1.2 cm out) and fin (5 g, 2.8 cm out, 1.4 cm off the axis), assets/stove.xml."""
+
+
+def _knob_point(local: np.ndarray) -> Callable[[View], np.ndarray]:
+    """A point fixed in the knob (``local`` m, knob frame from its hinge), from its observed
+    pose."""
+    return lambda v: (
+        v["passive_pos"] + _quat_rotate(v["passive_quat"], local - KNOB_CENTRE_FROM_HINGE)
+    )
+
+
 def _turn_knob(rng: np.random.Generator) -> list[Segment]:
-    """Sweep a fingertip across the knob's pointer (+y) while turning the wrist about x, so the
-    knob spins on its own hinge, then draw back up and away and wait."""
+    """Bring the open fingers either side of the knob's fin (KNOB_FIN), pinch it, turn the wrist
+    about the knob's axis by KNOB_TURN (the pinch point goes round the axis on a 2 cm arc and
+    the knob turns on its hinge with the hand), let go and draw the hand back."""
+    angle = rng.uniform(*KNOB_TURN) * _sign(rng)
     return [
         hold(_steps(rng, 2, 5)),
-        move((0, rng.uniform(0.03, 0.04), 0), _steps(rng, 14, 20), (rng.uniform(0.3, 0.45), 0, 0)),
-        move((-rng.uniform(0.025, 0.035), 0, rng.uniform(0.02, 0.03)), _steps(rng, 8, 12)),
-        hold(_steps(rng, 30, 45)),
+        Reach(_steps(rng, 8, 12), None, _knob_point(KNOB_FIN), speed=0.03),
+        grip(True, _steps(rng, 4, 6)),
+        _Twist(
+            _steps(rng, 32, 42),
+            None,
+            _knob_point(np.zeros(3)),
+            lambda v: _quat_rotate(v["passive_quat"], KNOB_AXIS),
+            angle,
+        ),
+        hold(_steps(rng, 2, 4)),
+        grip(False, _steps(rng, 3, 5)),
+        move((-rng.uniform(0.025, 0.035), 0, 0), _steps(rng, 8, 12)),
+        hold(_steps(rng, 3, 6)),
     ]
 
 

@@ -184,6 +184,19 @@ _WHY_DRAWER = (
     "(docs/labeller.md, passive motion); the table gives the door's row, two axes"
 )
 
+_KNOB_PINCHED = "101-0-01-01-1"
+
+_WHY_KNOB = (
+    "the fingers pinch the knob's fin and hold it while the wrist turns the knob a quarter turn "
+    "about its axis: contact holds through the turn (continuous), and the pinch point goes round "
+    "the axis on one short arc (one translation axis); the table's row is a fingertip pushing "
+    "the pointer round, a brief touch"
+)
+
+_KNOB_START = {"tip": (-0.004, 0.0, 0.02), "euler": (0.0, _FINGERS_FORWARD, 0.0)}
+"""The open hand in front of the knob, fingers forward (+x) either side of its fin: the grasp
+point 4 mm in front of the knob's grip site and 2 cm above its axis (scripts.KNOB_FIN)."""
+
 _SQUEEZED_IN_PLACE = "111-0-00-01-0"
 
 _WHY_SQUEEZE = (
@@ -230,7 +243,17 @@ _REGISTRY: tuple[Task, ...] = (
         tip=(-0.04, 0.0, 0.017),
         closed=True,
     ),
-    _t("turn_knob", "turn on", None, "knob", ("knob", "stove"), _KNOB, tip=(-0.01, 0.035, 0.02)),
+    _t(
+        "turn_knob",
+        "turn on",
+        None,
+        "knob",
+        ("knob", "stove"),
+        _KNOB_PINCHED,
+        _KNOB,
+        _WHY_KNOB,
+        **_KNOB_START,
+    ),
     _t("push", "push", None, "plate", ("plate",), _PUSH, tip=(-0.106, 0.0, 0.009), closed=True),
     _t("pull", "pull", None, "patty", ("patty",), _PUSH, tip=(0.07, 0.0, 0.009), closed=True),
     _t(
@@ -541,7 +564,7 @@ _ALTERNATIVES: dict[str, tuple[_Alt, ...]] = {
     ),
     "rotate": (_alt(None, "plate", ("plate",), tip=(0.0, 0.0, 0.02)),),
     "press": (_alt(None, "button_2", ("button", "stove"), tip=(-0.04, 0.0, 0.017), closed=True),),
-    "turn_knob": (_alt(None, "knob_2", ("knob", "stove"), tip=(-0.01, 0.035, 0.02)),),
+    "turn_knob": (_alt(None, "knob_2", ("knob", "stove"), **_KNOB_START),),
     "push": (
         _alt(
             None, "patty", ("patty",), tip=(0.0, -0.061, 0.009), euler=(90.0, 0.0, 0.0), closed=True

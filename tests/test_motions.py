@@ -115,9 +115,6 @@ KNOWN_MISSES = {
     "press": "contact is 50-59% of the time from the first touch to the fist's return "
     "(measured 101 on 4 of 6 seeds): a press whose retreat is as long as its approach sits at "
     "the continuous threshold; not resolved (issue 11)",
-    "turn_knob": "the fingertip's sweep across the pointer is in contact 50-74% (100 or 101) "
-    "and its up-and-back retreat no longer counts (01, declared 11); the script needs a faithful "
-    "grasp-and-twist (issue 11)",
     "squeeze_fold": "the dough's centre moves ~23% of its path relative to the hand on some "
     "seeds (passive 1 on 1 of 5), near the free-object fraction test; not resolved (issue 11)",
 }
