@@ -642,10 +642,13 @@ def _squeeze_in_hand(rng: np.random.Generator) -> list[Segment]:
 
 
 def _squeeze_twist(rng: np.random.Generator) -> list[Segment]:
-    """Come down onto the dough, close the hand on it and wring it about the vertical."""
+    """Centre the open hand over the dough, come down round it, close the hand on it and wring
+    it about the vertical: the dough's top turns with the hand, its pinned bottom stays, and its
+    centre stays where it is (a twist changes its shape, it does not carry it)."""
     depth = rng.uniform(0.055, 0.06)
     turn = (0.0, 0.0, rng.uniform(0.35, 0.6) * _sign(rng))
     return [
+        Reach(_steps(rng, 6, 9), None, _over_dough, speed=0.03),
         move((0, 0, -depth), _steps(rng, 18, 26)),
         grip(True, _steps(rng, 8, 12)),
         rotate(turn, _steps(rng, 20, 30)),
@@ -653,16 +656,39 @@ def _squeeze_twist(rng: np.random.Generator) -> list[Segment]:
     ]
 
 
+FOLD_GRASP_ABOVE = get_task("squeeze_fold").start.tip[2]
+"""Height (m) of the grasp point over the dough's centre where the fold closes the hand: the
+pads (6 cm, their tips 1 cm below it) round the dough's top half, as the task starts."""
+
+
+def _round_dough_top(view: View) -> np.ndarray:
+    """The grasp point centred on the dough at FOLD_GRASP_ABOVE over its centre: the start's
+    4 mm jitter, left in the height, moved where the fold's press down ends by as much."""
+    return view["passive_pos"] + (0.0, 0.0, FOLD_GRASP_ABOVE)
+
+
 def _squeeze_fold(rng: np.random.Generator) -> list[Segment]:
-    """Close the hand on the dough's top and fold it over: across, then down onto itself."""
+    """Centre the open hand on the dough, close it on the dough's top and fold it over: across,
+    then down onto itself until the finger tips are FOLD_CLEARANCE over the counter. The top is
+    carried over and pressed onto the pinned bottom: the dough changes shape under the hand,
+    its centre following the fold (what the change of shape explains), not sliding on its own."""
     angle = rng.uniform(0, 2 * np.pi)
     across = np.array([np.cos(angle), np.sin(angle), 0.0]) * rng.uniform(0.033, 0.039)
+    low = scene.COUNTER_TOP + FINGER_BELOW_GRASP + rng.uniform(*FOLD_CLEARANCE)
     return [
+        Reach(_steps(rng, 6, 9), None, _round_dough_top, speed=0.03),
         grip(True, _steps(rng, 8, 12)),
         move(across, _steps(rng, 20, 28)),
-        move((0, 0, -rng.uniform(0.03, 0.036)), _steps(rng, 15, 22)),
+        move((0, 0, 0), _steps(rng, 15, 22), height=lambda v: low),
         hold(_steps(rng, 4, 8)),
     ]
+
+
+FOLD_CLEARANCE = (0.01, 0.014)
+"""How far (m) over the counter the finger tips stop when the fold comes down. The dough's
+counter contacts are off (scene.DOUGH_REST), so a hand brought down a fixed 3-3.6 cm put its
+finger tips on the counter and pressed the dough's vertices through it: the flex tore about
+(its centre jumped 2-5 cm a sample; own motion measured 20-23% on 4 seeds of 25)."""
 
 
 DOOR_CENTRE_FROM_HINGE = np.array([-0.00147, 0.1988, 0.0])

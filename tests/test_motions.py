@@ -115,8 +115,6 @@ KNOWN_MISSES = {
     "press": "contact is 50-59% of the time from the first touch to the fist's return "
     "(measured 101 on 4 of 6 seeds): a press whose retreat is as long as its approach sits at "
     "the continuous threshold; not resolved (issue 11)",
-    "squeeze_fold": "the dough's centre moves ~23% of its path relative to the hand on some "
-    "seeds (passive 1 on 1 of 5), near the free-object fraction test; not resolved (issue 11)",
 }
 """Tasks whose script does not yet measure as declared under the manipulation-phase labeller,
 each with what was measured (mcenv check-labels --seeds 5)."""
