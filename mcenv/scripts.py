@@ -572,21 +572,25 @@ below the cap met it only 2.3-3.9 mm deep, measured)."""
 
 
 def _dry_hands(rng: np.random.Generator) -> list[Segment]:
-    """Press the open hand into the towel, its finger pads RUB_DEPTH into the cloth (whatever
-    the start's jitter), and rub it along its length (within RUB_SPREAD of x, either way)
-    while turning the hand about the vertical: the soft towel is dragged along and twisted
-    under it, not carried."""
+    """Rub the hand dry on the towel: the open hand starts pressed into the towel's cloth (as
+    hands are laid on a towel before they are rubbed on it), its finger pads held RUB_DEPTH
+    into the cloth (whatever the start's jitter), and rubs back and forth along the towel's
+    length (within RUB_SPREAD of x), RUB_STROKE each way, several strokes, the wrist swinging
+    about the vertical with each: the soft towel is dragged to and fro and twisted under the
+    hand, not carried (the start pose: dry_hands in mcenv.tasks)."""
     into = rng.uniform(*RUB_DEPTH)
     angle = rng.uniform(-RUB_SPREAD, RUB_SPREAD) + rng.choice((0.0, np.pi))
-    stroke = np.array([np.cos(angle), np.sin(angle), 0.0]) * rng.uniform(0.06, 0.08)
-    turn = (0.0, 0.0, rng.uniform(0.45, 0.6) * _sign(rng))
+    stroke = np.array([np.cos(angle), np.sin(angle), 0.0]) * rng.uniform(*RUB_STROKE)
+    turn = np.array([0.0, 0.0, rng.uniform(0.45, 0.6) * _sign(rng)])
+    cycles = int(rng.integers(3, 5))
 
     def level(v: View) -> float:
         return float(v["passive_pos"][2]) + TOWEL_HALF_THICKNESS + FINGER_BELOW_GRASP - into
 
     return [
-        move((0, 0, 0), _steps(rng, 8, 12), height=level),
-        move(stroke, _steps(rng, 30, 40), turn, height=level),
+        move((0, 0, 0), _steps(rng, 4, 6), height=level),
+        move(-stroke / 2, _steps(rng, 8, 12), height=level),
+        Oscillate(cycles * _steps(rng, 16, 20), None, stroke, turn, cycles),
         hold(_steps(rng, 3, 6)),
     ]
 
@@ -595,10 +599,14 @@ TOWEL_HALF_THICKNESS = 0.012
 """Half the towel's cloth thickness (m), from assets/towel.xml."""
 
 RUB_DEPTH = (0.013, 0.015)
-"""How far (m) the finger pads sink into the towel's 2.4 cm of cloth to rub it, a little over
-half: 11-13 mm dragged the towel 13-32 mm on 24 seeds of 25 and 3 mm on one; 13-15 mm, 18-35
-mm on all 25. The hand's height spans up to 1.5 cm while it rubs, over the labeller's 1 cm axis:
-on a few seeds dry_hands measures a second translation axis (a known miss, see README)."""
+"""How far (m) the finger pads are pressed into the towel's 2.4 cm of cloth to rub it, a little
+over half: they stop on its rigid core about 11 mm in (penetration 11.1-11.6 mm measured), where
+the press drags the towel along (11-13 mm dragged it 13-32 mm on 24 seeds of 25 and 3 mm on
+one; 13-15 mm, 18-35 mm on all 25, one stroke)."""
+
+RUB_STROKE = (0.04, 0.05)
+"""Length (m) of each rubbing stroke: a hand rubbed on a towel goes a few centimetres each way,
+well within the towel's 16 cm length (the pads are 2.4 cm long)."""
 
 
 RUB_SPREAD = 0.5

@@ -197,6 +197,12 @@ _KNOB_START = {"tip": (-0.004, 0.0, 0.02), "euler": (0.0, _FINGERS_FORWARD, 0.0)
 """The open hand in front of the knob, fingers forward (+x) either side of its fin: the grasp
 point 4 mm in front of the knob's grip site and 2 cm above its axis (scripts.KNOB_FIN)."""
 
+_HAND_ON_TOWEL = 0.012
+"""Height (m) of the open hand's grasp point over the towel's centre when dry_hands starts: its
+finger pads (1 cm below it) 1 cm into the 1.2 cm of cloth over the towel's core, the hand laid
+on the towel. Pressed from above, the pads were in contact for the whole 11 mm the cloth gives,
+a vertical translation at the labeller's 1 cm axis threshold (1.0-1.2 cm on 25 seeds)."""
+
 _SQUEEZED_IN_PLACE = "111-0-00-01-0"
 
 _WHY_SQUEEZE = (
@@ -398,7 +404,18 @@ _REGISTRY: tuple[Task, ...] = (
         tip=(0.0, 0.0, 0.045),
         held="towel",
     ),
-    _t("dry_hands", "dry", None, "towel", ("towel", "hand"), _DRY_HANDS, tip=(0.0, 0.0, 0.022)),
+    _t(
+        "dry_hands",
+        "dry",
+        None,
+        "towel",
+        ("towel", "hand"),
+        "111-1-01-01-1",
+        _DRY_HANDS,
+        "the hand, laid pressed into the towel, rubs back and forth along it, several strokes, "
+        "the wrist swinging with each: repeated; the table's row is one stroke",
+        tip=(0.0, 0.0, _HAND_ON_TOWEL),
+    ),
     _t("squeeze_in_hand", "squeeze", None, "dough", ("dough",), _SQUEEZE_HAND, tip=(0.0, 0.0, 0.0)),
     _t(
         "squeeze",
