@@ -34,11 +34,12 @@ RECORDED_TASKS = (
     "stir",
     "cut",
     "squeeze",
+    "turn_knob",
+    "dry_hands",
 )
 """One task per kind of motion: non-contact, a brief press, an articulated hinge and slide, a
-carry, a shake, a stir in a fluid, a cut, a flex squeeze. (turn_knob is left out: its finger path
-during contact spans 0.3-0.9 cm on its second axis, at PRISMATIC_MIN_EXTENT, so resampling by
-a sample moves it across; a script landing on a threshold, reported, not a labeller property.)"""
+carry, a shake, a stir in a fluid, a cut, a flex squeeze, a knob pinched and turned on its
+hinge, a soft rub back and forth that drags a free object to and fro."""
 
 SEEDS = {"press": 2}
 """Seed per task (1 otherwise). Seed 1 of press presses twice and its longest contact is 0.50 of

@@ -103,3 +103,81 @@ def test_rotate_turns_the_cup_in_place_in_contact(env) -> None:
     mujoco.mju_quat2Vel(turned, rel, 1.0)
     assert abs(turned[2]) > 0.8, "the cup turned about the vertical"
     assert np.linalg.norm(traj.passive_pos[-1] - traj.passive_pos[0]) < 0.01, "in place"
+
+
+def _turned(quats: np.ndarray, first: int, last: int) -> np.ndarray:
+    """Rotation vector (rad, world axes) from sample ``first``'s orientation to ``last``'s."""
+    q0, q1 = quats[first], quats[last]
+    rel, turned = np.zeros(4), np.zeros(3)
+    mujoco.mju_mulQuat(rel, q1, np.array([q0[0], -q0[1], -q0[2], -q0[3]]))
+    mujoco.mju_quat2Vel(turned, rel, 1.0)
+    return turned
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_turn_knob_pinches_the_fin_and_turns_the_knob_with_the_wrist(env, seed: int) -> None:
+    run_episode(env, "turn_knob", seed, variant=seed)
+    traj = env.trajectory()
+    touching = np.flatnonzero(traj.contact)
+    first, last = touching[0], touching[-1]
+    assert touching.size > 0.9 * (last - first + 1), "the fingers hold the fin while turning"
+    knob = traj.joint_pos[last] - traj.joint_pos[first]
+    assert abs(knob) > 0.9, f"the knob turned {knob:.2f} rad on its hinge while pinched"
+    wrist = _turned(traj.active_quat, first, last)
+    assert abs(wrist[0]) > 0.9 and np.linalg.norm(wrist[1:]) < 0.1, "the wrist turned about x"
+    assert abs(abs(knob) - abs(wrist[0])) < 0.1, "the knob turned with the wrist, not slipping"
+    name = get_task("turn_knob", seed).passive
+    axis = env.data.xpos[env.model.body(name).id]
+    off_axis = np.linalg.norm((traj.active_pos[first : last + 1] - axis)[:, 1:], axis=1)
+    assert off_axis.max() < 0.03, "the pinch point stays within the knob's radius of its axis"
+
+
+def _reversals(x: np.ndarray, swing: float) -> int:
+    """Times the signal ``x`` turns back after going at least ``swing`` one way."""
+    count, direction, extreme = 0, 0, x[0]
+    for value in x[1:]:
+        if direction >= 0 and value > extreme or direction < 0 and value < extreme:
+            extreme = value
+        elif abs(value - extreme) >= swing:
+            count += direction != 0
+            direction, extreme = (-1 if value < extreme else 1), value
+    return count
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_dry_hands_rubs_the_towel_to_and_fro_in_its_cloth(env, seed: int) -> None:
+    run_episode(env, "dry_hands", seed)
+    traj = env.trajectory()
+    touching = traj.contact
+    assert touching.all(), "the hand stays on the towel from start to end"
+    assert np.min(traj.penetration[touching]) > 0.008, "its pads stay pressed into the cloth"
+    assert np.ptp(traj.active_pos[touching][:, 2]) < 0.005, "the rub is horizontal"
+    towel = traj.passive_pos[:, :2] - traj.passive_pos[0, :2]
+    along = towel @ np.linalg.svd(towel - towel.mean(axis=0))[2][0]
+    assert np.ptp(along) > 0.01, "the towel is dragged along"
+    assert _reversals(along, 0.003) >= 4, "to and fro, stroke after stroke"
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_squeeze_wrings_the_dough_in_place(env, seed: int) -> None:
+    run_episode(env, "squeeze", seed)
+    traj = env.trajectory()
+    touching = np.flatnonzero(traj.contact)
+    first, last = touching[0], touching[-1]
+    assert np.max(traj.deformation[touching]) > 0.3, "the closed hand squeezes the dough"
+    assert abs(_turned(traj.active_quat, first, last)[2]) > 0.3, "and wrings it"
+    drift = np.linalg.norm(traj.passive_pos[touching, :2] - traj.passive_pos[first, :2], axis=1)
+    assert drift.max() < 0.004, f"its centre stays in place (moved {1000 * drift.max():.1f} mm)"
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_squeeze_fold_folds_the_dough_without_tearing_it(env, seed: int) -> None:
+    run_episode(env, "squeeze_fold", seed)
+    traj = env.trajectory()
+    touching = np.flatnonzero(traj.contact)
+    path = traj.active_pos[touching[0] : touching[-1] + 1]
+    across = np.linalg.norm(path[-1, :2] - path[0, :2])
+    assert across > 0.03 and path[0, 2] - path[-1, 2] > 0.012, "across, then down, holding it"
+    centre = traj.passive_pos
+    assert np.linalg.norm(np.diff(centre, axis=0), axis=1).max() < 0.008, "no jumps (a tear)"
+    assert centre[:, 2].min() > scene.COUNTER_TOP, "its centre stays over the counter"
