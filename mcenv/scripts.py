@@ -696,7 +696,12 @@ FOLD_CLEARANCE = (0.01, 0.014)
 """How far (m) over the counter the finger tips stop when the fold comes down. The dough's
 counter contacts are off (scene.DOUGH_REST), so a hand brought down a fixed 3-3.6 cm put its
 finger tips on the counter and pressed the dough's vertices through it: the flex tore about
-(its centre jumped 2-5 cm a sample; own motion measured 20-23% on 4 seeds of 25)."""
+(its centre jumped 2-5 cm a sample, down to 2.5 cm under the counter's top; own motion measured
+20-23% on 4 seeds of 25). At 6-10 mm it still tore on 1 seed of 50. Stopped here, the centre
+stays over the counter and moves at most 4.3 mm a sample; the corners of the dough's top
+outside the pads (2.4 cm wide, on a 5.4 cm dough) still hang down past its base and, with no
+counter contacts, dip up to 3.6 cm below the counter's top (measured): a limit of the dough's
+collision setting, not of the fold."""
 
 
 DOOR_CENTRE_FROM_HINGE = np.array([-0.00147, 0.1988, 0.0])
