@@ -196,7 +196,9 @@ def _knob_point(local: np.ndarray) -> Callable[[View], np.ndarray]:
 def _turn_knob(rng: np.random.Generator) -> list[Segment]:
     """Bring the open fingers either side of the knob's fin (KNOB_FIN), pinch it, turn the wrist
     about the knob's axis by KNOB_TURN (the pinch point goes round the axis on a 2 cm arc and
-    the knob turns on its hinge with the hand), let go and draw the hand back."""
+    the knob turns on its hinge with the hand), let go and draw the hand back and up, off the
+    fin: drawn straight back 2.5-3.5 cm, the turned palm's low corner (4 mm over the counter)
+    ran into the patty lying on the burner beside the stove on 9 seeds of 50 (measured)."""
     angle = rng.uniform(*KNOB_TURN) * _sign(rng)
     return [
         hold(_steps(rng, 2, 5)),
@@ -211,7 +213,7 @@ def _turn_knob(rng: np.random.Generator) -> list[Segment]:
         ),
         hold(_steps(rng, 2, 4)),
         grip(False, _steps(rng, 3, 5)),
-        move((-rng.uniform(0.025, 0.035), 0, 0), _steps(rng, 8, 12)),
+        move((-rng.uniform(0.015, 0.02), 0, rng.uniform(0.02, 0.025)), _steps(rng, 8, 12)),
         hold(_steps(rng, 3, 6)),
     ]
 
