@@ -142,7 +142,7 @@ KNOB_AXIS = np.array([-1.0, 0.0, 0.0])
 KNOB_TURN = (1.0, 1.3)
 """Radians the wrist turns the knob: a quarter turn or a little less, a stove's knob from off to
 on. The palm (11 cm wide) swings round the knob's axis 6 cm above the counter; past about 1.4
-rad its corner comes within 3 mm of the counter."""
+rad its corner comes within 3 mm of the counter (from assets/hand.xml's geometry)."""
 
 
 @dataclass
@@ -197,8 +197,8 @@ def _turn_knob(rng: np.random.Generator) -> list[Segment]:
     """Bring the open fingers either side of the knob's fin (KNOB_FIN), pinch it, turn the wrist
     about the knob's axis by KNOB_TURN (the pinch point goes round the axis on a 2 cm arc and
     the knob turns on its hinge with the hand), let go and draw the hand back and up, off the
-    fin: drawn straight back 2.5-3.5 cm, the turned palm's low corner (4 mm over the counter)
-    ran into the patty lying on the burner beside the stove on 9 seeds of 50 (measured)."""
+    fin: drawn straight back 2.5-3.5 cm, the turned palm's low corner (a few mm over the
+    counter) ran into the patty lying on the burner beside the stove on 9 seeds of 50 (measured)."""
     angle = rng.uniform(*KNOB_TURN) * _sign(rng)
     return [
         hold(_steps(rng, 2, 5)),
@@ -672,8 +672,8 @@ pads (6 cm, their tips 1 cm below it) round the dough's top half, as the task st
 
 
 def _round_dough_top(view: View) -> np.ndarray:
-    """The grasp point centred on the dough at FOLD_GRASP_ABOVE over its centre: the start's
-    4 mm jitter, left in the height, moved where the fold's press down ends by as much."""
+    """The grasp point centred on the dough, FOLD_GRASP_ABOVE over its centre: the start's 4 mm
+    jitter is taken out of the grasp (across) and out of the length of the press down."""
     return view["passive_pos"] + (0.0, 0.0, FOLD_GRASP_ABOVE)
 
 

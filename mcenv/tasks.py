@@ -201,7 +201,7 @@ _HAND_ON_TOWEL = 0.012
 """Height (m) of the open hand's grasp point over the towel's centre when dry_hands starts: its
 finger pads (1 cm below it) 1 cm into the 1.2 cm of cloth over the towel's core, the hand laid
 on the towel. Pressed from above, the pads were in contact for the whole 11 mm the cloth gives,
-a vertical translation at the labeller's 1 cm axis threshold (1.0-1.2 cm on 25 seeds)."""
+a vertical translation at the labeller's 1 cm axis threshold (0.99-1.22 cm on 25 seeds)."""
 
 _SQUEEZED_IN_PLACE = "111-0-00-01-0"
 
