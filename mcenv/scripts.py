@@ -100,23 +100,72 @@ ROTATE_ANGLE = (0.9, 1.4)
 to bring its handle round."""
 
 
-PRESS_NEAR = 0.028
-"""How far (m) the fist first comes along +x, to 5 mm short of the cap (its face is ~3.3 cm
-from the task's start): the reach to the button, before the press."""
+PAD_AHEAD = 0.012
+"""How far (m) the closed fist's finger pads reach ahead (+x) of the hand's grasp point: their
+half depth (assets/hand.xml)."""
+
+BUTTON_TRAVEL = 0.012
+"""Travel (m) of a push button's cap on its slide before it bottoms out (assets/stove.xml)."""
+
+BUTTON_CAP_HALF_DEPTH = 0.008
+"""How far (m) the button's face stands in front (-x) of the cap's centre, the passive
+object's observed position: half the cap's depth (assets/stove.xml)."""
+
+
+def button_target(past_face: float) -> Callable[[View], np.ndarray]:
+    """Where the tip goes for the fist's pads to stand ``past_face`` m beyond the button's face
+    along +x (negative: short of it), at the tip's own height and side. The face is found from
+    the cap's centre as the episode's first observation saw it, at rest (a pressed cap moves
+    with the fist), so the placement jitter does not move the touch."""
+
+    def target(v: View) -> np.ndarray:
+        out = v["tip_pos"]
+        face = float(v.first("passive_pos")[0]) - BUTTON_CAP_HALF_DEPTH
+        out[0] = face - PAD_AHEAD + past_face
+        return out
+
+    return target
+
+
+PRESS_CLEAR = (0.002, 0.003)
+"""Gap (m) between the fist and the cap where the approach stops, short of the observed face
+(so whatever the start's jitter): the press itself makes the contact, early in its push while
+still slow (under 2 mm a step), so the samples in contact see the cap's whole travel."""
+
+PRESS_OVERDRIVE = (0.004, 0.006)
+"""How far (m) past the cap's bottomed-out position the push aims: the cap is pressed home
+whatever the hand's lag, the stove stops the fist."""
+
+PRESS_WITHDRAW = (0.09, 0.12)
+"""Gap (m) to the cap's face the fist is drawn back to after the press task's press: the hand
+taken clear of the panel, as a person withdraws it after pressing a button."""
+
+
+def press_segments(
+    rng: np.random.Generator, clear: float, withdraw: float, steps: tuple[int, int] = (16, 20)
+) -> list[Segment]:
+    """One press of a button by the fist standing ``clear`` m short of its face: one quick
+    push straight along +x past the cap's bottomed-out position (the stove stops the fist),
+    then straight back to ``withdraw`` m short of the face, starting at the drive's full speed
+    (the cap springs back and is left at once) and slowing as it gets there."""
+    push = clear + BUTTON_TRAVEL + rng.uniform(*PRESS_OVERDRIVE)
+    return [
+        move((push, 0.0, 0.0), _steps(rng, 8, 9)),
+        Reach(_steps(rng, *steps), None, button_target(-withdraw), speed=0.3),
+    ]
 
 
 def _press(rng: np.random.Generator) -> list[Segment]:
-    """Bring the fist to just short of the button, press it in with one quick push straight
-    along +x (the cap bottoms out), draw the fist straight back to where it started and wait
-    away from it: the finger moves on one axis, the cap travels on its slide while pressed and
-    springs back as the fist leaves (the brief contact of a press)."""
-    depth = rng.uniform(0.05, 0.056)
+    """Bring the fist to just short of the button, press it and let go at once, drawing the
+    fist straight back and clear of the panel (:func:`press_segments`), and wait there: the fist
+    moves on one axis, the cap travels on its slide while pressed and springs back as the fist
+    leaves (the brief contact of a press)."""
+    clear = rng.uniform(*PRESS_CLEAR)
     return [
         hold(_steps(rng, 2, 6)),
-        move((PRESS_NEAR, 0, 0), _steps(rng, 10, 14)),
-        move((depth - PRESS_NEAR, 0, 0), _steps(rng, 5, 7)),
-        Reach(_steps(rng, 10, 14), None, lambda v: v.first("tip_pos"), speed=0.3),
-        hold(_steps(rng, 30, 45)),
+        Reach(_steps(rng, 14, 18), None, button_target(-clear), speed=0.15),
+        *press_segments(rng, clear, rng.uniform(*PRESS_WITHDRAW)),
+        hold(_steps(rng, 25, 40)),
     ]
 
 

@@ -112,9 +112,6 @@ def test_motion_for_unknown_task_names_the_valid_ones() -> None:
 
 
 KNOWN_MISSES = {
-    "press": "contact is 50-59% of the time from the first touch to the fist's return "
-    "(measured 101 on 4 of 6 seeds): a press whose retreat is as long as its approach sits at "
-    "the continuous threshold; not resolved (issue 11)",
     "turn_knob": "the fingertip's sweep across the pointer is in contact 50-74% (100 or 101) "
     "and its up-and-back retreat no longer counts (01, declared 11); the script needs a faithful "
     "grasp-and-twist (issue 11)",
