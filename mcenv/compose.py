@@ -10,6 +10,10 @@ start pose):
   it, vertically (the object is pressed into the counter, never pushed along it);
 - ``carry`` (101, carried): a cup or shaker held in the hand, so it moves rigidly with it;
 - ``door`` (101, jointed): the hand holding the door's handle while the door turns on its hinge;
+- ``drawer`` (101, jointed): the hand holding the drawer's handle, pulling and pushing it
+  along its slide;
+- ``press`` (100, jointed): the closed fist pressing a push button and leaving it, the cap
+  moving on its slide while pressed;
 - ``dab`` (110, still): the spoon dipped into the heavy bowl's contents and lifted out;
 - ``chop`` (110, free): the knife chopped into the loaf and lifted out, the last chop through:
   the severed piece falls free;
@@ -51,7 +55,16 @@ from mcenv.motions import (
     rotate,
 )
 from mcenv.scene import LOAF_HALF_HEIGHT
-from mcenv.scripts import BLADE_INSET, DOOR_SWING, cut_target, door_hinge
+from mcenv.scripts import (
+    BLADE_INSET,
+    DOOR_SWING,
+    PRESS_CLEAR,
+    PRESS_WITHDRAW,
+    button_target,
+    cut_target,
+    door_hinge,
+    press_segments,
+)
 from mcenv.tasks import Start, get_task
 from mcenv.taxonomy import MotionCode
 
@@ -199,6 +212,38 @@ def _door_plan(code: MotionCode) -> Plan:
     def plan(rng: np.random.Generator) -> list[Segment]:
         turns = kinematics(rng, _DOOR, 0, 0, rev) if rev else []
         return [*_door_before(rng), *turns, *_door_context(rec)(rng)]
+
+    return plan
+
+
+_DRAWER = Space(((1, 0, 0), (0, 1, 0)), (0.04, 0.05), ((0, 0, 1), (1, 0, 0)), (0.3, 0.4), (22, 28))
+"""Holding the drawer's handle: pulled out and pushed in along its slide (x); the wrist turns
+about the vertical or rolls about the slide's axis at the grasp (a ball joint), the fingers
+staying round the bar (a pitch would swing the palm, 6 cm behind the grasp, down to the
+counter)."""
+
+DRAWER_EULER = (-90.0, 0.0, 90.0)
+"""The hand's orientation at the drawer's handle: fingers forward (+x), closing up and down
+round the horizontal bar, the palm 6 cm behind it and the fingertips 2 cm short of the
+drawer's front."""
+
+DRAWER_STARTS = ((-0.035, 0.0), (-0.04, 0.04), (-0.035, -0.04))
+"""(drawer slide (m), grasp point along the handle (m)) of the drawer scenes: the drawer
+3.5-4 cm open, held at the middle of the bar or 4 cm to either side. A stroke centred on the
+start (up to 2.5 cm each way) neither shuts the drawer nor brings the palm, 7 cm in front of
+the handle and 11 cm tall, within 1.5 cm of the sink's back wall (assets/sink.xml, 15 cm in
+front of the closed handle)."""
+
+
+def _drawer_plan(code: MotionCode) -> Plan:
+    """Close the open hand on the drawer's handle (it starts round it), then pull and push the
+    drawer along its slide with any wrist turns (:func:`kinematics`, one translation axis),
+    and let go: the hand's path is the slide's line, the drawer moves on its own joint."""
+    _, rec, _, rev, _ = code.components
+
+    def plan(rng: np.random.Generator) -> list[Segment]:
+        moves = kinematics(rng, _DRAWER, rec, 1, rev)
+        return [grip(True, _n(rng, 3, 5)), *moves, hold(3), grip(False, 3)]
 
     return plan
 
@@ -418,6 +463,62 @@ BOWL_TIP_ABOVE_CONTENTS = 0.0
 """The bowl's anchor (its ``bowl_tip`` site) is the contents' top (assets/bowl.xml)."""
 
 
+# ----- presses: a push button pressed and left -------------------------------------------------
+
+PRESS_GAP = (0.028, 0.034)
+"""Gap (m) to the button's face the fist draws back to between presses: with the cap's 12 mm
+travel, each press-and-return is a 4-5 cm stroke along x (a translation axis, and a swing well
+over 6 mm when repeated), and the fist turns in the air clear of the panel (a 0.4 rad yaw brings
+the pads' corners 4 mm nearer; the knobs' pointers stand 1.8 cm proud of the caps)."""
+
+PRESS_TURN = (0.3, 0.4)
+"""Angle (rad) of a turn of the wrist in the air between presses: a roll about the press's own
+axis (x) or a yaw about the vertical, swung about the fist's square orientation, so each press
+is square to the cap (the pads' face flat on it)."""
+
+PRESS_SHIFT = (0.03, 0.04)
+"""Sideways shift (m) of the fist in the air between presses, towards the other button (7 cm
+away) and back: a second translation axis, never over a knob."""
+
+PRESS_CYCLES = (4, 5)
+"""Presses of a repeated motion (drawn per seed): three or more full press-and-return cycles
+within the phase, against the 1.75 that make a repetition; one-way motions press twice
+(there, back, there: under 1.5 cycles)."""
+
+
+def _press_plan(code: MotionCode, scene: Scene) -> Plan:
+    """Presses of the button (the fist starts in front of it, closed): each one a quick push
+    past the cap's bottomed-out position and straight back, so the cap moves on its slide while
+    pressed and the fist leaves it (brief contact, passive motion on its joint). Four or five
+    presses at one place (repeated) or two (one-way); between presses, in the air, a sideways
+    shift out and back (two axes) and wrist turns out and back (revolute), after every press or
+    once."""
+    _, rec, pri, rev, _ = code.components
+    side = -1.0 if scene.variant == 0 else 1.0
+
+    def plan(rng: np.random.Generator) -> list[Segment]:
+        clear = rng.uniform(*PRESS_CLEAR)
+        gap = rng.uniform(*PRESS_GAP)
+        th = rng.uniform(*PRESS_TURN)
+        turns = [np.array([th, 0.0, 0.0]), np.array([0.0, 0.0, th])][:rev]
+        shift = np.array([0.0, side * rng.uniform(*PRESS_SHIFT), 0.0])
+        presses = _n(rng, *PRESS_CYCLES) if rec else 2
+        out: list[Segment] = [
+            hold(1, GRIP_CLOSED),
+            Reach(_n(rng, 14, 18), None, button_target(-clear), speed=0.15),
+        ]
+        for _ in range(presses - 1):
+            out += press_segments(rng, clear, gap, (8, 10))
+            if pri == 2:
+                out += [move(shift, _n(rng, 10, 14)), move(-shift, _n(rng, 10, 14))]
+            out += _turn_swings(rng, turns)
+            out.append(Reach(_n(rng, 10, 14), None, button_target(-clear), speed=0.15))
+        out += press_segments(rng, clear, rng.uniform(*PRESS_WITHDRAW))
+        return [*out, hold(_n(rng, 4, 8))]
+
+    return plan
+
+
 # ----- chops and cuts: the knife in the loaf ----------------------------------------------------
 
 CHOP_CLEAR = 0.015
@@ -613,7 +714,6 @@ def _fixed(*scenes: Scene) -> Callable[[MotionCode], tuple[Scene, ...]]:
     return lambda code: scenes
 
 
-
 SYNTHS: tuple[Synth, ...] = (
     Synth(
         "hover",
@@ -664,6 +764,34 @@ SYNTHS: tuple[Synth, ...] = (
         lambda code, scene: _door_plan(code),
         prismatic=(2,),
         excluded=("101-1-11-00-1",),
+    ),
+    Synth(
+        "drawer",
+        "101",
+        "1",
+        lambda code: tuple(
+            Scene(
+                "open_drawer",
+                0,
+                _start(
+                    "open_drawer",
+                    tip=(0.0, y, 0.0),
+                    euler=DRAWER_EULER,
+                    joints=(("drawer_slide", slide),),
+                ),
+            )
+            for slide, y in DRAWER_STARTS
+        ),
+        lambda code, scene: _drawer_plan(code),
+        prismatic=(1,),
+    ),
+    Synth(
+        "press",
+        "100",
+        "1",
+        _fixed(Scene("press", 0), Scene("press", 1)),
+        _press_plan,
+        prismatic=(1, 2),
     ),
     Synth(
         "chop",
@@ -763,26 +891,41 @@ COMPOSABLE_CODES: tuple[str, ...] = (
     "100-0-00-01-0",
     "100-0-00-11-0",
     "100-0-01-00-0",
+    "100-0-01-00-1",
     "100-0-01-01-0",
+    "100-0-01-01-1",
     "100-0-01-11-0",
+    "100-0-01-11-1",
     "100-0-11-00-0",
+    "100-0-11-00-1",
     "100-0-11-01-0",
+    "100-0-11-01-1",
     "100-0-11-11-0",
+    "100-0-11-11-1",
     "100-1-00-00-0",
     "100-1-00-01-0",
     "100-1-00-11-0",
     "100-1-01-00-0",
+    "100-1-01-00-1",
     "100-1-01-01-0",
+    "100-1-01-01-1",
     "100-1-01-11-0",
+    "100-1-01-11-1",
     "100-1-11-00-0",
+    "100-1-11-00-1",
     "100-1-11-01-0",
+    "100-1-11-01-1",
     "100-1-11-11-0",
+    "100-1-11-11-1",
     "101-0-00-00-0",
     "101-0-00-01-0",
     "101-0-00-11-0",
     "101-0-01-00-0",
+    "101-0-01-00-1",
     "101-0-01-01-0",
+    "101-0-01-01-1",
     "101-0-01-11-0",
+    "101-0-01-11-1",
     "101-0-11-00-0",
     "101-0-11-00-1",
     "101-0-11-01-0",
@@ -793,8 +936,11 @@ COMPOSABLE_CODES: tuple[str, ...] = (
     "101-1-00-01-0",
     "101-1-00-11-0",
     "101-1-01-00-0",
+    "101-1-01-00-1",
     "101-1-01-01-0",
+    "101-1-01-01-1",
     "101-1-01-11-0",
+    "101-1-01-11-1",
     "101-1-11-00-0",
     "101-1-11-01-0",
     "101-1-11-01-1",
@@ -855,10 +1001,10 @@ COMPOSABLE_CODES: tuple[str, ...] = (
     "111-1-11-11-0",
     "111-1-11-11-1",
 )
-"""The codes composed motions perform: every code a context attempts (113 of the 180). Each was
+"""The codes composed motions perform: every code a context attempts (131 of the 180). Each was
 measured as constructed on two or three seeds while the contexts were built, and all of them
 together by ``mcenv compose --random 2000`` (README); ``docs/codes-left-out.md`` gives the
-reason for each of the 67 others."""
+reason for each of the 49 others."""
 
 
 def reachable_codes() -> list[MotionCode]:
