@@ -134,7 +134,9 @@ still slow (under 2 mm a step), so the samples in contact see the cap's whole tr
 
 PRESS_OVERDRIVE = (0.004, 0.006)
 """How far (m) past the cap's bottomed-out position the push aims: the cap is pressed home
-whatever the hand's lag, the stove stops the fist."""
+whatever the hand's lag, in flush with the panel (the slide's 12 mm limit is soft against the
+hand's drive: the cap went 15-16 mm in, measured on 25 seeds), whose face then stops the fist
+(the pads touched it on 14 of the 25)."""
 
 PRESS_WITHDRAW = (0.09, 0.12)
 """Gap (m) to the cap's face the fist is drawn back to after the press task's press: the hand

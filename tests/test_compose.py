@@ -29,6 +29,10 @@ def env() -> MotionCodeKitchenEnv:
         ("110-1-11-01-0", 4),  # repeated dabs into the contents, a shift and a turn between
         ("111-0-01-00-1", 5),  # up the cut and back, then the last 1.3 cm through the loaf
         ("000-1-11-11-0", 6),  # circles and two-axis turns in the air over a bowl or plate
+        ("100-1-11-01-1", 7),  # presses of a button, a sideways shift and a wrist roll between
+        ("100-0-01-11-1", 8),  # a button pressed twice, the wrist turning about two axes between
+        ("101-1-01-01-1", 9),  # the drawer pulled and pushed at its bar, the wrist turning with it
+        ("101-0-01-00-1", 10),  # the drawer pulled straight out along its slide
     ],
 )
 def test_a_composed_motion_measures_as_constructed(env, code: str, seed: int) -> None:
@@ -49,6 +53,14 @@ def test_a_composed_motion_draws_its_scene_from_the_seed(env) -> None:
     assert passives == {"cup", "plate"}
 
 
+def test_the_press_and_drawer_contexts_draw_their_scenes_from_the_seed() -> None:
+    presses = {(c.task, c.variant) for c in (context_for("100-1-01-00-1", s) for s in range(10))}
+    assert presses == {("press", 0), ("press", 1)}
+    drawers = [context_for("101-0-01-00-1", s) for s in range(10)]
+    assert {c.task for c in drawers} == {"open_drawer"}
+    assert len({(c.start.joints, c.start.tip) for c in drawers}) >= 2  # opening, place on the bar
+
+
 def test_the_same_seed_gives_the_same_episode(env) -> None:
     a = run_composed(env, "101-1-01-00-0", 9)[1]["evidence"]
     b = run_composed(env, "101-1-01-00-0", 9)[1]["evidence"]
@@ -58,7 +70,7 @@ def test_the_same_seed_gives_the_same_episode(env) -> None:
 
 def test_reachable_codes_are_valid_and_each_composable() -> None:
     codes = reachable_codes()
-    assert len(codes) >= 113 and len(set(codes)) == len(codes)  # docs/codes-left-out.md
+    assert len(codes) >= 131 and len(set(codes)) == len(codes)  # docs/codes-left-out.md
     for code in codes:
         assert context_for(code, 0).code == code
     assert not any(c.parts[0] == "000" and c.parts[4] == "1" for c in codes)
