@@ -216,11 +216,14 @@ def _door_plan(code: MotionCode) -> Plan:
     return plan
 
 
-_DRAWER = Space(((1, 0, 0), (0, 1, 0)), (0.04, 0.05), ((0, 0, 1), (1, 0, 0)), (0.3, 0.4), (22, 28))
+_DRAWER = Space(
+    ((1, 0, 0), (0, 1, 0)), (0.04, 0.05), ((0, 0, 1), (1, 0, 0)), (0.35, 0.45), (22, 28)
+)
 """Holding the drawer's handle: pulled out and pushed in along its slide (x); the wrist turns
 about the vertical or rolls about the slide's axis at the grasp (a ball joint), the fingers
 staying round the bar (a pitch would swing the palm, 6 cm behind the grasp, down to the
-counter)."""
+counter). The fingers' grip on the bar holds the wrist back: turns drawn at 0.3 rad measured
+0.25 when repeated with the strokes, so they are drawn from 0.35."""
 
 DRAWER_EULER = (-90.0, 0.0, 90.0)
 """The hand's orientation at the drawer's handle: fingers forward (+x), closing up and down
