@@ -175,9 +175,11 @@ _CARRY = Space(((0, 1, 0), (0, 0, 1)), (0.05, 0.07), ((0, 0, 1), (0, 1, 0)), (0.
 _STIR = Space(((1, 0, 0), (0, 1, 0)), (0.026, 0.03), ((0, 0, 1), (1, 0, 0)), (0.3, 0.34))
 """The spoon's bowl in the bowl's contents: small strokes and turns that keep it off the walls."""
 
-_DOOR = Space(((1, 0, 0), (0, 1, 0)), (0.0, 0.0), ((0, 0, 1), (0, 1, 0)), (0.25, 0.3), (22, 28))
+_DOOR = Space(((1, 0, 0), (0, 1, 0)), (0.0, 0.0), ((0, 0, 1), (0, 1, 0)), (0.3, 0.35), (22, 28))
 """Holding the door's handle: the door's arc gives the translation; the wrist turns at the grasp
-(the grasp is a ball joint)."""
+(the grasp is a ball joint). The leaf presses a finger from 0.7 rad of swing on and twists the
+hand by up to 0.2 rad about the vertical: turns drawn from 0.25 rad measured a second axis of
+0.19 under it (compose --random 2000 --seed 5), so they are drawn from 0.3."""
 
 
 def _door_before(rng: np.random.Generator) -> list[Segment]:

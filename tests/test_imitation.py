@@ -22,8 +22,8 @@ def test_a_table_code_runs_the_task_that_fits_the_nouns():
 def test_a_code_beyond_the_table_is_composed_and_measured():
     ex = execute_code("000-0-11-00-0", seed=2, size=32)
     assert ex.composed and ex.measured == MotionCode.parse("000-0-11-00-0")
-    with pytest.raises(NotComposable, match="101-1-01-00-1"):
-        execute_code("101-1-01-00-1")
+    with pytest.raises(NotComposable, match="110-0-00-00-1"):
+        execute_code("110-0-00-00-1")  # docs/codes-left-out.md: impossible here
 
 
 def test_loop_rate_tells_a_right_predictor_from_a_wrong_one():
