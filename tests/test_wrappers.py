@@ -74,6 +74,6 @@ def test_a_target_no_task_declares_is_set_up_in_a_composed_scene():
     obs, info = env.reset(seed=0)
     assert info["target_code"] == "000-0-11-00-0" and info["task"] == "pour"
     assert MotionCode.parse(obs["target_code"]) == MotionCode.parse("000-0-11-00-0")
-    with pytest.raises(ValueError, match="101-1-01-00-1"):
-        TargetCodeWrapper(bare, "101-1-01-00-1").reset(seed=0)
+    with pytest.raises(ValueError, match="110-0-00-00-1"):
+        TargetCodeWrapper(bare, "110-0-00-00-1").reset(seed=0)
     env.close()
