@@ -111,11 +111,7 @@ def test_motion_for_unknown_task_names_the_valid_ones() -> None:
 # ----- every task against the labeller --------------------------------------------------------
 
 
-KNOWN_MISSES = {
-    "press": "contact is 50-59% of the time from the first touch to the fist's return "
-    "(measured 101 on 4 of 6 seeds): a press whose retreat is as long as its approach sits at "
-    "the continuous threshold; not resolved (issue 11)",
-}
+KNOWN_MISSES: dict[str, str] = {}
 """Tasks whose script does not yet measure as declared under the manipulation-phase labeller,
 each with what was measured (mcenv check-labels --seeds 5)."""
 
