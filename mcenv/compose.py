@@ -177,9 +177,10 @@ _STIR = Space(((1, 0, 0), (0, 1, 0)), (0.026, 0.03), ((0, 0, 1), (1, 0, 0)), (0.
 
 _DOOR = Space(((1, 0, 0), (0, 1, 0)), (0.0, 0.0), ((0, 0, 1), (0, 1, 0)), (0.3, 0.35), (22, 28))
 """Holding the door's handle: the door's arc gives the translation; the wrist turns at the grasp
-(the grasp is a ball joint). The leaf presses a finger from 0.7 rad of swing on and twists the
-hand by up to 0.2 rad about the vertical: turns drawn from 0.25 rad measured a second axis of
-0.19 under it (compose --random 2000 --seed 5), so they are drawn from 0.3."""
+(the grasp is a ball joint). The leaf presses a finger from 0.6-0.9 rad of swing on and twists
+the hand by up to 0.21 rad about the vertical: turns drawn from 0.25 rad measured a second axis
+of 0.19 under it (compose --random 2000 --seed 5), so they are drawn from 0.3. That twist is why
+the door has no code whose hand keeps its orientation (docs/codes-left-out.md)."""
 
 
 def _door_before(rng: np.random.Generator) -> list[Segment]:
@@ -768,7 +769,7 @@ SYNTHS: tuple[Synth, ...] = (
         _fixed(Scene("open_door", 0)),
         lambda code, scene: _door_plan(code),
         prismatic=(2,),
-        excluded=("101-1-11-00-1",),
+        excluded=("101-0-11-00-1", "101-1-11-00-1"),
     ),
     Synth(
         "drawer",
@@ -932,7 +933,6 @@ COMPOSABLE_CODES: tuple[str, ...] = (
     "101-0-01-11-0",
     "101-0-01-11-1",
     "101-0-11-00-0",
-    "101-0-11-00-1",
     "101-0-11-01-0",
     "101-0-11-01-1",
     "101-0-11-11-0",
@@ -1006,10 +1006,10 @@ COMPOSABLE_CODES: tuple[str, ...] = (
     "111-1-11-11-0",
     "111-1-11-11-1",
 )
-"""The codes composed motions perform: every code a context attempts (131 of the 180). Each was
+"""The codes composed motions perform: every code a context attempts (130 of the 180). Each was
 measured as constructed on two or three seeds while the contexts were built, and all of them
 together by ``mcenv compose --random 2000`` (README); ``docs/codes-left-out.md`` gives the
-reason for each of the 49 others."""
+reason for each of the 50 others."""
 
 
 def reachable_codes() -> list[MotionCode]:

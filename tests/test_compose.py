@@ -70,7 +70,7 @@ def test_the_same_seed_gives_the_same_episode(env) -> None:
 
 def test_reachable_codes_are_valid_and_each_composable() -> None:
     codes = reachable_codes()
-    assert len(codes) >= 131 and len(set(codes)) == len(codes)  # docs/codes-left-out.md
+    assert len(codes) >= 130 and len(set(codes)) == len(codes)  # docs/codes-left-out.md
     for code in codes:
         assert context_for(code, 0).code == code
     assert not any(c.parts[0] == "000" and c.parts[4] == "1" for c in codes)
@@ -79,6 +79,8 @@ def test_reachable_codes_are_valid_and_each_composable() -> None:
 def test_a_code_no_context_performs_is_refused_with_the_contexts() -> None:
     with pytest.raises(NotComposable, match="no composed motion for 000-0-00-00-1"):
         context_for("000-0-00-00-1")
+    with pytest.raises(NotComposable, match="no composed motion for 101-0-11-00-1"):
+        context_for("101-0-11-00-1")  # the door's leaf twists the hand (codes-left-out.md)
     assert measure_composed("101-0-01-00-0", seeds=[2]) == [MotionCode.parse("101-0-01-00-0")]
 
 

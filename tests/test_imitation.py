@@ -12,7 +12,7 @@ from mcenv.imitation import choose_task, execute_code, loop_rate
 def test_a_table_code_runs_the_task_that_fits_the_nouns():
     straight = MotionCode.parse("101-0-01-00-1")  # a straight pull of the drawer on its slide
     assert choose_task(straight, ["drawer"]) == ("open_drawer", 0, False)
-    door = MotionCode.parse("101-0-11-00-1")
+    door = MotionCode.parse("101-0-11-01-1")  # the door swung, the wrist turning with it
     assert choose_task(door, ["door"])[0] in ("open_door", "close_door")
     ex = execute_code("111-0-01-00-1", nouns=["knife", "bread"], seed=1, size=32)
     assert not ex.composed and ex.match and ex.hamming == 0

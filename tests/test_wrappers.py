@@ -16,11 +16,11 @@ from predictor.video import read_video, write_video
 
 
 def test_wrapper_sets_each_episodes_target_code():
-    codes = iter(["101-0-11-00-1", "111-0-01-00-1"])
+    codes = iter(["101-0-11-01-1", "111-0-01-00-1"])
     env = TargetCodeWrapper(gym.make("MotionCodeKitchen-v0", max_steps=3), lambda: next(codes))
     obs, info = env.reset(seed=0, options={"task": "pour"})
-    assert info["target_code"] == "101-0-11-00-1"
-    assert MotionCode.parse(obs["target_code"]) == MotionCode.parse("101-0-11-00-1")
+    assert info["target_code"] == "101-0-11-01-1"
+    assert MotionCode.parse(obs["target_code"]) == MotionCode.parse("101-0-11-01-1")
     _, info = env.reset(seed=1)
     assert info["target_code"] == "111-0-01-00-1"
     for _ in range(3):
