@@ -177,8 +177,8 @@ _STIR = Space(((1, 0, 0), (0, 1, 0)), (0.026, 0.03), ((0, 0, 1), (1, 0, 0)), (0.
 
 _DOOR = Space(((1, 0, 0), (0, 1, 0)), (0.0, 0.0), ((0, 0, 1), (0, 1, 0)), (0.3, 0.35), (22, 28))
 """Holding the door's handle: the door's arc gives the translation; the wrist turns at the grasp
-(the grasp is a ball joint). The leaf presses a finger from 0.6-0.9 rad of swing on and twists
-the hand by up to 0.21 rad about the vertical: turns drawn from 0.25 rad measured a second axis
+(the grasp is a ball joint). The leaf presses a finger from 0.7-1.1 rad of swing on and twists
+the hand by up to 0.24 rad about the vertical: turns drawn from 0.25 rad measured a second axis
 of 0.19 under it (compose --random 2000 --seed 5), so they are drawn from 0.3. That twist is why
 the door has no code whose hand keeps its orientation (docs/codes-left-out.md)."""
 
