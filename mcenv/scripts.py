@@ -644,11 +644,29 @@ def _over_dough(view: View) -> np.ndarray:
 
 
 def _squeeze_in_hand(rng: np.random.Generator) -> list[Segment]:
-    """Centre the open hand on the dough, close it and keep squeezing, the hand still."""
+    """Centre the open hand on the dough, its grasp point IN_HAND_GRASP_ABOVE over the dough's
+    centre (the start's jitter taken out of the height as well as across), close it and keep
+    squeezing, the hand still: the dough is squeezed in the hand, where it is."""
     return [
-        Reach(_steps(rng, 6, 9), None, _over_dough, speed=0.03),
+        Reach(_steps(rng, 6, 9), None, _in_hand, speed=0.03),
         grip(True, _steps(rng, 50, 80)),
     ]
+
+
+IN_HAND_GRASP_ABOVE = 0.004
+"""Height (m) of the grasp point over the dough's centre where squeeze_in_hand closes the hand:
+the 6 cm pads, their tips FINGER_BELOW_GRASP below it, close round the dough's middle and top.
+Left at the start's jitter (+-4 mm about the centre), pads reaching lower pinched the dough's
+lower half against its pinned bottom and it squirted sideways: its centre moved up to 8-10 mm
+while the hand stood still (seed 3e9 and seed 49: own motion 12 and 6.4 mm, 61% and 22% of its
+path, measured). Over 50 seeds from 0 and 50 from 3e9 a grasp 2 or 4 mm below the centre moved
+it up to 7.9-12.5 mm; 0 to 8 mm above it, at most 4.5 mm (own motion at most 4.7 mm): this
+height is the middle of that range, 4 mm clear of either end (measured)."""
+
+
+def _in_hand(view: View) -> np.ndarray:
+    """The grasp point centred on the dough, IN_HAND_GRASP_ABOVE over its centre."""
+    return view["passive_pos"] + (0.0, 0.0, IN_HAND_GRASP_ABOVE)
 
 
 def _squeeze_twist(rng: np.random.Generator) -> list[Segment]:
