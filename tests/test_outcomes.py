@@ -1,7 +1,7 @@
 """Physical outcomes of the scripted verbs, read from the simulator's state (not the labeller):
 the flipped patty ends upside down, a cut (or a peel) leaves two pieces, a scrape cuts nothing,
-the drawer is pulled straight, the door is swung without an added approach, and a rotated cup
-turns in place."""
+the drawer is pulled straight, the door is swung without an added approach, a rotated cup
+turns in place, and dough squeezed in the hand stays where it is."""
 
 from __future__ import annotations
 
@@ -168,6 +168,20 @@ def test_squeeze_wrings_the_dough_in_place(env, seed: int) -> None:
     assert abs(_turned(traj.active_quat, first, last)[2]) > 0.3, "and wrings it"
     drift = np.linalg.norm(traj.passive_pos[touching, :2] - traj.passive_pos[first, :2], axis=1)
     assert drift.max() < 0.004, f"its centre stays in place (moved {1000 * drift.max():.1f} mm)"
+
+
+@pytest.mark.parametrize("seed", [49, 3_000_000_000])
+def test_squeeze_in_hand_squeezes_the_dough_where_it_is(env, seed: int) -> None:
+    run_episode(env, "squeeze_in_hand", seed)
+    traj = env.trajectory()
+    touching = np.flatnonzero(traj.contact)
+    first = touching[0]
+    assert np.max(traj.deformation[touching]) > 0.3, "the closed hand squeezes the dough"
+    hand = np.linalg.norm(traj.active_pos[touching] - traj.active_pos[first], axis=1)
+    assert hand.max() < 0.002, "the hand stays still while it squeezes"
+    # Sideways only: the squeezed dough's centre sinks a few millimetres as it changes shape.
+    drift = np.linalg.norm(traj.passive_pos[touching, :2] - traj.passive_pos[first, :2], axis=1)
+    assert drift.max() < 0.005, f"it stays in the hand (moved {1000 * drift.max():.1f} mm aside)"
 
 
 @pytest.mark.parametrize("seed", [0, 1])
