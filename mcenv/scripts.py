@@ -654,15 +654,16 @@ def _squeeze_in_hand(rng: np.random.Generator) -> list[Segment]:
 
 
 IN_HAND_GRASP_ABOVE = 0.004
-"""Height (m) of the grasp point over the dough's centre where squeeze_in_hand closes the hand:
-the 6 cm pads, their tips FINGER_BELOW_GRASP below it, close round the dough's middle and top.
-Left at the start's jitter (+-4 mm about the centre), pads reaching lower pinched the dough's
-lower half against its pinned bottom and it squirted sideways: its centre moved up to 8-10 mm
-while the hand stood still (seeds 49 and 3e9: own motion 6.4 and 12 mm, 22% and 61% of its
-path). A grasp 2, 4 or 8 mm below the centre moved it up to 7.9, 12.5 and 10.9 mm (2 of 15,
-1 of 15 and 3 of 25 seeds from 3e9 measured passive); 0 to 8 mm above it, at most 4.5 mm
-sideways (own motion at most 4.7 mm, none passive, 50 seeds from 0 and 50 from 3e9 at each of
-0, 2, 4, 6, 8 mm): this height is the middle of that range, 4 mm clear of either end."""
+"""Height (m) of the grasp point over the dough's centre where squeeze_in_hand closes the hand: the
+6 cm pads, their tips FINGER_BELOW_GRASP below it, close round the dough's middle and top. Left
+at the start's jitter (+-4 mm about the centre), pads reaching lower (their tips 12 mm or more
+below the centre, past the dough's lower free row of vertices, 8 mm below it and 17 mm over
+its pinned bottom) squeezed its lower half too and it gave way sideways, along the pads: its
+centre moved up to 8-10 mm while the hand stood still (seeds 49 and 3e9: own motion 6.4 and 12
+mm, 22% and 61% of its path). A grasp 2, 4 or 8 mm below the centre moved it up to 7.9, 12.5 and
+10.9 mm (2 of 15, 1 of 15 and 3 of 25 seeds from 3e9 measured passive); 0 to 8 mm above it, at
+most 4.5 mm sideways (own motion at most 4.7 mm, none passive, 50 seeds from 0 and 50 from 3e9
+at each of 0, 2, 4, 6, 8 mm): this height is the middle of that range, 4 mm clear of either end."""
 
 
 def _in_hand(view: View) -> np.ndarray:
