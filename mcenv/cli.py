@@ -52,6 +52,8 @@ def _cmd_generate(args: argparse.Namespace) -> int:
         holdout_codes=args.holdout_codes,
         holdout_objects=args.holdout_objects,
         holdout_views=args.holdout_views,
+        codes=args.codes,
+        balance=args.balance,
     )
     manifest = generate(cfg, workers=args.workers, backend=args.backend)
     print(f"wrote {manifest}")
@@ -417,7 +419,24 @@ def build_parser() -> argparse.ArgumentParser:
         help="comma-separated views of each episode: ego, third, top, ego-heldout, or A-B-P "
         "(the pose P%% of the way from view A to view B, e.g. ego-third-50)",
     )
-    s.add_argument("--tasks", default="", help="comma-separated task names (default: all)")
+    s.add_argument(
+        "--tasks", default="", help="comma-separated task names (default: all; --codes tasks)"
+    )
+    s.add_argument(
+        "--codes",
+        default="tasks",
+        metavar="tasks|all|table|LIST",
+        help="tasks: the scripted tasks (task-first); else code-first: each clip's code drawn "
+        "from every code a composed motion performs (all), those in the paper's Table II "
+        "(table) or a comma-separated list, then a scene that performs it",
+    )
+    s.add_argument(
+        "--balance",
+        choices=("none", "components"),
+        default="none",
+        help="code-first: codes uniform (none) or each component's values about equally "
+        "frequent (components)",
+    )
     s.add_argument(
         "--flow",
         nargs="?",

@@ -1,10 +1,16 @@
 """Write synthetic labelled clip datasets: videos per camera, optional optical flow, trajectories,
 an EPIC-KITCHENS-style manifest and a dataset card.
 
-Every clip is planned up front from the arguments alone (task, episode seed, split), so the output
-is the same whatever the number of workers. Each clip's files are written to temporary names and
-renamed, then a per-clip row file marks it done: a killed run, started again with the same
-arguments, skips finished clips and redoes the rest.
+Two modes: task-first (``codes="tasks"``, the default) plays the scripted tasks of
+``mcenv.tasks``; code-first (``codes="all"``, ``"table"`` or a list) draws each clip's code, then
+a scene that performs it (``mcenv.compose.context_for``), then the motion's parameters,
+appearance and camera, and records the composed motion (``mcenv.demos.record_composed``). Either
+way the labeller measures every clip and the measured code is the label.
+
+Every clip is planned up front from the arguments alone (task or code, episode seed, split), so
+the output is the same whatever the number of workers. Each clip's files are written to
+temporary names and renamed, then a per-clip row file marks it done: a killed run, started again
+with the same arguments, skips finished clips and redoes the rest.
 """
 
 from __future__ import annotations
@@ -40,7 +46,10 @@ EXTRA_COLUMNS: tuple[str, ...] = (
 """``motion_code`` is the code the labeller measured from the episode's physics (the label);
 ``objects`` the task variant's active and passive objects (``"whisk>bowl"``), drawn per seed;
 ``declared_code`` is what the scripted motion set out to do (the two differ only on a bug,
-which ``mcenv check-labels`` exists to catch; the card counts such clips)."""
+which ``mcenv check-labels`` exists to catch; the card counts such clips). A code-first clip's
+``task`` is its scene's task (whose objects and place the composed motion uses), its nouns its
+scene's objects, its verb Table II's first verb for the measured code (``CODE_FIRST_VERB`` when
+the table has none), and ``declared_code`` the code drawn for it."""
 MANIFEST_COLUMNS = EPIC_COLUMNS + EXTRA_COLUMNS
 
 SPLIT_MODULUS = 10
@@ -57,6 +66,24 @@ HELDOUT_SPLITS: tuple[str, ...] = (
 
 HOLDOUT_CODE_STREAM = 0x686F6C64
 """Entropy mixed with the dataset seed to draw the held-out codes and object-and-code pairs."""
+
+CODE_STREAM = 0x636F6465
+"""Entropy mixed with the dataset seed to order the codes of a code-first dataset's clips."""
+
+CODE_SETS: tuple[str, ...] = ("tasks", "all", "table")
+"""``--codes``: the scripted tasks (task-first), every code a composed motion performs
+(``mcenv.reachable_codes()``), or those of them in the paper's Table II; else a list of codes."""
+
+BALANCE_MODES: tuple[str, ...] = ("none", "components")
+"""``--balance``: codes uniform (shuffled rounds), or code frequencies chosen so that each
+component's values are about equally frequent (``component_weights``)."""
+
+BALANCE_ITERATIONS = 500
+"""Rounds of iterative proportional fitting in ``component_weights``: it converges to the
+nearest feasible marginals well within this (the shares printed in the card show how close)."""
+
+CODE_FIRST_VERB = "manipulate"
+"""The verb of a code-first clip whose measured code no row of Table II names."""
 
 MANIFEST = "manifest.csv"
 CARD = "dataset_card.json"
@@ -85,13 +112,27 @@ class GenerateConfig:
     holdout_objects: bool = False
     holdout_views: bool = False
     flow_method: str = "dis"
+    codes: str = "tasks"
+    """``CODE_SETS`` or a comma-separated list of codes; anything but ``tasks`` is code-first."""
+    balance: str = "none"
+
+    @property
+    def code_first(self) -> bool:
+        """Whether clips are drawn code first (composed motions) rather than task first."""
+        return self.codes.strip() != "tasks"
 
     def identity(self) -> dict:
-        """The parameters that fix the content (``out`` and worker counts do not)."""
+        """The parameters that fix the content (``out`` and worker counts do not). The
+        code-first fields appear only when set, so a task-first folder written before they
+        existed resumes."""
         d = dataclasses.asdict(self)
         d.pop("out")
         if not self.flow:
             d.pop("flow_method")
+        if not self.code_first:
+            d.pop("codes")
+        if self.balance == "none":
+            d.pop("balance")
         return d
 
     def flow_spec(self):
@@ -106,8 +147,10 @@ class GenerateConfig:
 @dataclass(frozen=True)
 class ClipPlan:
     """One clip to make: its index, uid, task, episode seed, split, appearance pool and the
-    views to render. ``split`` is final except that a clip whose objects and code (drawn by the
-    env from the seed) form a held-out pair moves to ``heldout_objects`` (``route_split``)."""
+    views to render; ``code`` the code drawn for a code-first clip (``task`` then its scene's
+    task, drawn from the seed), empty for a task-first one. ``split`` is final except that a
+    clip whose objects and code form a held-out pair moves to ``heldout_objects``
+    (``route_split``)."""
 
     index: int
     uid: str
@@ -116,6 +159,7 @@ class ClipPlan:
     split: str
     appearance: str
     views: tuple[str, ...] = ("ego",)
+    code: str = ""
 
 
 @dataclass(frozen=True)
@@ -141,6 +185,97 @@ def _chosen_tasks(cfg: GenerateConfig, all_tasks: Sequence[str]) -> list[str]:
     if unknown:
         raise DatasetError(f"unknown task(s) {unknown}; known: {', '.join(all_tasks)}")
     return tasks
+
+
+def chosen_codes(cfg: GenerateConfig) -> list[str]:
+    """The codes a code-first config draws from, in the taxonomy's order: ``all`` every code a
+    composed motion performs, ``table`` those Table II lists, or the config's list (each must be
+    performable)."""
+    from mcenv.compose import reachable_codes
+    from mcenv.verbs import VERB_TABLE
+
+    reachable = [str(c) for c in reachable_codes()]
+    spec = cfg.codes.strip()
+    if spec == "all":
+        return reachable
+    if spec == "table":
+        table = {str(row.code) for row in VERB_TABLE}
+        return [c for c in reachable if c in table]
+    wanted = set()
+    for text in spec.split(","):
+        try:
+            code = str(MotionCode.parse(text.strip()))
+        except ValueError as err:
+            raise DatasetError(f"--codes: {err} (or give one of {', '.join(CODE_SETS)})") from err
+        if code not in reachable:
+            raise DatasetError(
+                f"--codes: no composed motion performs {code} ('mcenv compose' lists those that do)"
+            )
+        wanted.add(code)
+    return [c for c in reachable if c in wanted]
+
+
+def component_weights(codes: Sequence[str]) -> np.ndarray:
+    """Code frequencies (summing to 1) under which each component's values are as equally
+    frequent as the codes allow: iterative proportional fitting from uniform, i.e. the
+    distribution nearest to uniform over the codes with those marginals, so every code keeps a
+    share."""
+    comps = np.array([MotionCode.parse(c).components for c in codes])
+    w = np.full(len(codes), 1.0 / len(codes))
+    for _ in range(BALANCE_ITERATIONS):
+        for j in range(comps.shape[1]):
+            values = np.unique(comps[:, j])
+            for v in values:
+                mask = comps[:, j] == v
+                w[mask] *= (1.0 / len(values)) / w[mask].sum()
+            w /= w.sum()
+    return w
+
+
+def draw_code_sequence(codes: Sequence[str], n: int, seed: int, balance: str) -> list[str]:
+    """The code of each of ``n`` clips: shuffled rounds of ``codes`` (each code ``n/len`` times
+    give or take one), or with ``balance="components"`` an apportionment of
+    ``component_weights`` (clip i goes to the code furthest below its share of i + 1 clips; ties
+    to a seed-drawn order)."""
+    if balance not in BALANCE_MODES:
+        raise DatasetError(f"--balance must be one of {', '.join(BALANCE_MODES)}, got {balance!r}")
+    out: list[str] = []
+    if balance == "none":
+        for rnd in range(-(-n // len(codes))):
+            order = np.random.default_rng([CODE_STREAM, seed, rnd]).permutation(len(codes))
+            out.extend(codes[k] for k in order)
+        return out[:n]
+    weights = component_weights(codes)
+    order = np.random.default_rng([CODE_STREAM, seed]).permutation(len(codes))
+    counts = np.zeros(len(codes))
+    for i in range(n):
+        deficit = weights[order] * (i + 1) - counts[order]
+        k = order[int(np.argmax(deficit))]
+        counts[k] += 1
+        out.append(codes[k])
+    return out
+
+
+def episode_seed(seed: int, index: int) -> int:
+    """Clip ``index``'s episode seed in a dataset with ``seed``."""
+    return int(np.random.SeedSequence([seed, index]).generate_state(1)[0])
+
+
+@functools.lru_cache(maxsize=16)
+def code_draws(cfg: GenerateConfig) -> tuple[tuple[str, int], ...]:
+    """A code-first config's (code, episode seed) per clip."""
+    codes = chosen_codes(cfg)
+    seq = draw_code_sequence(codes, cfg.clips, cfg.seed, cfg.balance)
+    return tuple((code, episode_seed(cfg.seed, i)) for i, code in enumerate(seq))
+
+
+def context_objects(code: str, seed: int) -> tuple[str, str]:
+    """(scene task, objects) of the scene ``mcenv.compose.context_for`` draws for code and seed."""
+    from mcenv.compose import context_for
+    from mcenv.tasks import get_task
+
+    comp = context_for(code, seed)
+    return comp.task, get_task(comp.task, comp.variant).objects
 
 
 def _component_values(codes: Iterable[str]) -> set[tuple[int, int]]:
@@ -170,7 +305,9 @@ def draw_heldout_codes(candidates: Sequence[str], k: int, seed: int) -> tuple[st
     return tuple(sorted(held))
 
 
-def _parse_code_list(spec: str, candidates: Sequence[str]) -> tuple[str, ...]:
+def _parse_code_list(
+    spec: str, candidates: Sequence[str], chosen: str = "no chosen task declares"
+) -> tuple[str, ...]:
     codes = []
     for text in spec.split(","):
         try:
@@ -178,7 +315,7 @@ def _parse_code_list(spec: str, candidates: Sequence[str]) -> tuple[str, ...]:
         except ValueError as err:
             raise DatasetError(f"--holdout-codes: {err}") from err
         if code not in candidates:
-            raise DatasetError(f"--holdout-codes: no chosen task declares code {code}")
+            raise DatasetError(f"--holdout-codes: {chosen} code {code}")
         codes.append(code)
     if set(codes) >= set(candidates):
         raise DatasetError("--holdout-codes: that holds out every code; leave some for train")
@@ -212,20 +349,30 @@ def draw_heldout_pairs(
 
 @functools.lru_cache(maxsize=16)
 def resolve_holdouts(cfg: GenerateConfig) -> Holdouts:
-    """The codes and object-and-code pairs a config holds out (from its seed)."""
+    """The codes and object-and-code pairs a config holds out (from its seed): held-out codes
+    come from the chosen codes (code-first) or the chosen tasks' codes; pairs from the object
+    sets each code is done with (the planned clips' scenes, code-first)."""
     from mcenv.tasks import TASKS, get_task, task_variants
 
-    tasks = _chosen_tasks(cfg, TASKS)
-    candidates = sorted({str(get_task(t).code) for t in tasks})
+    if cfg.code_first:
+        candidates = chosen_codes(cfg)
+        chosen = "the chosen codes (--codes) do not include"
+    else:
+        tasks = _chosen_tasks(cfg, TASKS)
+        candidates = sorted({str(get_task(t).code) for t in tasks})
+        chosen = "no chosen task declares"
     spec = cfg.holdout_codes.strip()
     if not spec:
         codes: tuple[str, ...] = ()
     elif spec.isdigit():
         codes = draw_heldout_codes(candidates, int(spec), cfg.seed)
     else:
-        codes = _parse_code_list(spec, candidates)
+        codes = _parse_code_list(spec, candidates, chosen)
     pairs: tuple[tuple[str, str], ...] = ()
-    if cfg.holdout_objects:
+    if cfg.holdout_objects and cfg.code_first:
+        seen = {(context_objects(c, s)[1], c) for c, s in code_draws(cfg) if c not in codes}
+        pairs = draw_heldout_pairs(seen, cfg.seed)
+    elif cfg.holdout_objects:
         variants = [v for t in tasks for v in task_variants(t) if str(v.code) not in codes]
         pairs = draw_heldout_pairs(((v.objects, str(v.code)) for v in variants), cfg.seed)
     return Holdouts(codes, pairs)
@@ -244,12 +391,31 @@ def route_split(
     return planned
 
 
+def _check_codes_request(cfg: GenerateConfig) -> None:
+    if cfg.balance not in BALANCE_MODES:
+        raise DatasetError(
+            f"--balance must be one of {', '.join(BALANCE_MODES)}, got {cfg.balance!r}"
+        )
+    if not cfg.code_first:
+        if cfg.balance != "none":
+            raise DatasetError(
+                "--balance components draws codes: give it with --codes all|table|LIST"
+            )
+        return
+    if cfg.tasks:
+        raise DatasetError("--tasks chooses task-first clips: give it with --codes tasks only")
+    if not cfg.codes.strip():
+        raise DatasetError(f"--codes: give one of {', '.join(CODE_SETS)} or a list of codes")
+
+
 def plan_clips(cfg: GenerateConfig, all_tasks: Sequence[str]) -> list[ClipPlan]:
-    """The deterministic plan: tasks balanced by shuffled rounds, one seed per clip."""
+    """The deterministic plan, one seed per clip: task-first, tasks balanced by shuffled rounds;
+    code-first, each clip's code (``code_draws``) and the scene its seed draws for it."""
     from mcenv.scene import HELDOUT_EGO, parse_view
     from mcenv.tasks import get_task
 
-    tasks = _chosen_tasks(cfg, all_tasks)
+    _check_codes_request(cfg)
+    tasks = [] if cfg.code_first else _chosen_tasks(cfg, all_tasks)
     if cfg.clips < 1:
         raise DatasetError(f"--clips must be at least 1, got {cfg.clips}")
     if cfg.size < 16 or cfg.size % 2:
@@ -262,16 +428,22 @@ def plan_clips(cfg: GenerateConfig, all_tasks: Sequence[str]) -> list[ClipPlan]:
     if cfg.holdout_views and HELDOUT_EGO in cfg.cameras:
         raise DatasetError(f"--holdout-views: {HELDOUT_EGO} cannot also be a training camera")
     held = resolve_holdouts(cfg)
+    draws = code_draws(cfg) if cfg.code_first else ()
     plans = []
     order: list[int] = []
     for i in range(cfg.clips):
-        rnd, pos = divmod(i, len(tasks))
-        if pos == 0:
-            order = list(np.random.default_rng([cfg.seed, rnd]).permutation(len(tasks)))
-        ep_seed = int(np.random.SeedSequence([cfg.seed, i]).generate_state(1)[0])
-        task = tasks[order[pos]]
+        code = ""
+        if cfg.code_first:
+            code, ep_seed = draws[i]
+            task = context_objects(code, ep_seed)[0]
+        else:
+            rnd, pos = divmod(i, len(tasks))
+            if pos == 0:
+                order = list(np.random.default_rng([cfg.seed, rnd]).permutation(len(tasks)))
+            ep_seed = episode_seed(cfg.seed, i)
+            task = tasks[order[pos]]
         split = split_for_seed(ep_seed, cfg.split_appearance)
-        if str(get_task(task).code) in held.codes:
+        if (code or str(get_task(task).code)) in held.codes:
             split = "heldout_codes"
         heldout = cfg.heldout_appearance or split == "heldout_appearance"
         appearance = "heldout" if heldout else "train"
@@ -279,7 +451,7 @@ def plan_clips(cfg: GenerateConfig, all_tasks: Sequence[str]) -> list[ClipPlan]:
         if cfg.holdout_views and split == "test":
             views += (HELDOUT_EGO,)
         plans.append(
-            ClipPlan(i, f"sim{cfg.seed}_{i:06d}", task, ep_seed, split, appearance, views)
+            ClipPlan(i, f"sim{cfg.seed}_{i:06d}", task, ep_seed, split, appearance, views, code)
         )
     return plans
 
@@ -307,16 +479,27 @@ def vocabularies(all_tasks: Sequence[str]) -> tuple[list[str], list[str]]:
     return verbs, nouns
 
 
-def make_clip(cfg: GenerateConfig, plan: ClipPlan) -> list[dict]:
-    """Record one clip, write its files atomically, return its manifest rows (one per camera)."""
-    from mcenv.demos import record_demo
-    from mcenv.scene import HELDOUT_EGO
-    from mcenv.tasks import TASKS, get_task
-    from predictor.video import write_video
+def clip_verb(code: MotionCode, verbs: Sequence[str]) -> str:
+    """A code-first clip's verb: Table II's first verb for ``code`` that is in ``verbs``, else
+    ``CODE_FIRST_VERB``."""
+    from mcenv.verbs import verbs_for
 
-    out = Path(cfg.out)
-    demo = record_demo(
-        plan.task,
+    return next((v for v in verbs_for(code) if v in verbs), CODE_FIRST_VERB)
+
+
+def code_first_verbs(all_tasks: Sequence[str]) -> list[str]:
+    """A code-first dataset's verb classes: the tasks' verbs, Table II's and ``CODE_FIRST_VERB``."""
+    from mcenv.verbs import VERB_TABLE
+
+    table = {v for row in VERB_TABLE for v in row.verbs}
+    return sorted(set(vocabularies(all_tasks)[0]) | table | {CODE_FIRST_VERB})
+
+
+def _record_clip(cfg: GenerateConfig, plan: ClipPlan):
+    """The clip's demo: the composed motion for a code-first plan, else the task's script."""
+    from mcenv.demos import record_composed, record_demo
+
+    kw = dict(
         seed=plan.seed,
         width=cfg.size,
         height=cfg.size,
@@ -324,6 +507,21 @@ def make_clip(cfg: GenerateConfig, plan: ClipPlan) -> list[dict]:
         fps=cfg.fps,
         appearance=plan.appearance,
     )
+    if plan.code:
+        return record_composed(plan.code, **kw)
+    return record_demo(plan.task, **kw)
+
+
+def make_clip(cfg: GenerateConfig, plan: ClipPlan) -> list[dict]:
+    """Record one clip, write its files atomically, return its manifest rows (one per camera)."""
+    from mcenv.scene import HELDOUT_EGO
+    from mcenv.tasks import TASKS, get_task
+    from predictor.video import write_video
+
+    out = Path(cfg.out)
+    demo = _record_clip(cfg, plan)
+    if demo.task != plan.task:
+        raise DatasetError(f"clip {plan.uid}: planned scene {plan.task}, recorded {demo.task}")
     demo.trajectory.meta.update(
         declared=str(demo.declared),
         measured=str(demo.measured),
@@ -333,6 +531,10 @@ def make_clip(cfg: GenerateConfig, plan: ClipPlan) -> list[dict]:
     demo.trajectory.save(out / "trajectories" / f"{plan.uid}.npz")
     task = get_task(plan.task, demo.variant)
     verbs, nouns = vocabularies(TASKS)
+    verb = task.verb
+    if plan.code:
+        verbs = code_first_verbs(TASKS)
+        verb = clip_verb(demo.measured, verbs)
     split = route_split(
         plan.split, resolve_holdouts(cfg), str(demo.declared), str(demo.measured), task.objects
     )
@@ -354,13 +556,13 @@ def make_clip(cfg: GenerateConfig, plan: ClipPlan) -> list[dict]:
                 "uid": video_id,
                 "participant_id": f"SIM{plan.appearance[0].upper()}",
                 "video_id": video_id,
-                "narration": f"{task.verb} {' '.join(task.nouns[:1])}".strip(),
+                "narration": f"{verb} {' '.join(task.nouns[:1])}".strip(),
                 "start_timestamp": _timestamp(0.0),
                 "stop_timestamp": _timestamp((len(frames) - 1) / cfg.fps),
                 "start_frame": 1,
                 "stop_frame": len(frames),
-                "verb": task.verb,
-                "verb_class": verbs.index(task.verb),
+                "verb": verb,
+                "verb_class": verbs.index(verb),
                 "noun": task.nouns[0],
                 "noun_class": nouns.index(task.nouns[0]),
                 "all_nouns": repr(list(task.nouns)),
@@ -617,6 +819,44 @@ def describe_holdouts(cfg: GenerateConfig, rows: Sequence[dict]) -> dict[str, di
     return out
 
 
+def _spread(counts: dict[str, int]) -> dict[str, float]:
+    values = sorted(counts.values())
+    if not values:
+        return {"min": 0, "median": 0, "max": 0}
+    return {"min": values[0], "median": float(np.median(values)), "max": values[-1]}
+
+
+def describe_variety(clips: Sequence[dict]) -> dict:
+    """For the card: how little the objects and the scene tell the code, over one row per clip
+    and the measured code. ``codes_per_object_set``: distinct codes each object set appears
+    under; ``contexts_per_code``: distinct scenes (task and objects) each code appears in;
+    ``object_sets_per_code``: distinct object sets; ``component_values``: clips per value of
+    each component. Each with its min / median / max."""
+    by_objects: dict[str, set[str]] = {}
+    scenes: dict[str, set[str]] = {}
+    objects: dict[str, set[str]] = {}
+    for r in clips:
+        code = r["motion_code"]
+        by_objects.setdefault(r["objects"], set()).add(code)
+        scenes.setdefault(code, set()).add(f"{r['task']} {r['objects']}")
+        objects.setdefault(code, set()).add(r["objects"])
+    per_objects = {k: len(v) for k, v in sorted(by_objects.items())}
+    per_code = {k: len(v) for k, v in sorted(scenes.items())}
+    sets_per_code = {k: len(v) for k, v in sorted(objects.items())}
+    components = {
+        name: dict(sorted(Counter(str(r[name]) for r in clips).items())) for name in COMPONENTS
+    }
+    return {
+        "codes_per_object_set": per_objects,
+        "codes_per_object_set_spread": _spread(per_objects),
+        "contexts_per_code": per_code,
+        "contexts_per_code_spread": _spread(per_code),
+        "object_sets_per_code_spread": _spread(sets_per_code),
+        "codes_in_one_context": sorted(c for c, n in per_code.items() if n == 1),
+        "component_values": components,
+    }
+
+
 def _write_card(
     out: Path, cfg: GenerateConfig, plans: Sequence[ClipPlan], rows: list[dict]
 ) -> None:
@@ -643,10 +883,24 @@ def _write_card(
         "objects": counts(f"{r['task']} {r['objects']}" for r in clips),
         "declared_differs": sum(r["motion_code"] != r["declared_code"] for r in clips),
         "code_histogram": counts(r["motion_code"] for r in clips),
+        "variety": describe_variety(clips),
+        **({"code_first": _describe_code_first(cfg, plans)} if cfg.code_first else {}),
         "flow": cfg.flow_spec().to_dict() if cfg.flow else None,
         "manifest_sha1": hashlib.sha1((out / MANIFEST).read_bytes()).hexdigest(),
     }
     _atomic_write_text(out / CARD, json.dumps(card, indent=1, sort_keys=True))
+
+
+def _describe_code_first(cfg: GenerateConfig, plans: Sequence[ClipPlan]) -> dict:
+    codes = chosen_codes(cfg)
+    drawn = Counter(p.code for p in plans)
+    return {
+        "request": cfg.codes,
+        "balance": cfg.balance,
+        "chosen_codes": len(codes),
+        "clips_per_drawn_code_spread": _spread({c: drawn.get(c, 0) for c in codes}),
+        "codes_never_drawn": [c for c in codes if not drawn.get(c)],
+    }
 
 
 def validate(out: str | Path) -> list[str]:
