@@ -4,6 +4,7 @@ and a validator that finds what is wrong."""
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
 import os
 import signal
@@ -12,6 +13,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from mcenv.dataset import (
@@ -306,3 +308,135 @@ def test_bad_views_and_holdout_requests_are_refused():
         plan_clips(
             GenerateConfig(out="", clips=1, cameras=("ego-heldout",), holdout_views=True), TASKS
         )
+
+
+# ----- code-first ---------------------------------------------------------------------------
+
+CODE_LIST = ("000-0-01-00-0", "100-0-00-01-0", "101-1-01-00-0", "111-0-01-00-1")
+"""Four codes from four contexts (hover, tap, carry, cut)."""
+
+
+def _code_cfg(out: Path, clips: int = 6, **kw) -> GenerateConfig:
+    return GenerateConfig(
+        out=str(out), clips=clips, seed=8, size=32, codes=",".join(CODE_LIST), **kw
+    )
+
+
+@pytest.fixture(scope="module")
+def code_first(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("codes1")
+    generate(_code_cfg(out, flow=True, holdout_codes="100-0-00-01-0"), show_progress=False)
+    return out
+
+
+def test_code_first_plan_draws_codes_uniformly_then_a_scene_for_each():
+    import mcenv
+
+    reachable = [str(c) for c in mcenv.reachable_codes()]
+    cfg = GenerateConfig(out="", clips=3 * len(reachable), seed=2, codes="all")
+    plans = plan_clips(cfg, TASKS)
+    assert plans == plan_clips(cfg, TASKS)
+    assert {p.code: sum(q.code == p.code for q in plans) for p in plans} == dict.fromkeys(
+        reachable, 3
+    )
+    for p in plans[:20]:
+        assert p.task == mcenv.context_for(p.code, p.seed).task
+    assert {p.split for p in plans} == {"train", "val", "test"}
+    table = {str(r.code) for r in mcenv.VERB_TABLE}
+    chosen = {p.code for p in plan_clips(GenerateConfig(out="", clips=60, codes="table"), TASKS)}
+    assert chosen and chosen <= table & set(reachable)
+
+
+def test_balance_components_makes_each_components_values_about_equally_frequent():
+    from mcenv.taxonomy import COMPONENTS
+
+    def shares(balance: str) -> list[np.ndarray]:
+        cfg = GenerateConfig(out="", clips=600, seed=1, codes="all", balance=balance)
+        comps = np.array([MotionCode.parse(p.code).components for p in plan_clips(cfg, TASKS)])
+        return [np.unique(comps[:, j], return_counts=True)[1] / len(comps) for j in range(5)]
+
+    uniform, balanced = shares("none"), shares("components")
+    for name, b in zip(COMPONENTS, balanced, strict=True):
+        assert b.max() - b.min() <= 0.02, (name, b)
+    # uniform codes are not balanced per component (passive: most codes have a still object)
+    assert uniform[4].max() - uniform[4].min() > 0.3
+
+
+def test_code_first_holds_out_codes_drawn_from_the_chosen_codes():
+    import mcenv
+
+    cfg = GenerateConfig(out="", clips=400, seed=5, codes="all", holdout_codes="12")
+    held = resolve_holdouts(cfg).codes
+    reachable = {str(c) for c in mcenv.reachable_codes()}
+    assert len(held) == 12 and set(held) <= reachable
+    assert not set(held) <= {str(get_task(t).code) for t in TASKS}  # not the tasks' codes
+    plans = plan_clips(cfg, TASKS)
+    assert all((p.split == "heldout_codes") == (p.code in held) for p in plans)
+    listed = GenerateConfig(out="", clips=4, codes=",".join(CODE_LIST), holdout_codes="12")
+    with pytest.raises(DatasetError, match="K must be in 1..3"):
+        resolve_holdouts(listed)
+    other = dataclasses.replace(listed, holdout_codes="000-0-00-01-0")
+    with pytest.raises(DatasetError, match="do not include code 000-0-00-01-0"):
+        resolve_holdouts(other)
+
+
+def test_bad_code_first_requests_are_refused():
+    with pytest.raises(DatasetError, match="no composed motion performs 100-0-01-00-1"):
+        plan_clips(GenerateConfig(out="", clips=1, codes="100-0-01-00-1"), TASKS)
+    with pytest.raises(DatasetError, match="--codes: .*or give one of tasks, all, table"):
+        plan_clips(GenerateConfig(out="", clips=1, codes="everything"), TASKS)
+    with pytest.raises(DatasetError, match="--tasks chooses task-first clips"):
+        plan_clips(GenerateConfig(out="", clips=1, codes="all", tasks=("pour",)), TASKS)
+    with pytest.raises(DatasetError, match="--balance components draws codes"):
+        plan_clips(GenerateConfig(out="", clips=1, balance="components"), TASKS)
+    with pytest.raises(DatasetError, match="--balance must be one of"):
+        plan_clips(GenerateConfig(out="", clips=1, codes="all", balance="codes"), TASKS)
+
+
+def test_code_first_clips_are_labelled_by_the_labeller_with_their_scenes_nouns(code_first):
+    import mcenv
+
+    with (code_first / "manifest.csv").open(newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == 6 and {r["declared_code"] for r in rows} <= set(CODE_LIST)
+    assert validate(code_first) == []  # every label re-measured from the stored physics
+    for r in rows:
+        comp = mcenv.context_for(r["declared_code"], int(r["seed"]))
+        scene = get_task(comp.task, comp.variant)
+        assert (r["task"], r["objects"]) == (scene.name, scene.objects)
+        assert json.loads(r["all_nouns"].replace("'", '"')) == list(scene.nouns)
+        assert (r["split"] == "heldout_codes") == (
+            "100-0-00-01-0" in (r["declared_code"], r["motion_code"])
+        )
+    assert read_annotations(code_first / "manifest.csv")
+    card = json.loads((code_first / "dataset_card.json").read_text())
+    assert card["parameters"]["codes"] == ",".join(CODE_LIST)
+    assert card["code_first"]["chosen_codes"] == 4
+    variety = card["variety"]
+    assert sum(variety["codes_per_object_set"].values()) >= len(variety["contexts_per_code"])
+    assert set(variety["contexts_per_code"]) == {r["motion_code"] for r in rows}
+    assert card["holdouts"]["heldout_codes"]["codes"] == ["100-0-00-01-0"]
+
+
+def test_code_first_same_bytes_over_workers_and_after_a_resume(code_first, tmp_path):
+    cfg = _code_cfg(tmp_path, flow=True, holdout_codes="100-0-00-01-0")
+    generate(cfg, workers=2, show_progress=False)
+    assert _files(tmp_path) == _files(code_first)
+    sorted((tmp_path / "rows").glob("*.json"))[2].unlink()
+    (tmp_path / "manifest.csv").unlink()
+    generate(cfg, show_progress=False)
+    assert _files(tmp_path) == _files(code_first)
+    with pytest.raises(ValueError, match="other arguments"):
+        generate(dataclasses.replace(cfg, balance="components"), show_progress=False)
+
+
+def test_code_first_heldout_objects_keep_the_code_and_the_objects_in_train():
+    cfg = GenerateConfig(out="", clips=200, seed=3, codes="all", holdout_objects=True)
+    pairs = resolve_holdouts(cfg).pairs
+    assert pairs
+    from mcenv.dataset import code_draws, context_objects
+
+    seen = {(context_objects(c, s)[1], c) for c, s in code_draws(cfg)}
+    train = seen - set(pairs)
+    for objects, code in pairs:
+        assert (objects, code) in seen and any(c == code for _, c in train)

@@ -80,3 +80,17 @@ def test_a_workers_error_reaches_the_caller_as_itself(local_ray, tmp_path):
     with pytest.raises(ValueError, match="camera must be one of"):
         generate(bad, backend="ray", show_progress=False)
     assert not list((tmp_path / "rows").glob("*.json"))
+
+
+def test_ray_backend_writes_code_first_clips_as_the_local_one_does(local_ray, tmp_path):
+    codes = "000-0-01-00-0,111-0-01-00-1"
+    cfg = GenerateConfig(out=str(tmp_path / "local"), clips=2, seed=5, size=32, codes=codes)
+    local = generate(cfg, show_progress=False).parent
+    remote = generate(
+        GenerateConfig(out=str(tmp_path / "ray"), clips=2, seed=5, size=32, codes=codes),
+        workers=2,
+        backend="ray",
+        show_progress=False,
+    ).parent
+    assert _files(remote) == _files(local)
+    assert len([f for f in _files(local) if f.startswith("videos/")]) == 2
