@@ -165,6 +165,8 @@ def _cmd_main(args: argparse.Namespace) -> int:
         seed=args.seed,
         workers=args.workers,
         epochs=args.epochs,
+        codes=args.codes,
+        balance=args.balance,
         holdout_codes=args.holdout_codes,
         holdout_views=args.holdout_views,
         augment=args.augment,
@@ -378,6 +380,18 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--epochs", type=int, default=d.epochs, help="training epochs")
     s.add_argument("--workers", type=int, default=d.workers, help="generator worker processes")
     s.add_argument("--seed", type=int, default=d.seed)
+    s.add_argument(
+        "--codes",
+        default=d.codes,
+        metavar="tasks|all|table|LIST",
+        help="the codes clips are drawn from (as for generate); tasks: the scripted tasks",
+    )
+    s.add_argument(
+        "--balance",
+        choices=("none", "components"),
+        default=d.balance,
+        help="code-first: codes uniform, or each component's values about equally frequent",
+    )
     s.add_argument(
         "--holdout-codes",
         default=d.holdout_codes,

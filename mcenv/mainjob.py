@@ -1,7 +1,8 @@
-"""The main job, end to end on a small default: generate a dataset with held-out codes and a
-held-out head-camera range, train a small predictor, evaluate it on the in-distribution test and
-on each held-out split, score it on fresh demos of the trained codes from unseen seeds, and
-write every result under one folder."""
+"""The main job, end to end on a small default: generate a code-first dataset (each clip's code
+drawn first, then a scene that performs it) with held-out codes and a held-out head-camera
+range, train a small predictor, evaluate it on the in-distribution test and on each held-out
+split, score it on fresh demos of the trained codes from unseen seeds, and write every result
+under one folder."""
 
 from __future__ import annotations
 
@@ -28,10 +29,18 @@ class MainConfig:
     lr: float = 1e-3
     """Higher than the paper's 3e-4: a tiny I3D from scratch in a few epochs (no pretrained
     backbone to preserve); the paper's recipe stays the ``predictor train`` default."""
-    holdout_codes: str = "3"
+    codes: str = "all"
+    """The codes clips are drawn from (``mcenv generate --codes``): ``all`` is every code a
+    composed motion performs; ``tasks`` is the scripted tasks (task-first)."""
+    balance: str = "none"
+    """``mcenv generate --balance``: ``none`` draws codes uniformly (every code about equally
+    often, so each held-out code has test clips), ``components`` balances each component's
+    values instead (some codes then get one clip or none at this size)."""
+    holdout_codes: str = "12"
     """Codes never trained on (``mcenv generate --holdout-codes``): K drawn from the seed, or a
-    comma-separated list. 3 of the table's 20 keeps most of the tasks for training while every
-    component value stays in train (the draw guarantees it)."""
+    comma-separated list. 12 of the 113 composed codes (the issue's minimum) leaves about 100
+    codes for training while every component value stays in train (the draw guarantees it);
+    with ``codes="tasks"`` give 3 or so of the table's 20."""
     holdout_views: bool = True
     """Also show the test episodes from the held-out head-camera range (``ego-heldout``)."""
     augment: bool = False
@@ -42,12 +51,27 @@ def _stage(name: str, started: float) -> None:
     print(f"[{time.monotonic() - started:7.1f} s] {name}", flush=True)
 
 
-def run_main(cfg: MainConfig) -> Path:
-    """Run every stage (each resumes if interrupted); return the results folder."""
-    from mcenv.dataset import GenerateConfig, generate, resolve_holdouts
-    from mcenv.pictures import contact_sheet
+def _spread(s: dict) -> str:
+    return f"{s['min']}-{s['max']} (median {s['median']:g})"
+
+
+def _trained(gen, held: tuple[str, ...]) -> dict:
+    """The fresh demos' choice of clips: the trained codes (code-first) or the tasks that
+    declare no held-out code (task-first); nothing held out, everything."""
+    from mcenv.dataset import chosen_codes
     from mcenv.scoring import tasks_for_codes
     from mcenv.tasks import TASKS
+
+    if gen.code_first:
+        return {"codes": ",".join(c for c in chosen_codes(gen) if c not in held)}
+    skip = set(tasks_for_codes(held))
+    return {"tasks": tuple(t for t in TASKS if t not in skip)} if held else {}
+
+
+def run_main(cfg: MainConfig) -> Path:
+    """Run every stage (each resumes if interrupted); return the results folder."""
+    from mcenv.dataset import CARD, GenerateConfig, generate, resolve_holdouts
+    from mcenv.pictures import contact_sheet
     from predictor.config import TrainConfig
     from predictor.evaluate import evaluate, evaluate_splits, summary_markdown
     from predictor.metrics import table_markdown
@@ -66,10 +90,13 @@ def run_main(cfg: MainConfig) -> Path:
         flow=True,
         holdout_codes=cfg.holdout_codes,
         holdout_views=cfg.holdout_views,
+        codes=cfg.codes,
+        balance=cfg.balance,
     )
     held = resolve_holdouts(gen).codes
+    source = "scripted tasks" if cfg.codes == "tasks" else f"codes {cfg.codes} (code-first)"
     _stage(
-        f"1/5 generating {cfg.clips} clips with flow under {out / 'data'} "
+        f"1/5 generating {cfg.clips} clips of {source} with flow under {out / 'data'} "
         f"(held-out codes: {', '.join(held) or 'none'})",
         t0,
     )
@@ -98,14 +125,13 @@ def run_main(cfg: MainConfig) -> Path:
     splits = evaluate_splits(out / "run", out / "data", out=results)
 
     _stage(f"4/5 scoring on {cfg.score_clips} fresh demos of the trained codes", t0)
-    trained = tuple(t for t in TASKS if t not in set(tasks_for_codes(held))) if held else ()
     fresh = GenerateConfig(
         out=str(out / "score-data"),
         clips=cfg.score_clips,
         seed=cfg.seed + 1_000_003,
         size=cfg.size,
         flow=True,
-        tasks=trained,
+        **_trained(gen, held),
     )
     generate(fresh, workers=cfg.workers)
     scored = evaluate(out / "run", out / "score-data", split=None, out=results / "fresh")
@@ -114,10 +140,23 @@ def run_main(cfg: MainConfig) -> Path:
     contact_sheet(out / "data", results / "contact_sheet.png")
     rows = {**splits, "fresh_demos": scored}
     seconds = round(time.monotonic() - t0, 1)
-    summary = {"config": asdict(cfg), "seconds": seconds, "held_out_codes": list(held), **rows}
+    card = json.loads((out / "data" / CARD).read_text())
+    summary = {
+        "config": asdict(cfg),
+        "seconds": seconds,
+        "held_out_codes": list(held),
+        "variety": card["variety"],
+        **rows,
+    }
     (results / "summary.json").write_text(json.dumps(summary, indent=1))
     table = summary_markdown(rows)
-    note = f"held-out codes: {', '.join(held) or 'none'}; wall time {seconds:.0f} s\n"
+    variety = card["variety"]
+    note = (
+        f"held-out codes: {', '.join(held) or 'none'}; "
+        f"contexts per code {_spread(variety['contexts_per_code_spread'])}, "
+        f"codes per object set {_spread(variety['codes_per_object_set_spread'])}; "
+        f"wall time {seconds:.0f} s\n"
+    )
     (results / "summary.md").write_text(table + "\n" + note)
     print(table_markdown(splits["test"]["table"], splits["test"]["n_clips"]))
     print(table)
