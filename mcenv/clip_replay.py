@@ -1,7 +1,9 @@
 """Read a generated dataset's clips and replay their scripted episodes, for the exporters.
 
 A generated dataset keeps each clip's trajectory (poses, contacts), not the env's observations or
-actions. A scripted episode is fixed by its task, episode seed and appearance, so an exporter runs
+actions. A scripted episode is fixed by its task, episode seed and appearance (a code-first
+clip's by its code, seed and appearance: the composed motion in the scene the seed draws), so an
+exporter runs
 every clip's episode again in ``MotionCodeKitchen-v0`` through :class:`EpisodeRecorder`, which
 keeps what the env returned; :func:`replay_clip` checks the replay measures the clip's label.
 """
@@ -31,7 +33,8 @@ class ExportError(ValueError):
 
 @dataclass(frozen=True)
 class ClipEpisode:
-    """What fixes one clip's episode (task, seed, appearance) and the labels it carries."""
+    """What fixes one clip's episode (task, seed, appearance; ``code``, the code drawn for a
+    code-first clip, whose episode is that code's composed motion) and the labels it carries."""
 
     uid: str
     task: str
@@ -40,6 +43,7 @@ class ClipEpisode:
     split: str
     motion_code: str
     declared_code: str
+    code: str = ""
 
 
 class EpisodeRecorder(gym.Wrapper):
@@ -141,6 +145,7 @@ def clip_episodes(dataset_dir: str | Path) -> list[ClipEpisode]:
                 r["split"],
                 r["motion_code"],
                 r["declared_code"],
+                plan.code,
             ),
         )
     if not clips:
@@ -149,11 +154,27 @@ def clip_episodes(dataset_dir: str | Path) -> list[ClipEpisode]:
 
 
 def replay_clip(recorder: EpisodeRecorder, clip: ClipEpisode) -> dict[str, Any]:
-    """Run ``clip``'s scripted episode again through ``recorder``; its final info, checked to
-    measure the clip's label (another kitchen version could measure another code)."""
+    """Run ``clip``'s scripted (or composed) episode again through ``recorder``; its final info,
+    checked to measure the clip's label (another kitchen version could measure another code)."""
     from mcenv.demos import run_episode
 
-    info, _, _ = run_episode(recorder, clip.task, clip.seed, clip.appearance)
+    if clip.code:
+        from mcenv.compose import context_for
+        from mcenv.motions import Script
+
+        comp = context_for(clip.code, clip.seed)
+        info, _, _ = run_episode(
+            recorder,
+            comp.task,
+            clip.seed,
+            clip.appearance,
+            motion=Script(comp.plan, recorder.state_layout, recorder.dt),
+            variant=comp.variant,
+            start=comp.start,
+            target=comp.code,
+        )
+    else:
+        info, _, _ = run_episode(recorder, clip.task, clip.seed, clip.appearance)
     if info.get("executed_code") != clip.motion_code:
         raise ExportError(
             f"clip {clip.uid}: its episode measures {info.get('executed_code')} now, the dataset "

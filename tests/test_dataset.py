@@ -440,3 +440,20 @@ def test_code_first_heldout_objects_keep_the_code_and_the_objects_in_train():
     train = seen - set(pairs)
     for objects, code in pairs:
         assert (objects, code) in seen and any(c == code for _, c in train)
+
+
+def test_code_first_clips_replay_their_composed_episode_for_the_exporters(code_first):
+    from mcenv.clip_replay import EpisodeRecorder, clip_episodes, replay_clip
+    from mcenv.env import MotionCodeKitchenEnv
+
+    clips = clip_episodes(code_first)
+    assert [c.code for c in clips] == [
+        p.code
+        for p in plan_clips(_code_cfg(code_first, flow=True, holdout_codes="100-0-00-01-0"), TASKS)
+    ]
+    recorder = EpisodeRecorder(MotionCodeKitchenEnv())
+    try:
+        for clip in clips[:3]:
+            assert replay_clip(recorder, clip)["executed_code"] == clip.motion_code
+    finally:
+        recorder.close()
