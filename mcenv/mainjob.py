@@ -38,9 +38,9 @@ class MainConfig:
     values instead (some codes then get one clip or none at this size)."""
     holdout_codes: str = "12"
     """Codes never trained on (``mcenv generate --holdout-codes``): K drawn from the seed, or a
-    comma-separated list. 12 of the 113 composed codes (the issue's minimum) leaves about 100
-    codes for training while every component value stays in train (the draw guarantees it);
-    with ``codes="tasks"`` give 3 or so of the table's 20."""
+    comma-separated list. 12 of the composed codes (the issue's minimum; 113 codes when
+    written) leaves about 100 for training while every component value stays in train (the
+    draw guarantees it); with ``codes="tasks"`` give 3 or so of the table's 20."""
     holdout_views: bool = True
     """Also show the test episodes from the held-out head-camera range (``ego-heldout``)."""
     augment: bool = False
