@@ -457,3 +457,16 @@ def test_code_first_clips_replay_their_composed_episode_for_the_exporters(code_f
             assert replay_clip(recorder, clip)["executed_code"] == clip.motion_code
     finally:
         recorder.close()
+
+
+def test_generate_cli_refuses_a_code_no_composed_motion_performs_in_one_line(tmp_path):
+    r = subprocess.run(
+        [sys.executable, "-m", "mcenv", "generate", "--out", str(tmp_path), "--clips", "1",
+         "--codes", "100-0-01-00-1"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )  # fmt: skip
+    assert r.returncode != 0
+    assert r.stderr.strip().count("\n") == 0, r.stderr
+    assert "no composed motion performs 100-0-01-00-1" in r.stderr
