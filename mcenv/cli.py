@@ -170,6 +170,7 @@ def _cmd_main(args: argparse.Namespace) -> int:
         holdout_codes=args.holdout_codes,
         holdout_views=args.holdout_views,
         augment=args.augment,
+        nouns=args.nouns,
     )
     run_main(cfg)
     return 0
@@ -409,6 +410,12 @@ def build_parser() -> argparse.ArgumentParser:
         action=argparse.BooleanOptionalAction,
         default=d.augment,
         help="train with crop, colour and tempo augmentation",
+    )
+    s.add_argument(
+        "--nouns",
+        choices=("both", "off", "on"),
+        default=d.nouns,
+        help="models to train: without and with nouns (both), without (off) or with (on)",
     )
     s.set_defaults(func=_cmd_main)
     s = sub.add_parser("explain", help="explain a motion code component by component")

@@ -45,6 +45,9 @@ class MainConfig:
     """Also show the test episodes from the held-out head-camera range (``ego-heldout``)."""
     augment: bool = False
     """Train with ``predictor.augment`` (crop, colour, tempo)."""
+    nouns: str = "both"
+    """Models to train (``predictor train --nouns``): ``both`` (without and with noun vectors),
+    ``off`` (without: half the training time) or ``on``."""
 
 
 def _stage(name: str, started: float) -> None:
@@ -118,6 +121,7 @@ def run_main(cfg: MainConfig) -> Path:
             resume=True,
             seed=cfg.seed,
             augment=cfg.augment,
+            nouns=cfg.nouns,
         )
     )
 
