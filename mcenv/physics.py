@@ -185,6 +185,18 @@ def _neg_quat(q: np.ndarray) -> np.ndarray:
     return res
 
 
+def _flat_pairs(mask: np.ndarray) -> np.ndarray:
+    """``mask`` ((n + 1) x (n + 1), index -1 a flex side) as a flat table indexed by
+    ``g1 * (n + 1) + g2`` for contact geoms g1, g2 in [-1, n - 1]: those codes are distinct, and
+    the negative ones (a flex first) wrap to the table's end, which no other code reaches. One
+    gather per physics step replaces a two-array fancy index (the check runs after each step)."""
+    size = len(mask)
+    ids = np.arange(-1, size - 1)
+    flat = np.zeros(size * size, bool)
+    flat[ids[:, None] * size + ids[None, :]] = mask[ids[:, None], ids[None, :]]
+    return flat
+
+
 class KitchenSim:
     """One kitchen model and its data, with the task-specific physics the env needs."""
 
@@ -401,6 +413,8 @@ class KitchenSim:
         if self.passive_flex >= 0:
             passive[-1] = True  # the dough is the model's only flex
         self.pair_mask = np.outer(active, passive) | np.outer(passive, active)
+        self._pair_flat = _flat_pairs(self.pair_mask)
+        self._pair_stride = np.array([m.ngeom + 1, 1], np.int32)
         self.overlap_pairs = [
             (a, p)
             for a in geoms
@@ -596,11 +610,11 @@ class KitchenSim:
         d = self.data
         if not d.ncon:
             return False, 0.0
-        geom = d.contact.geom
-        hit = self.pair_mask[geom[:, 0], geom[:, 1]]
-        if not hit.any():
+        contact = d.contact
+        hit = self._pair_flat[contact.geom @ self._pair_stride]
+        if not np.count_nonzero(hit):
             return False, 0.0
-        return True, max(0.0, float(-d.contact.dist[hit].min()))
+        return True, max(0.0, float(-contact.dist[hit].min()))
 
     def contact_force(self) -> float:
         """Total normal force (N) of the active-passive contacts in the contact list now."""
