@@ -1,6 +1,8 @@
 """Clip generation throughput: clips/s with 1 and 2 workers, and where a clip's time goes.
 
     python bench/bench_generate.py [--clips 40] [--size 112] [--fps 6] [--flow]
+    python bench/bench_generate.py --flow --profile --clips 20
+    python bench/bench_generate.py --flow --shares-only --clips 20   # CPU only, no wall clock
     python bench/bench_generate.py --flow --baseline 080e660 [--baseline-python PY] [--rounds 2]
 
 Shares are measured in one process on the same clips, in CPU time (the process's, GL threads
@@ -9,6 +11,11 @@ without rendering, labeller included), rendering (the same episode rendered, min
 encoding (writing the mp4), flow (with ``--flow``) and bookkeeping (the rest of writing a clip:
 trajectory, flow file, rows, manifest).
 The 1- and 2-worker outputs are compared file by file (same seed, same bytes).
+
+``--shares-only`` prints only those shares (CPU time, so usable on a loaded machine).
+``--profile`` instead runs cProfile over writing ``--clips`` clips in this process (after one
+clip that opens the GL context and settles the dough) and prints the top functions by own
+time, with the CPU seconds per clip of that run (the profiler's overhead included).
 
 ``--baseline REV`` measures git revision REV (e.g. the commit before the physics changes) in
 the same run, alternating with this checkout, and prints the ratios (see bench/baseline.py);
@@ -101,6 +108,31 @@ def _shares(clips: int, size: int, fps: float, flow: bool) -> dict[str, float]:
     }
 
 
+def profile(clips: int, size: int, fps: float, flow: bool, top: int = 25) -> None:
+    """Print cProfile's top ``top`` functions (own time) over writing ``clips`` clips here."""
+    import cProfile
+    import pstats
+
+    from mcenv.dataset import GenerateConfig, make_clip, plan_clips
+    from mcenv.tasks import TASKS
+
+    tmp = Path(tempfile.mkdtemp())
+    cfg = GenerateConfig(out=str(tmp), clips=clips + 1, seed=11, size=size, fps=fps, flow=flow)
+    for sub in ("videos", "trajectories", "rows", "flow"):
+        (tmp / sub).mkdir()
+    plans = plan_clips(cfg, TASKS)
+    make_clip(cfg, plans[0])
+    cpu = _cpu_seconds()
+    prof = cProfile.Profile()
+    prof.enable()
+    for p in plans[1:]:
+        make_clip(cfg, p)
+    prof.disable()
+    print(f"{(_cpu_seconds() - cpu) / clips:.3f} CPU s per clip under the profiler")
+    pstats.Stats(prof).sort_stats("tottime").print_stats(top)
+    shutil.rmtree(tmp)
+
+
 def _files(root: Path) -> dict[str, bytes]:
     """Every compared file under a generated folder, by relative path."""
     out = {}
@@ -188,7 +220,21 @@ def main() -> None:
     ap.add_argument("--baseline-python", default=sys.executable, help="interpreter for REV")
     ap.add_argument("--rounds", type=int, default=1, help="baseline/new rounds (alternating)")
     ap.add_argument("--json", action="store_true", help="print one JSON line (for --baseline)")
+    ap.add_argument("--profile", action="store_true", help="cProfile --clips clips, one process")
+    ap.add_argument(
+        "--shares-only", action="store_true", help="only the CPU shares of --clips clips"
+    )
     args = ap.parse_args()
+    if args.profile:
+        profile(args.clips, args.size, args.fps, args.flow)
+        return
+    if args.shares_only:
+        shares = _shares(args.clips, args.size, args.fps, args.flow)
+        per = shares.pop("CPU seconds per clip")
+        print(f"one clip: {per:.3f} CPU s; by part (CPU s per clip):")
+        for name, share in shares.items():
+            print(f"  {name:<12} {per * share:.4f}  ({100 * share:4.1f}%)")
+        return
     if args.baseline:
         _compare(args)
         return
