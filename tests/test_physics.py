@@ -8,6 +8,7 @@ import numpy as np
 
 from mcenv.demos import run_episode
 from mcenv.env import MotionCodeKitchenEnv
+from mcenv.physics import _flat_pairs
 
 
 def _trees(env: MotionCodeKitchenEnv, names: list[str]) -> list[int]:
@@ -48,3 +49,36 @@ def test_an_episode_does_not_depend_on_the_one_before() -> None:
     run_episode(used, "peel", 0)
     assert np.array_equal(fresh.data.qpos, used.data.qpos)
     assert int(fresh.model.opt.enableflags) & int(mujoco.mjtEnableBit.mjENBL_SLEEP)
+
+
+def test_the_flat_pair_table_answers_as_the_mask_for_every_geom_pair() -> None:
+    """Contact geoms run from -1 (a flex side) to ngeom - 1; each pair's code must find its own
+    cell of the (ngeom + 1)^2 mask, flex rows and columns included."""
+    rng = np.random.default_rng(0)
+    mask = rng.random((9, 9)) < 0.3
+    flat = _flat_pairs(mask)
+    ids = np.arange(-1, 8, dtype=np.int32)
+    pairs = np.stack(np.meshgrid(ids, ids, indexing="ij"), axis=-1).reshape(-1, 2)
+    codes = pairs @ np.array([9, 1], np.int32)
+    assert len(set(codes.tolist())) == len(pairs)
+    assert np.array_equal(flat[codes], mask[pairs[:, 0], pairs[:, 1]])
+
+
+def test_touching_reads_the_hand_dough_contacts_as_the_mask_does() -> None:
+    """Through a squeeze (the dough is a flex: its contacts have geom -1), the per-step check
+    agrees with indexing the pair mask by each contact's two geoms."""
+    env = MotionCodeKitchenEnv()
+    sim = env.sim
+    seen = {"flex": 0, "hit": 0}
+
+    def check(_: int) -> None:
+        d = env.data
+        geom = d.contact.geom[: d.ncon]
+        hit = sim.pair_mask[geom[:, 0], geom[:, 1]]
+        depth = max(0.0, float(-d.contact.dist[hit].min())) if hit.any() else 0.0
+        assert sim._touching() == (bool(hit.any()), depth)
+        seen["flex"] += int((geom == -1).any())
+        seen["hit"] += int(hit.any())
+
+    run_episode(env, "squeeze", 0, on_step=check)
+    assert seen["flex"] > 0 and seen["hit"] > 0
