@@ -627,6 +627,36 @@ def _make_dirs(out: Path, cfg: GenerateConfig) -> None:
         (out / sub).mkdir(parents=True, exist_ok=True)
 
 
+WORKER_ENV = {"OPENBLAS_NUM_THREADS": "1"}
+"""Set for spawned generator workers: each worker is one process per core, so BLAS threads of
+their own only spin against the other worker (1-2.5% of a clip's CPU measured)."""
+
+
+def _init_worker() -> None:
+    """A generator worker runs OpenCV on one thread: with one worker per core its flow threads
+    only compete with the other worker (DIS gives the same flow on one thread, for less CPU)."""
+    import cv2
+
+    cv2.setNumThreads(1)
+
+
+def _spawn_pool(workers: int):
+    """A spawn pool of generator workers started with ``WORKER_ENV`` (this process's own
+    environment is left as it was)."""
+    import multiprocessing as mp
+
+    saved = {k: os.environ.get(k) for k in WORKER_ENV}
+    os.environ.update(WORKER_ENV)
+    try:
+        return mp.get_context("spawn").Pool(workers, initializer=_init_worker)
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
 def _worker(args: tuple[GenerateConfig, ClipPlan]) -> int:
     cfg, plan = args
     make_clip(cfg, plan)
@@ -649,9 +679,7 @@ def run_plans(
             _worker(job)
             progress(1)
     else:
-        import multiprocessing as mp
-
-        with mp.get_context("spawn").Pool(workers) as pool:
+        with _spawn_pool(workers) as pool:
             for _ in pool.imap_unordered(_worker, jobs):
                 progress(1)
 
