@@ -415,7 +415,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--nouns",
         choices=("both", "off", "on"),
         default=d.nouns,
-        help="models to train: without and with nouns (both), without (off) or with (on)",
+        help="models to train: without nouns (off, the default), with (on) or both",
     )
     s.set_defaults(func=_cmd_main)
     s = sub.add_parser("explain", help="explain a motion code component by component")

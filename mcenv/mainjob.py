@@ -45,9 +45,11 @@ class MainConfig:
     """Also show the test episodes from the held-out head-camera range (``ego-heldout``)."""
     augment: bool = False
     """Train with ``predictor.augment`` (crop, colour, tempo)."""
-    nouns: str = "both"
-    """Models to train (``predictor train --nouns``): ``both`` (without and with noun vectors),
-    ``off`` (without: half the training time) or ``on``."""
+    nouns: str = "off"
+    """Models to train (``predictor train --nouns``): ``off`` (without noun vectors, the
+    headline), ``on`` or ``both``. One model is what fits the 30-minute budget: an epoch of
+    ``tiny`` on the default data took 2.5-4 minutes on a loaded 2-core machine, and ``both``
+    trains two."""
 
 
 def _stage(name: str, started: float) -> None:
