@@ -1,0 +1,52 @@
+"""The main job end to end at a tiny size: code-first data with held-out codes and views, one
+epoch of training, every split evaluated, fresh demos scored, the summary and pictures written."""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+from mcenv.mainjob import MainConfig, run_main
+
+CODES = ("100-0-00-00-0", "101-0-00-00-0", "100-0-01-00-0", "101-0-01-00-0")
+"""Taps and carries, still or along one axis: the held-out one's every component value is in
+another code, so training sees each value."""
+HELD = "101-0-01-00-0"
+
+
+def test_main_job_runs_every_stage_and_keeps_held_out_codes_out_of_training(tmp_path) -> None:
+    cfg = MainConfig(
+        out=str(tmp_path / "main"),
+        clips=12,
+        score_clips=3,
+        epochs=1,
+        workers=1,
+        size=32,
+        codes=",".join(CODES),
+        holdout_codes=HELD,
+    )
+    results = run_main(cfg)
+    summary = json.loads((results / "summary.json").read_text())
+    held = summary["held_out_codes"]
+    assert held == [HELD]
+    with open(Path(cfg.out) / "data" / "manifest.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    trained = {r["motion_code"] for r in rows if r["split"] in ("train", "val")}
+    assert trained and not trained & set(held)
+    assert {r["motion_code"] for r in rows if r["split"] == "heldout_codes"} <= set(held)
+    for split in ("test", "heldout_codes", "fresh_demos"):
+        row = summary[split]
+        assert row["n_clips"] > 0, split
+        assert len(row["table"]) == 1, "nouns off by default: the model without nouns only"
+        (fused,) = [streams["Fused"] for streams in row["table"].values()]
+        assert all(0.0 <= v <= 100.0 for v in fused.values()), fused
+    scored = {r["motion_code"] for r in _rows(Path(cfg.out) / "score-data" / "manifest.csv")}
+    assert scored and not scored & set(held), "fresh demos are of the trained codes"
+    assert (results / "summary.md").read_text().count("|") > 10
+    assert (results / "contact_sheet.png").stat().st_size > 0
+
+
+def _rows(path: Path) -> list[dict]:
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
