@@ -52,6 +52,8 @@ def _cmd_generate(args: argparse.Namespace) -> int:
         holdout_codes=args.holdout_codes,
         holdout_objects=args.holdout_objects,
         holdout_views=args.holdout_views,
+        codes=args.codes,
+        balance=args.balance,
     )
     manifest = generate(cfg, workers=args.workers, backend=args.backend)
     print(f"wrote {manifest}")
@@ -163,9 +165,12 @@ def _cmd_main(args: argparse.Namespace) -> int:
         seed=args.seed,
         workers=args.workers,
         epochs=args.epochs,
+        codes=args.codes,
+        balance=args.balance,
         holdout_codes=args.holdout_codes,
         holdout_views=args.holdout_views,
         augment=args.augment,
+        nouns=args.nouns,
     )
     run_main(cfg)
     return 0
@@ -377,6 +382,18 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--workers", type=int, default=d.workers, help="generator worker processes")
     s.add_argument("--seed", type=int, default=d.seed)
     s.add_argument(
+        "--codes",
+        default=d.codes,
+        metavar="tasks|all|table|LIST",
+        help="the codes clips are drawn from (as for generate); tasks: the scripted tasks",
+    )
+    s.add_argument(
+        "--balance",
+        choices=("none", "components"),
+        default=d.balance,
+        help="code-first: codes uniform, or each component's values about equally frequent",
+    )
+    s.add_argument(
         "--holdout-codes",
         default=d.holdout_codes,
         metavar="LIST|K",
@@ -393,6 +410,12 @@ def build_parser() -> argparse.ArgumentParser:
         action=argparse.BooleanOptionalAction,
         default=d.augment,
         help="train with crop, colour and tempo augmentation",
+    )
+    s.add_argument(
+        "--nouns",
+        choices=("both", "off", "on"),
+        default=d.nouns,
+        help="models to train: without nouns (off, the default), with (on) or both",
     )
     s.set_defaults(func=_cmd_main)
     s = sub.add_parser("explain", help="explain a motion code component by component")
@@ -417,7 +440,24 @@ def build_parser() -> argparse.ArgumentParser:
         help="comma-separated views of each episode: ego, third, top, ego-heldout, or A-B-P "
         "(the pose P%% of the way from view A to view B, e.g. ego-third-50)",
     )
-    s.add_argument("--tasks", default="", help="comma-separated task names (default: all)")
+    s.add_argument(
+        "--tasks", default="", help="comma-separated task names (default: all; --codes tasks)"
+    )
+    s.add_argument(
+        "--codes",
+        default="tasks",
+        metavar="tasks|all|table|LIST",
+        help="tasks: the scripted tasks (task-first); else code-first: each clip's code drawn "
+        "from every code a composed motion performs (all), those in the paper's Table II "
+        "(table) or a comma-separated list, then a scene that performs it",
+    )
+    s.add_argument(
+        "--balance",
+        choices=("none", "components"),
+        default="none",
+        help="code-first: codes uniform (none) or each component's values about equally "
+        "frequent (components)",
+    )
     s.add_argument(
         "--flow",
         nargs="?",
