@@ -381,8 +381,8 @@ def test_code_first_holds_out_codes_drawn_from_the_chosen_codes():
 
 
 def test_bad_code_first_requests_are_refused():
-    with pytest.raises(DatasetError, match="no composed motion performs 100-0-01-00-1"):
-        plan_clips(GenerateConfig(out="", clips=1, codes="100-0-01-00-1"), TASKS)
+    with pytest.raises(DatasetError, match="no composed motion performs 110-0-00-00-1"):
+        plan_clips(GenerateConfig(out="", clips=1, codes="110-0-00-00-1"), TASKS)
     with pytest.raises(DatasetError, match="--codes: .*or give one of tasks, all, table"):
         plan_clips(GenerateConfig(out="", clips=1, codes="everything"), TASKS)
     with pytest.raises(DatasetError, match="--tasks chooses task-first clips"):
@@ -462,11 +462,11 @@ def test_code_first_clips_replay_their_composed_episode_for_the_exporters(code_f
 def test_generate_cli_refuses_a_code_no_composed_motion_performs_in_one_line(tmp_path):
     r = subprocess.run(
         [sys.executable, "-m", "mcenv", "generate", "--out", str(tmp_path), "--clips", "1",
-         "--codes", "100-0-01-00-1"],
+         "--codes", "110-0-00-00-1"],
         capture_output=True,
         text=True,
         timeout=120,
     )  # fmt: skip
     assert r.returncode != 0
     assert r.stderr.strip().count("\n") == 0, r.stderr
-    assert "no composed motion performs 100-0-01-00-1" in r.stderr
+    assert "no composed motion performs 110-0-00-00-1" in r.stderr
