@@ -351,10 +351,13 @@ def touch_kinematics(
     rng: np.random.Generator, touch: Touch, recurrence: int, prismatic: int, revolute: int
 ) -> list[Segment]:
     """Touches with ``prismatic`` (0-2) translation axes and ``revolute`` (0-2) rotation axes:
-    repeated three to five times at one place (``recurrence`` 1), or twice, the second one not
-    left again (0: 1.5 swings of the touch, a shift between the touches, turns in the air out
-    and back once, so the second touch is square: a tilted fist's edge tipped the cup). Contact
-    is broken between touches (discontinuous)."""
+    repeated three to five times at one place (``recurrence`` 1), or twice (0: the
+    manipulation phase, first to last contact, holds 1.5 swings of the touch, a shift between
+    the touches, turns in the air out and back once, so the second touch is square: a tilted
+    fist's edge tipped the cup). Every touch is left again, the last one too: a touch held to
+    the end of the record would make the contact's duration depend on when recording stops
+    (rest padded after it, still touching, measured it continuous). Contact is broken between
+    touches (discontinuous)."""
     if prismatic == 0:
         stroke = rng.uniform(*STROKE_VIBRATION) if recurrence else STROKE_SMALL
     else:
@@ -368,10 +371,9 @@ def touch_kinematics(
     offset = -lateral / 2 if prismatic == 2 else np.zeros(3)
     out: list[Segment] = [Reach(_n(rng, 8, 12), None, _hover(touch, gap, offset), speed=0.05)]
 
-    def tap(stay: bool = False) -> list[Segment]:
+    def tap() -> list[Segment]:
         steps = _n(rng, 6, 8)
-        seg = [move(down, steps), hold(_n(rng, 2, 3))]
-        return seg if stay else [*seg, move(-down, steps), hold(_n(rng, 4, 6))]
+        return [move(down, steps), hold(_n(rng, 2, 3)), move(-down, steps), hold(_n(rng, 4, 6))]
 
     if recurrence:
         cycles = _n(rng, *TOUCH_CYCLES)
@@ -389,7 +391,7 @@ def touch_kinematics(
     out += _turn_swings(rng, turns)
     if turns and prismatic == 0:
         out.append(move((0.0, 0.0, -CLEAR_FOR_TURN), _n(rng, 5, 7)))
-    out += [hold(_n(rng, 6, 10)), *tap(stay=True), hold(_n(rng, 3, 5))]
+    out += [hold(_n(rng, 6, 10)), *tap()]
     return out
 
 
@@ -550,8 +552,10 @@ stays 2 cm over the bottom, beyond the 6 mm at which the piece's weld lets go.""
 def _chop_plan(code: MotionCode, plane: int) -> Plan:
     """Chops at cut plane ``plane``, the blade lifted out of the loaf between them, the last one
     down to the board: the piece beyond the plane falls free. Three or four chops at one place
-    (repeated), or two, the second after a shift along the blade or a turn (one-way, the second
-    stays down). Turns in the air go out and back, so each chop is square to the plane."""
+    (repeated), or two, the second after a shift along the blade or a turn (one-way); the blade
+    is lifted out after the last one as after the others, so the contact's duration does not
+    depend on when recording stops. Turns in the air go out and back, so each chop is square to
+    the plane."""
     _, rec, pri, rev, _ = code.components
 
     def plan(rng: np.random.Generator) -> list[Segment]:
@@ -583,8 +587,7 @@ def _chop_plan(code: MotionCode, plane: int) -> Plan:
         if pri == 2:
             out.append(move(shift, _n(rng, 10, 14)))
         out += [*_turn_swings(rng, turns, 1), hold(_n(rng, 6, 10)), *chop(None)]
-        out.append(hold(_n(rng, 4, 6)))
-        return out
+        return [*out, hold(_n(rng, 4, 6)), *lift()]
 
     return plan
 

@@ -6,6 +6,7 @@ from __future__ import annotations
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 import mcenv
@@ -39,6 +40,32 @@ def test_a_composed_motion_measures_as_constructed(env, code: str, seed: int) ->
     measured, info, comp = run_composed(env, code, seed)
     assert str(measured) == code, mcenv.format_evidence(info["evidence"])
     assert info["target_code"] == code and info["task"] == comp.task
+
+
+@pytest.mark.parametrize(
+    ("code", "seed"),
+    [
+        ("100-0-00-00-0", 945),  # two small taps of the fist
+        ("110-0-01-00-0", 1),  # two dabs into the contents, a stroke apart
+        ("110-0-01-00-1", 2),  # two chops, the second through to the board
+    ],
+)
+def test_a_one_way_touch_is_left_again_so_rest_after_it_keeps_its_code(
+    env, code: str, seed: int
+) -> None:
+    """A brief touch held to the end of the record would be measured continuous once rest,
+    still touching, is added after it: the last touch is left like the others."""
+    from test_invariance import pad
+
+    from mcenv.labeller import measure_code
+
+    measured, _, _ = run_composed(env, code, seed)
+    traj = env.trajectory()
+    contact = np.asarray(traj.contact, bool)
+    last = int(np.flatnonzero(contact)[-1])
+    assert last < len(contact) - 3, "the last touch is left before the record ends"
+    assert str(measured) == code
+    assert str(measure_code(pad(traj, 0, 60))[0]) == code
 
 
 def test_a_composed_motion_draws_its_scene_from_the_seed(env) -> None:
