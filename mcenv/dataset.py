@@ -201,18 +201,36 @@ def chosen_codes(cfg: GenerateConfig) -> list[str]:
     if spec == "table":
         table = {str(row.code) for row in VERB_TABLE}
         return [c for c in reachable if c in table]
-    wanted = set()
+    wanted = set(
+        _codes_among(
+            spec,
+            reachable,
+            lambda err: f"--codes: {err} (or give one of {', '.join(CODE_SETS)})",
+            lambda code: f"--codes: no composed motion performs {code} "
+            "('mcenv compose' lists those that do)",
+        )
+    )
+    return [c for c in reachable if c in wanted]
+
+
+def _codes_among(
+    spec: str,
+    candidates: Sequence[str],
+    bad: Callable[[ValueError], str],
+    absent: Callable[[str], str],
+) -> list[str]:
+    """The comma-separated codes of ``spec``, each parsed and one of ``candidates``; else a
+    DatasetError with ``bad(error)`` or ``absent(code)`` as its message."""
+    codes = []
     for text in spec.split(","):
         try:
             code = str(MotionCode.parse(text.strip()))
         except ValueError as err:
-            raise DatasetError(f"--codes: {err} (or give one of {', '.join(CODE_SETS)})") from err
-        if code not in reachable:
-            raise DatasetError(
-                f"--codes: no composed motion performs {code} ('mcenv compose' lists those that do)"
-            )
-        wanted.add(code)
-    return [c for c in reachable if c in wanted]
+            raise DatasetError(bad(err)) from err
+        if code not in candidates:
+            raise DatasetError(absent(code))
+        codes.append(code)
+    return codes
 
 
 def component_weights(codes: Sequence[str]) -> np.ndarray:
@@ -308,15 +326,12 @@ def draw_heldout_codes(candidates: Sequence[str], k: int, seed: int) -> tuple[st
 def _parse_code_list(
     spec: str, candidates: Sequence[str], chosen: str = "no chosen task declares"
 ) -> tuple[str, ...]:
-    codes = []
-    for text in spec.split(","):
-        try:
-            code = str(MotionCode.parse(text.strip()))
-        except ValueError as err:
-            raise DatasetError(f"--holdout-codes: {err}") from err
-        if code not in candidates:
-            raise DatasetError(f"--holdout-codes: {chosen} code {code}")
-        codes.append(code)
+    codes = _codes_among(
+        spec,
+        candidates,
+        lambda err: f"--holdout-codes: {err}",
+        lambda code: f"--holdout-codes: {chosen} code {code}",
+    )
     if set(codes) >= set(candidates):
         raise DatasetError("--holdout-codes: that holds out every code; leave some for train")
     return tuple(sorted(set(codes)))
