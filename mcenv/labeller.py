@@ -599,13 +599,16 @@ def _axis_cycles(
 
 
 def _path_cycles(path: np.ndarray, dt: float, min_swing: float) -> dict[str, Any]:
-    """Most cycles along any principal axis of a (T, 3) path at any swing scale, smoothed first."""
+    """Most cycles along any principal axis of a (T, 3) path at any swing scale, smoothed first.
+
+    The axes are the curve's (``principal_axes``), not the samples': rest padded before a small
+    stir weighed the samples' axes towards the rest point and hid the stir's own axis."""
     best: dict[str, Any] = {"cycles": 0.0, "reversals": 0, "axis": -1, "swing": 0.0}
     smooth = _smooth(path, dt)
     centred = smooth - smooth.mean(axis=0)
     if len(path) < 3 or not np.any(centred):
         return best
-    _, _, vt = np.linalg.svd(centred, full_matrices=False)
+    vt = principal_axes(smooth)
     min_steps = max(1, int(np.ceil(MIN_SWING_SECONDS / dt)))
     for k, axis in enumerate(vt):
         s = centred @ axis
@@ -644,26 +647,36 @@ def measure_recurrence(traj: Trajectory) -> tuple[int, dict[str, Any]]:
 # --- prismatic / revolute -------------------------------------------------------------------------
 
 
-def principal_extents(path: np.ndarray) -> np.ndarray:
-    """Max - min of the path's projections on its principal axes, largest first (3 values).
+def principal_axes(path: np.ndarray) -> np.ndarray:
+    """Principal axes (rows, largest spread first) of a (T, D) path as a curve.
 
-    The axes are those of the path as a curve (each segment weighted by its length, spread along
-    it), so samples that dwell at one point (rest, slow motion) do not pull them towards it."""
+    Each segment is weighted by its length and spread along it, so samples that dwell at one point
+    (rest, slow motion) do not pull the axes towards it: padding a record with rest or resampling
+    it leaves them where they were. None moved: the identity."""
     path = np.asarray(path, dtype=np.float64)
-    extents = np.zeros(path.shape[1])
+    dims = path.shape[1]
     if len(path) < 2:
-        return extents
+        return np.eye(dims)
     seg = np.diff(path, axis=0)
     w = np.linalg.norm(seg, axis=1)
     total = float(w.sum())
     if total < _TINY_LENGTH:
-        return extents
+        return np.eye(dims)
     mid = 0.5 * (path[1:] + path[:-1])
     mean = (w[:, None] * mid).sum(axis=0) / total
     c = mid - mean
     cov = ((w[:, None] * c).T @ c + (w[:, None] * seg).T @ seg / 12.0) / total
     _, vecs = np.linalg.eigh(cov)
-    extents = np.ptp(path @ vecs, axis=0)
+    return vecs.T[::-1]
+
+
+def principal_extents(path: np.ndarray) -> np.ndarray:
+    """Max - min of the path's projections on its principal axes (``principal_axes``), largest
+    first (3 values)."""
+    path = np.asarray(path, dtype=np.float64)
+    if len(path) < 2:
+        return np.zeros(path.shape[1])
+    extents = np.ptp(path @ principal_axes(path).T, axis=0)
     return np.sort(extents)[::-1]
 
 

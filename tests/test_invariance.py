@@ -232,6 +232,14 @@ SYNTHETIC = {
         contact=np.ones(100, bool),
         penetration=0.02,
     ),
+    # A small stir in place (8 mm, just over the 6 mm swing) after pressing 6 mm in, as recorded
+    # in a composed 111-1-00-00-0: rest padded before it once tilted the cycle count's axes.
+    "vibrate": lambda: synthetic(
+        path=np.outer(0.006 * ramp(100, 0, 6), -Z)
+        + np.outer(-0.004 * ramp(100, 0, 8) * np.cos(2 * np.pi * 3 * ramp(100, 20, 90)), X),
+        contact=np.ones(100, bool),
+        penetration=0.02,
+    ),
     "drawer": lambda: synthetic(
         path=stroke(100, -0.15),
         contact=(np.arange(100) >= 10) & (np.arange(100) < 90),
