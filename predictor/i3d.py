@@ -101,7 +101,10 @@ def _pad(x: torch.Tensor, pads: tuple[tuple[int, int], ...]) -> torch.Tensor:
 
 
 class Unit3D(nn.Module):
-    """Conv3d with "SAME" padding computed from each input, then BatchNorm and ReLU if enabled."""
+    """Conv3d with "SAME" padding computed from each input, then BatchNorm and ReLU if enabled.
+
+    Symmetric padding (every stride-1 conv) goes to the convolution itself: the same zeros without
+    copying the input into a padded tensor first (a tenth of a tiny model's CPU time)."""
 
     def __init__(
         self,
@@ -118,14 +121,22 @@ class Unit3D(nn.Module):
         self.bn = nn.BatchNorm3d(out_channels, BN_EPS, BN_MOMENTUM) if batch_norm else None
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        x = self.conv3d(_pad(x, same_padding(x.shape[2:], self.kernel, self.stride)))
+        pads = same_padding(x.shape[2:], self.kernel, self.stride)
+        if all(front == back for front, back in pads):
+            conv = self.conv3d
+            x = F.conv3d(x, conv.weight, conv.bias, conv.stride, tuple(p for p, _ in pads))
+        else:
+            x = self.conv3d(_pad(x, pads))
         if self.bn is not None:
             x = self.bn(x)
         return F.relu(x) if self.activation else x
 
 
 class MaxPool3dSame(nn.Module):
-    """Max pool with "SAME" zero padding, like the reference (inputs are post-ReLU, so >= 0)."""
+    """Max pool with "SAME" zero padding, like the reference (inputs are post-ReLU, so >= 0).
+
+    Symmetric padding goes to the pool itself: its implicit padding never wins a max over inputs
+    >= 0, so the result equals zero padding without copying the input."""
 
     def __init__(self, kernel: tuple[int, int, int], stride: tuple[int, int, int]) -> None:
         super().__init__()
@@ -133,6 +144,8 @@ class MaxPool3dSame(nn.Module):
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         pads = same_padding(x.shape[2:], self.kernel, self.stride)
+        if all(front == back for front, back in pads):
+            return F.max_pool3d(x, self.kernel, self.stride, tuple(p for p, _ in pads))
         return F.max_pool3d(_pad(x, pads), self.kernel, self.stride)
 
 
