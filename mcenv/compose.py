@@ -845,6 +845,13 @@ def _synth_for(code: MotionCode) -> Synth:
     for synth in SYNTHS:
         if synth.allows(code):
             return synth
+    i, _, _, _, p = code.parts
+    near = [s.name for s in SYNTHS if s.interaction == i and s.passive == p]
+    if near:
+        raise NotComposable(
+            f"no composed motion for {code}: the contexts for {i}-*-*-*-{p} ({', '.join(near)}) "
+            "leave it out; docs/codes-left-out.md gives the physical reason for each code left out"
+        )
     have = ", ".join(f"{s.name} ({s.interaction}-*-*-*-{s.passive})" for s in SYNTHS)
     raise NotComposable(f"no composed motion for {code}: the contexts are {have}")
 

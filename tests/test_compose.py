@@ -104,10 +104,11 @@ def test_reachable_codes_are_valid_and_each_composable() -> None:
 
 
 def test_a_code_no_context_performs_is_refused_with_the_contexts() -> None:
-    with pytest.raises(NotComposable, match="no composed motion for 000-0-00-00-1"):
+    with pytest.raises(NotComposable, match="000-0-00-00-1: the contexts are hover"):
         context_for("000-0-00-00-1")
-    with pytest.raises(NotComposable, match="no composed motion for 101-0-11-00-1"):
-        context_for("101-0-11-00-1")  # the door's leaf twists the hand (codes-left-out.md)
+    # The door's leaf twists the hand: the door and drawer contexts say they leave it out.
+    with pytest.raises(NotComposable, match=r"101-\*-\*-\*-1 \(door, drawer\) leave it out"):
+        context_for("101-0-11-00-1")
     assert measure_composed("101-0-01-00-0", seeds=[2]) == [MotionCode.parse("101-0-01-00-0")]
 
 
