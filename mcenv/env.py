@@ -337,20 +337,22 @@ class MotionCodeKitchenEnv(gym.Env):
         ``ego-heldout``)."""
         return dict(self._ego_views)
 
-    def view_pose(self, view: str) -> scene.CameraPose:
-        """Where view ``view`` is at the current step: an ego view moves with the head."""
+    def view_pose(self, view: str, at: float | None = None) -> scene.CameraPose:
+        """Where view ``view`` is at the current step, or ``at`` seconds into the episode: an
+        ego view moves with the head (the scene's cameras stand still)."""
         spec = scene.parse_view(view)
-        first = self._base_pose(spec.first)
+        first = self._base_pose(spec.first, at)
         if spec.second is None:
             return first
-        return scene.blend_poses(first, self._base_pose(spec.second), spec.fraction)
+        return scene.blend_poses(first, self._base_pose(spec.second, at), spec.fraction)
 
-    def _base_pose(self, name: str) -> scene.CameraPose:
+    def _base_pose(self, name: str, at: float | None = None) -> scene.CameraPose:
         if name in ("ego", scene.HELDOUT_EGO):
             ego = self._ego_views["train" if name == "ego" else "heldout"]
             # Physics time, not control steps: a frame rendered between substeps (a video at a
             # higher rate than the control step) sees the head where it is at that instant.
-            return ego.pose(self._gaze, float(self.data.time) - self._start_time)
+            t = float(self.data.time) - self._start_time if at is None else float(at)
+            return ego.pose(self._gaze, t)
         cam = self.model.camera(name).id
         xmat = self.data.cam_xmat[cam].reshape(3, 3).copy()
         fovy = float(self.model.cam_fovy[cam])

@@ -510,6 +510,27 @@ class CameraPose:
     def forward(self) -> np.ndarray:
         return -self.xmat[:, 2]
 
+    def project(self, point: np.ndarray, height: int) -> tuple[float, float, float]:
+        """Where world ``point`` lands in a square frame ``height`` pixels high: (column, row)
+        from the top-left corner and its depth along the view (m; <= 0 behind the camera)."""
+        rel = self.xmat.T @ (np.asarray(point, float) - self.pos)
+        depth = float(-rel[2])
+        if depth <= 0.0:
+            return float("nan"), float("nan"), depth
+        focal = 0.5 * height / np.tan(np.radians(self.fovy) / 2)
+        return (
+            0.5 * height + focal * float(rel[0]) / depth,
+            0.5 * height - focal * float(rel[1]) / depth,
+            depth,
+        )
+
+    def pixels_per_metre(self, point: np.ndarray, height: int) -> float:
+        """How many pixels a metre across the view spans at ``point``'s depth."""
+        depth = self.project(point, height)[2]
+        if depth <= 0.0:
+            return 0.0
+        return 0.5 * height / (np.tan(np.radians(self.fovy) / 2) * depth)
+
     @property
     def up(self) -> np.ndarray:
         return self.xmat[:, 1]
