@@ -178,16 +178,11 @@ def _cmd_main(args: argparse.Namespace) -> int:
 
 def _cmd_score(args: argparse.Namespace) -> int:
     from mcenv.dataset import GenerateConfig, generate
-    from mcenv.scoring import tasks_for_codes
     from predictor.evaluate import evaluate
     from predictor.metrics import table_markdown
 
     out = Path(args.out or f"{args.checkpoint.rstrip('/')}/score-seed{args.seed}")
     tasks = _csv_list(args.tasks)
-    if args.codes and tasks:
-        raise UsageError("mcenv score: give --tasks or --codes, not both")
-    if args.codes:
-        tasks = tasks_for_codes(_csv_list(args.codes))
     if args.data is None:
         data, split = out / "demos", None
         heldout = args.appearance == "heldout" or args.split == "appearance"
@@ -201,14 +196,18 @@ def _cmd_score(args: argparse.Namespace) -> int:
                 tasks=tasks,
                 flow=True,
                 heldout_appearance=heldout,
+                codes=args.codes,
+                balance=args.balance,
             ),
             workers=args.workers,
         )
     else:
-        if tasks or args.appearance != "train" or args.camera != "ego":
+        chosen = tasks or args.codes != "tasks" or args.balance != "none"
+        if chosen or args.appearance != "train" or args.camera != "ego":
             raise UsageError(
                 "mcenv score --data scores that dataset's clips as they are: --tasks, --codes, "
-                "--camera and --appearance choose what to generate, so give them without --data"
+                "--balance, --camera and --appearance choose what to generate, so give them "
+                "without --data"
             )
         data = args.data
         split = {"all": None, "appearance": "heldout_appearance"}.get(args.split, args.split)
@@ -514,8 +513,21 @@ def build_parser() -> argparse.ArgumentParser:
         default="all",
         help="with --data: a split name (or all); 'appearance': like --appearance heldout",
     )
-    s.add_argument("--codes", default="", help="comma-separated codes: demos of the tasks "
-                   "declaring them (default: all tasks)")
+    s.add_argument(
+        "--codes",
+        default="tasks",
+        metavar="tasks|all|table|LIST",
+        help="as for generate: tasks, the scripted tasks (--tasks); else code-first, each demo's "
+        "code drawn from every code a composed motion performs (all), those in Table II "
+        "(table) or a comma-separated list, then a scene that performs it",
+    )
+    s.add_argument(
+        "--balance",
+        choices=("none", "components"),
+        default="none",
+        help="code-first: codes uniform (none) or each component's values about equally "
+        "frequent (components)",
+    )
     s.add_argument(
         "--appearance",
         choices=("train", "heldout"),
@@ -523,7 +535,9 @@ def build_parser() -> argparse.ArgumentParser:
         help="heldout: textures, colours and lighting training never sees",
     )
     s.add_argument("--data", default=None, help="score on this generated dataset instead")
-    s.add_argument("--tasks", default="", help="comma-separated task names (default: all)")
+    s.add_argument(
+        "--tasks", default="", help="comma-separated task names (default: all; --codes tasks)"
+    )
     s.add_argument(
         "--camera",
         default="ego",

@@ -190,7 +190,7 @@ def _chosen_tasks(cfg: GenerateConfig, all_tasks: Sequence[str]) -> list[str]:
 def chosen_codes(cfg: GenerateConfig) -> list[str]:
     """The codes a code-first config draws from, in the taxonomy's order: ``all`` every code a
     composed motion performs, ``table`` those Table II lists, or the config's list (each must be
-    performable)."""
+    performable: a code none performs is refused with ``mcenv.compose``'s reason)."""
     from mcenv.compose import reachable_codes
     from mcenv.verbs import VERB_TABLE
 
@@ -206,11 +206,23 @@ def chosen_codes(cfg: GenerateConfig) -> list[str]:
             spec,
             reachable,
             lambda err: f"--codes: {err} (or give one of {', '.join(CODE_SETS)})",
-            lambda code: f"--codes: no composed motion performs {code} "
-            "('mcenv compose' lists those that do)",
+            lambda code: f"--codes: {_not_composed(code)}",
         )
     )
     return [c for c in reachable if c in wanted]
+
+
+def _not_composed(code: str) -> str:
+    """Why no composed motion performs ``code``: ``mcenv.compose``'s NotComposable message (which
+    contexts leave it out), or, for a code a context attempts but was not measured to perform,
+    that it is not among the composable codes."""
+    from mcenv.compose import NotComposable, context_for
+
+    try:
+        context_for(code)
+    except NotComposable as err:
+        return str(err)
+    return f"{code} is not among the composable codes ('mcenv compose' lists them)"
 
 
 def _codes_among(
@@ -510,8 +522,9 @@ def code_first_verbs(all_tasks: Sequence[str]) -> list[str]:
     return sorted(set(vocabularies(all_tasks)[0]) | table | {CODE_FIRST_VERB})
 
 
-def _record_clip(cfg: GenerateConfig, plan: ClipPlan):
-    """The clip's demo: the composed motion for a code-first plan, else the task's script."""
+def record_clip(cfg: GenerateConfig, plan: ClipPlan):
+    """The clip's demo (``mcenv.demos.Demo``), rendered from every one of its views: the
+    composed motion for a code-first plan (``record_composed``), else the task's script."""
     from mcenv.demos import record_composed, record_demo
 
     kw = dict(
@@ -534,7 +547,7 @@ def make_clip(cfg: GenerateConfig, plan: ClipPlan) -> list[dict]:
     from predictor.video import write_video
 
     out = Path(cfg.out)
-    demo = _record_clip(cfg, plan)
+    demo = record_clip(cfg, plan)
     if demo.task != plan.task:
         raise DatasetError(f"clip {plan.uid}: planned scene {plan.task}, recorded {demo.task}")
     demo.trajectory.meta.update(

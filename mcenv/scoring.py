@@ -1,8 +1,10 @@
 """Score any predictor on simulated demos: the paper's metrics, per task, and frequent confusions.
 
 ``score(predict_fn)`` takes any callable ``(frames, nouns) -> MotionCode`` (our model or a
-user's), records fresh scripted demos (or reads a generated dataset), and compares each
-prediction with the code the labeller measured from the demo's physics.
+user's), records fresh demos (or reads a generated dataset), and compares each prediction with
+the code the labeller measured from the demo's physics. The demos are chosen as ``mcenv
+generate`` chooses clips, by its planner: task first (the scripted tasks) or code first (each
+demo's code drawn, then a scene that performs it, then the composed motion).
 """
 
 from __future__ import annotations
@@ -28,7 +30,8 @@ PredictFn = Callable[[np.ndarray, Sequence[str]], MotionCode]
 
 @dataclass
 class ScoredClip:
-    """One demo: what it was, the true (measured) code and the prediction."""
+    """One demo: what it was, the true (measured) code and the prediction; ``drawn`` is the
+    code drawn for a code-first demo (empty task first), ``task`` then its scene's task."""
 
     uid: str
     task: str
@@ -36,6 +39,7 @@ class ScoredClip:
     nouns: tuple[str, ...]
     true: MotionCode
     predicted: MotionCode
+    drawn: str = ""
 
 
 @dataclass
@@ -103,6 +107,10 @@ def tasks_for_codes(codes: Sequence[str]) -> tuple[str, ...]:
     return tuple(t for t in TASKS if get_task(t).code in wanted)
 
 
+APPEARANCES: tuple[str, ...] = ("train", "heldout")
+"""``appearance``: the looks training draws from, or the pools it never sees."""
+
+
 def score(
     predict_fn: PredictFn,
     clips: int = 40,
@@ -115,40 +123,55 @@ def score(
     data: str | Path | None = None,
     split: str | None = None,
     progress: bool = True,
-    codes: Sequence[str] | None = None,
+    codes: str | Sequence[str] | None = "tasks",
+    balance: str = "none",
 ) -> ScoreResult:
-    """Score ``predict_fn`` on ``clips`` fresh demos (tasks balanced, seeded), or on ``data``.
+    """Score ``predict_fn`` on ``clips`` fresh seeded demos planned as ``mcenv generate`` plans
+    clips (``mcenv.dataset.plan_clips``), or on the clips of the dataset ``data``.
 
-    ``codes`` keeps to the tasks declaring those codes; ``camera`` is any view
+    ``codes`` as ``generate --codes``: ``"tasks"`` (or None) the scripted ``tasks`` (default
+    all), balanced; ``"all"``, ``"table"`` or a list of codes (comma-separated or a sequence)
+    code first, each demo's code drawn (``balance`` ``components``: each component's values
+    about equally frequent), then a scene that performs it, then the composed motion. The
+    truth is always the code the labeller measured. ``camera`` is any view
     (``mcenv.scene.parse_view``: ``ego-heldout``, ``third``, ``ego-third-50``...);
     ``appearance`` ``heldout`` draws the looks training never sees."""
     from tqdm import tqdm
 
     if data is not None:
         return _score_dataset(predict_fn, Path(data), split, progress)
-    from mcenv.dataset import GenerateConfig, plan_clips
-    from mcenv.demos import record_demo
+    from mcenv.dataset import GenerateConfig, plan_clips, record_clip
     from mcenv.tasks import TASKS
 
-    if codes:
-        if tasks:
-            raise ValueError("score: give tasks or codes, not both")
-        tasks = tasks_for_codes(codes)
-    cfg = GenerateConfig(out="", clips=clips, seed=seed, tasks=tuple(tasks or ()))
+    if appearance not in APPEARANCES:
+        raise ValueError(f"appearance must be one of {', '.join(APPEARANCES)}, got {appearance!r}")
+    spec = codes if isinstance(codes, str) else "tasks" if codes is None else ",".join(codes)
+    cfg = GenerateConfig(
+        out="",
+        clips=clips,
+        seed=seed,
+        size=size,
+        fps=fps,
+        cameras=(camera,),
+        tasks=tuple(tasks or ()),
+        heldout_appearance=appearance == "heldout",
+        codes=spec,
+        balance=balance,
+    )
     scored = []
     for plan in tqdm(plan_clips(cfg, TASKS), desc="score", unit="demo", disable=not progress):
-        demo = record_demo(
-            plan.task,
-            seed=plan.seed,
-            width=size,
-            height=size,
-            camera=camera,
-            fps=fps,
-            appearance=appearance,
-        )
+        demo = record_clip(cfg, plan)
         predicted = MotionCode.parse(predict_fn(demo.video, demo.nouns))
         scored.append(
-            ScoredClip(plan.uid, plan.task, plan.seed, tuple(demo.nouns), demo.measured, predicted)
+            ScoredClip(
+                plan.uid,
+                plan.task,
+                plan.seed,
+                tuple(demo.nouns),
+                demo.measured,
+                predicted,
+                plan.code,
+            )
         )
     return _summarise(scored)
 

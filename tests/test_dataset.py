@@ -381,7 +381,8 @@ def test_code_first_holds_out_codes_drawn_from_the_chosen_codes():
 
 
 def test_bad_code_first_requests_are_refused():
-    with pytest.raises(DatasetError, match="no composed motion performs 110-0-00-00-1"):
+    chop = r"--codes: no composed motion for 110-0-00-00-1: the contexts for 110-\*-\*-\*-1 \(chop"
+    with pytest.raises(DatasetError, match=chop):
         plan_clips(GenerateConfig(out="", clips=1, codes="110-0-00-00-1"), TASKS)
     with pytest.raises(DatasetError, match="--codes: .*or give one of tasks, all, table"):
         plan_clips(GenerateConfig(out="", clips=1, codes="everything"), TASKS)
@@ -469,4 +470,4 @@ def test_generate_cli_refuses_a_code_no_composed_motion_performs_in_one_line(tmp
     )  # fmt: skip
     assert r.returncode != 0
     assert r.stderr.strip().count("\n") == 0, r.stderr
-    assert "no composed motion performs 110-0-00-00-1" in r.stderr
+    assert "--codes: no composed motion for 110-0-00-00-1" in r.stderr

@@ -157,7 +157,7 @@ def test_score_takes_codes_a_view_and_an_appearance() -> None:
 
     result = score(guess, clips=2, seed=3, codes=[pour], camera="ego-heldout", size=32,
                    appearance="heldout", progress=False)  # fmt: skip
-    assert {c.task for c in result.clips} == {"pour"} and len(shapes) == 2
+    assert {c.drawn for c in result.clips} == {pour} and len(shapes) == 2  # code first
     assert result.per_code[pour]["clips"] == sum(str(c.true) == pour for c in result.clips)
     with pytest.raises(ValueError, match="no task declares code 110-0-00-00-0"):
         tasks_for_codes(["110-0-00-00-0"])
@@ -168,7 +168,7 @@ def test_score_takes_codes_a_view_and_an_appearance() -> None:
     [
         (("generate", "--out", "x", "--clips", "1", "--cameras", "side"), "camera must be one of"),
         (("generate", "--out", "x", "--clips", "1", "--holdout-codes", "99"), "K must be in 1"),
-        (("score", "--checkpoint", "x", "--codes", "110-0-00-00-0"), "no task declares"),
+        (("score", "--checkpoint", "x", "--codes", "110-0-00-00-0"), "no composed motion for"),
     ],
 )
 def test_bad_view_and_holdout_arguments_are_one_line_and_status_2(args, needle, tmp_path) -> None:
