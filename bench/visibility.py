@@ -1,7 +1,8 @@
 """How large the labelled motion is in the picture: for each view, how often the active unit is
 in frame and how many pixels the labeller's thresholds span at a frame size.
 
-    python bench/visibility.py [--codes 40] [--seed 0] [--size 64] [--views ego,ego-heldout,third,top]
+    python bench/visibility.py [--codes 40] [--seed 0] [--size 64] \\
+        [--views ego,ego-heldout,third,top]
 
 Runs composed motions of randomly drawn reachable codes (no rendering), projects the active
 unit's recorded path into each view with the episode's own camera poses, and prints per view:
@@ -68,8 +69,9 @@ def main() -> None:
     print("|---|---|---|---|---|")
     for view, r in rows.items():
         print(
-            f"| {view} | {100 * r['inside']:.1f}% | {r['p10']:.2f} / {r['p50']:.2f} / {r['p90']:.2f}"
-            f" | {swing_cm * r['p50']:.2f} | {axis_cm * r['p50']:.2f} |"
+            f"| {view} | {100 * r['inside']:.1f}% "
+            f"| {r['p10']:.2f} / {r['p50']:.2f} / {r['p90']:.2f} "
+            f"| {swing_cm * r['p50']:.2f} | {axis_cm * r['p50']:.2f} |"
         )
 
 

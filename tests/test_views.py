@@ -206,3 +206,28 @@ def test_the_ego_views_keep_the_hand_in_the_frame(env, task) -> None:
         geom = (seg[..., 1] == int(mujoco.mjtObj.mjOBJ_GEOM)) & (seg[..., 0] >= 0)
         bodies = env.model.geom_bodyid[np.where(geom, seg[..., 0], 0)]
         assert (np.isin(bodies, hand) & geom).any(), view
+
+
+@pytest.mark.parametrize("view", ["ego", "ego-heldout", "third", "top"])
+def test_a_projected_point_lands_on_its_own_pixels(env, view) -> None:
+    """``CameraPose.project``: the palm's centre falls on palm pixels of a segmentation render,
+    and a point 1 cm away lands ``pixels_per_metre / 100`` pixels off."""
+    env.reset(seed=2, options={"task": "stir"})
+    palm = env.model.geom("hand_palm").id
+    renderer = env.update_scene_for(view)
+    renderer.enable_segmentation_rendering()
+    seg = renderer.render()
+    renderer.disable_segmentation_rendering()
+    pose = env.view_pose(view)
+    centre = env.data.geom_xpos[palm]
+    col, row, depth = pose.project(centre, SIZE)
+    assert depth > 0
+    r, c = int(row), int(col)
+    window = seg[max(r - 1, 0) : r + 2, max(c - 1, 0) : c + 2]
+    is_palm = (window[..., 1] == int(mujoco.mjtObj.mjOBJ_GEOM)) & (window[..., 0] == palm)
+    assert is_palm.any(), (view, col, row)
+    beside = centre + 0.01 * pose.xmat[:, 0]  # 1 cm to the view's right
+    assert pose.project(beside, SIZE)[0] - col == pytest.approx(
+        pose.pixels_per_metre(centre, SIZE) / 100, rel=0.02
+    )
+    assert pose.project(env.data.geom_xpos[palm] - 5 * pose.forward, SIZE)[2] < 0
