@@ -16,6 +16,12 @@ task's tool already held; the episode truncates after ``max_steps`` control step
 step's info holds ``executed_code``, ``code_hamming`` and ``evidence`` from
 ``mcenv.labeller.measure_code`` and the reward ``code_reward(target, executed)`` (0 before).
 
+Model and data: ``env.unwrapped.model`` and ``.data`` are those of the kitchen the current
+episode runs on, and reset() may switch them: the dough is simulated only in episodes whose
+passive object is the dough; every other episode runs on a kitchen where it is drawn in its
+settled shape but has no DOFs and no contacts (``mcenv.physics.dough_reachable``). Read them
+after each reset; never keep one across a reset.
+
 Observation: Dict with ``"state"`` (see :attr:`MotionCodeKitchenEnv.state_layout`),
 ``"target_code"`` (MultiBinary(9)) and, with ``obs_mode="rgb"``, ``"image"`` (uint8 HxWx3).
 
@@ -123,9 +129,8 @@ class MotionCodeKitchenEnv(gym.Env):
         self.default_task = get_task(task).name if task is not None else None
 
         self.sim = KitchenSim()
-        self.model, self.data = self.sim.model, self.sim.data
         self.metadata = {**self.metadata, "render_fps": int(round(1.0 / self.dt))}
-        self._renderer: mujoco.Renderer | None = None
+        self._renderers: dict[int, mujoco.Renderer] = {}
         self._ego_views: dict[str, scene.EgoView] = {}
         self._gaze = np.zeros(3)
 
@@ -144,6 +149,16 @@ class MotionCodeKitchenEnv(gym.Env):
         self._steps = 0
         self._recorder: TrajectoryRecorder | None = None
         self._labeller: Any = None
+
+    @property
+    def model(self) -> mujoco.MjModel:
+        """The model the current episode runs on (reset may switch it; see the module doc)."""
+        return self.sim.model
+
+    @property
+    def data(self) -> mujoco.MjData:
+        """The data the current episode runs on (reset may switch it; see the module doc)."""
+        return self.sim.data
 
     @property
     def dt(self) -> float:
@@ -384,10 +399,12 @@ class MotionCodeKitchenEnv(gym.Env):
         return renderer
 
     def _get_renderer(self) -> mujoco.Renderer:
-        """Create the renderer on first use, with the quality preset applied to the model."""
-        if self._renderer is None:
+        """The current model's renderer (one per model: a GL context holds its model's
+        assets), created on first use with the quality preset applied to the model."""
+        m = self.model
+        renderer = self._renderers.get(id(m))
+        if renderer is None:
             preset = QUALITY_PRESETS[self.quality]
-            m = self.model
             m.vis.global_.offwidth = max(m.vis.global_.offwidth, self.width)
             m.vis.global_.offheight = max(m.vis.global_.offheight, self.height)
             m.vis.quality.offsamples = int(preset["offsamples"])
@@ -395,9 +412,10 @@ class MotionCodeKitchenEnv(gym.Env):
             m.light_castshadow[:] = False
             if preset["shadows"]:
                 m.light_castshadow[m.light("key").id] = True
-            self._renderer = gl.guarded(lambda: mujoco.Renderer(m, self.height, self.width))
-            self._renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = bool(preset["shadows"])
-        return self._renderer
+            renderer = gl.guarded(lambda: mujoco.Renderer(m, self.height, self.width))
+            renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = bool(preset["shadows"])
+            self._renderers[id(m)] = renderer
+        return renderer
 
     def _render_rgb(self) -> np.ndarray:
         return self.update_scene_for(self.camera).render()
@@ -429,10 +447,10 @@ class MotionCodeKitchenEnv(gym.Env):
         return depth
 
     def close(self) -> None:
-        """Free the renderer's GL context."""
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
+        """Free the renderers' GL contexts."""
+        for renderer in self._renderers.values():
+            renderer.close()
+        self._renderers = {}
 
 
 __all__ = ["MotionCodeKitchenEnv", "NoTaskForCode"]

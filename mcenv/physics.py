@@ -5,6 +5,11 @@ each step: move the mocap target, grasp or release by switching a weld (or a poi
 handles) with the current relative pose written into ``eq_data``, release the loaf's welds once
 the blade has passed through a cut plane, and measure the trajectory sample from physics
 (contacts, penetration, deformation, pieces). It never reads a task's declared code.
+
+The kitchen is compiled twice: with the dough simulated, for the episodes whose passive object
+is the dough, and with the dough static (drawn in its settled shape, no DOFs, no contacts) for
+every other episode, which cannot touch it; :meth:`KitchenSim.reset` picks one, so ``model`` and
+``data`` may be other objects after each reset.
 """
 
 from __future__ import annotations
@@ -96,8 +101,8 @@ the unsettled grid, an untouched dough read 0.03-0.05, near SOFT_DEFORMATION).""
 
 
 @functools.cache
-def settled_dough() -> dict[str, np.ndarray]:
-    """The dough's free node positions once settled: joint qpos per node body name."""
+def _settle_dough() -> tuple[dict[str, np.ndarray], np.ndarray]:
+    """The dough settled in a model of it alone: node qpos per body name, and vertices (m)."""
     m = mujoco.MjModel.from_xml_string(scene.dough_xml())
     d = mujoco.MjData(m)
     mujoco.mj_step(m, d, nstep=DOUGH_SETTLE_STEPS)
@@ -105,7 +110,28 @@ def settled_dough() -> dict[str, np.ndarray]:
     for b in range(1, m.nbody):
         adr, num = m.body_jntadr[b], m.body_jntnum[b]
         out[m.body(b).name] = d.qpos[m.jnt_qposadr[adr] : m.jnt_qposadr[adr] + num].copy()
-    return out
+    mujoco.mj_forward(m, d)
+    return out, d.flexvert_xpos.copy()
+
+
+def settled_dough() -> dict[str, np.ndarray]:
+    """The dough's free node positions once settled: joint qpos per node body name."""
+    return _settle_dough()[0]
+
+
+def settled_dough_vertices() -> np.ndarray:
+    """The settled dough's flex vertices (world frame, m): the shape the static dough is
+    drawn in (the dough sits at the same place in its own model and in the kitchen)."""
+    return _settle_dough()[1].copy()
+
+
+def dough_reachable(task: Setup) -> bool:
+    """Whether an episode can touch the dough, from its plain data: its passive object is the
+    dough. Every other episode runs on the kitchen whose dough is static: no scripted or
+    composed episode touches the dough unless it is the passive object (measured: the 111
+    episodes of ``check-labels --seeds 3`` and the 130 of ``compose --check --seeds 1`` on
+    the simulated dough, 0 physics steps with a flex contact outside the 9 dough episodes)."""
+    return task.passive == "dough"
 
 
 SLEEP = True
@@ -185,6 +211,43 @@ def _neg_quat(q: np.ndarray) -> np.ndarray:
     return res
 
 
+class Kitchen:
+    """One compiled kitchen: its MJCF text, model and data, the model's values before any
+    variation, and its compiled sleep policy."""
+
+    def __init__(self, dough: str) -> None:
+        self.dough = dough
+        self.xml = scene.compose_xml(dough=dough)
+        self.model = mujoco.MjModel.from_xml_string(self.xml)
+        self.data = mujoco.MjData(self.model)
+        self.base = scene.SceneBase(self.model)
+        if SLEEP:
+            self.model.opt.enableflags |= int(mujoco.mjtEnableBit.mjENBL_SLEEP)
+            self.model.opt.sleep_tolerance = SLEEP_TOLERANCE
+        self.sleep_policy = self.model.tree_sleep_policy.copy()
+
+
+def _check_same_layout(full: mujoco.MjModel, static: mujoco.MjModel) -> None:
+    """Raise unless ``static`` is ``full`` without the dough's node bodies (which come last):
+    the ids the sim computes once on ``full`` then index either model alike."""
+    sizes = ("ngeom", "nsite", "neq", "nu", "nmocap", "ncam", "nlight", "nmat", "ntex", "nflex")
+    wrong = [n for n in sizes if getattr(full, n) != getattr(static, n)]
+    nb, nj = static.nbody, static.njnt
+    if [full.body(b).name for b in range(nb)] != [static.body(b).name for b in range(nb)]:
+        wrong.append("body names")
+    for name in ("geom_bodyid", "jnt_qposadr", "jnt_dofadr", "flex_vertnum"):
+        a, b = getattr(full, name), getattr(static, name)
+        if not np.array_equal(a[: len(b)], b):
+            wrong.append(name)
+    if nj and not np.array_equal(full.jnt_bodyid[:nj], static.jnt_bodyid):
+        wrong.append("jnt_bodyid")
+    if wrong:
+        raise RuntimeError(
+            f"the static-dough kitchen differs from the simulated one in {', '.join(wrong)}: "
+            "ids computed on one would index the other wrongly"
+        )
+
+
 def _flat_pairs(mask: np.ndarray) -> np.ndarray:
     """``mask`` ((n + 1) x (n + 1), index -1 a flex side) as a flat table indexed by
     ``g1 * (n + 1) + g2`` for contact geoms g1, g2 in [-1, n - 1]: those codes are distinct, and
@@ -198,13 +261,15 @@ def _flat_pairs(mask: np.ndarray) -> np.ndarray:
 
 
 class KitchenSim:
-    """One kitchen model and its data, with the task-specific physics the env needs."""
+    """The kitchen's two compiled models (the dough simulated, the dough static) and the
+    task-specific physics the env needs. ``model``, ``data``, ``base`` and ``xml`` are those of
+    the kitchen the current episode runs on: :meth:`reset` switches them (read them after a
+    reset, never keep them across one). Ids are computed once and index both models alike."""
 
     def __init__(self) -> None:
-        self.xml = scene.compose_xml(dough=True)
-        self.model = mujoco.MjModel.from_xml_string(self.xml)
-        self.data = mujoco.MjData(self.model)
-        self.base = scene.SceneBase(self.model)
+        self.kitchens = {True: Kitchen("simulated"), False: Kitchen("static")}
+        _check_same_layout(self.kitchens[True].model, self.kitchens[False].model)
+        self._use(True)
         m = self.model
         self.hand = m.body("hand").id
         self.mocap = int(m.body_mocapid[m.body("hand_mocap").id])
@@ -228,10 +293,9 @@ class KitchenSim:
         for finger in ("finger_l", "finger_r"):
             self.hand_geoms += list(_geoms_of(m, m.body(finger).id))
         self.knife_tip = m.site("knife_tip").id
-        if SLEEP:
-            m.opt.enableflags |= int(mujoco.mjtEnableBit.mjENBL_SLEEP)
-            m.opt.sleep_tolerance = SLEEP_TOLERANCE
-        self.sleep_policy = m.tree_sleep_policy.copy()
+        static = self.kitchens[False].model
+        adr, num = static.flex_vertadr[self.dough_flex], static.flex_vertnum[self.dough_flex]
+        static.flex_vert[adr : adr + num] = settled_dough_vertices()
         self.dough_trees = sorted(
             {int(m.body_treeid[b]) for b in range(m.nbody) if m.body(b).name.startswith("dough_")}
         )
@@ -250,9 +314,18 @@ class KitchenSim:
 
     # ----- reset -------------------------------------------------------------------------
 
+    def _use(self, dough_simulated: bool) -> None:
+        """Run on the kitchen whose dough is simulated (True) or static (False)."""
+        kitchen = self.kitchens[dough_simulated]
+        self.dough_simulated = dough_simulated
+        self.xml, self.model, self.data = kitchen.xml, kitchen.model, kitchen.data
+        self.base, self.sleep_policy = kitchen.base, kitchen.sleep_policy
+
     def reset(self, task: Setup, rng: np.random.Generator, appearance: str = "train") -> None:
-        """Vary the scene from ``rng`` (colours, lights and cameras from the ``appearance``
-        pool), arrange the task's start pose, and let it settle."""
+        """Pick the kitchen (the dough simulated only when the episode can touch it,
+        :func:`dough_reachable`), vary its scene from ``rng`` (colours, lights and cameras from
+        the ``appearance`` pool), arrange the task's start pose, and let it settle."""
+        self._use(dough_reachable(task))
         m, d = self.model, self.data
         var = scene.draw_variation(m, rng, appearance)
         scene.apply_variation(m, self.base, var)
@@ -262,8 +335,9 @@ class KitchenSim:
         # episode left.
         m.tree_sleep_policy[:] = self.sleep_policy
         mujoco.mj_resetData(m, d)
-        for adr, qpos in self.dough_qpos:
-            d.qpos[adr : adr + len(qpos)] = qpos
+        if self.dough_simulated:
+            for adr, qpos in self.dough_qpos:
+                d.qpos[adr : adr + len(qpos)] = qpos
         self.task = task
         self._place_rest(var)
         for joint, value in task.start.joints:

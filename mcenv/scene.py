@@ -201,8 +201,10 @@ def _loaf(worldbody: ET.Element, equality: ET.Element) -> None:
         )
 
 
-def _dough(worldbody: ET.Element) -> None:
-    """Add the squeezable dough: a trilinear flex box (``<composite>`` is gone in MuJoCo 4)."""
+def _dough(worldbody: ET.Element, static: bool = False) -> None:
+    """Add the squeezable dough: a trilinear flex box (``<composite>`` is gone in MuJoCo 4).
+    ``static``: the same flex with every node pinned and no contacts, so it has no DOFs and
+    takes part in no collision (drawn only; its vertices stay where the model puts them)."""
     flex = ET.SubElement(
         worldbody,
         "flexcomp",
@@ -217,18 +219,23 @@ def _dough(worldbody: ET.Element) -> None:
         mass="0.08",
         material="dough",
     )
-    ET.SubElement(flex, "elasticity", young=f"{DOUGH_YOUNG:g}", poisson="0.3", damping="0.002")
+    if not static:
+        ET.SubElement(
+            flex, "elasticity", young=f"{DOUGH_YOUNG:g}", poisson="0.3", damping="0.002"
+        )
+    bits = "0" if static else "16"
     ET.SubElement(
         flex,
         "contact",
         condim="3",
         solref="0.01 1",
         selfcollide="none",
-        contype="16",
-        conaffinity="16",
+        contype=bits,
+        conaffinity=bits,
     )
     last = 1  # trilinear: pins index the 2x2x2 corner nodes, not the vertex grid
-    ET.SubElement(flex, "pin", gridrange=_fmt((0, 0, 0, last, last, 0)))
+    top = last if static else 0
+    ET.SubElement(flex, "pin", gridrange=_fmt((0, 0, 0, last, last, top)))
 
 
 def dough_xml() -> str:
@@ -243,8 +250,18 @@ def dough_xml() -> str:
     return ET.tostring(root, encoding="unicode")
 
 
-def compose_xml(dough: bool = False) -> str:
-    """The whole kitchen as MJCF text; ``dough`` adds the flex object (it costs step time)."""
+DOUGH_MODES: tuple[str, ...] = ("none", "simulated", "static")
+"""How :func:`compose_xml` includes the dough: not at all; as the simulated flex (its 12 node
+DOFs and its elasticity cost step time in every episode, touched or not); or ``static``, the
+same flex with every node pinned and no contacts: drawn, never simulated. Only a static and a
+simulated kitchen share every body, geom, joint and material id (the dough's node bodies come
+last), so a model of either can be read with ids from the other."""
+
+
+def compose_xml(dough: str = "none") -> str:
+    """The whole kitchen as MJCF text, with the dough as ``dough`` says (DOUGH_MODES)."""
+    if dough not in DOUGH_MODES:
+        raise ValueError(f"dough must be one of {', '.join(DOUGH_MODES)}; got {dough!r}")
     root = ET.fromstring(_asset_text("kitchen.xml"))
     for name in (*FIXTURES, *TOOLS, *ITEMS, "hand"):
         _merge(root, ET.fromstring(_asset_text(f"{name}.xml")))
@@ -252,8 +269,8 @@ def compose_xml(dough: bool = False) -> str:
     equality = root.find("equality")
     assert worldbody is not None and equality is not None
     _loaf(worldbody, equality)
-    if dough:
-        _dough(worldbody)
+    if dough != "none":
+        _dough(worldbody, static=dough == "static")
     for name, pos, diffuse in LIGHTS:
         ET.SubElement(
             worldbody,

@@ -16,14 +16,25 @@ MAX_GEOMS = 80
 
 @pytest.fixture(scope="module")
 def model() -> mujoco.MjModel:
-    return mujoco.MjModel.from_xml_string(scene.compose_xml(dough=True))
+    return mujoco.MjModel.from_xml_string(scene.compose_xml(dough="simulated"))
 
 
 def test_compose_is_deterministic_and_compiles(model: mujoco.MjModel) -> None:
-    assert scene.compose_xml(dough=True) == scene.compose_xml(dough=True)
-    assert scene.compose_xml(dough=False) != scene.compose_xml(dough=True)
+    assert scene.compose_xml(dough="simulated") == scene.compose_xml(dough="simulated")
+    assert len({scene.compose_xml(dough=d) for d in scene.DOUGH_MODES}) == len(scene.DOUGH_MODES)
     assert model.ngeom <= MAX_GEOMS
     assert model.nflex == 1
+    with pytest.raises(ValueError, match="dough must be one of none, simulated, static"):
+        scene.compose_xml(dough=True)  # type: ignore[arg-type]
+
+
+def test_the_static_dough_is_drawn_but_has_no_dofs_and_no_contacts(model) -> None:
+    static = mujoco.MjModel.from_xml_string(scene.compose_xml(dough="static"))
+    bare = mujoco.MjModel.from_xml_string(scene.compose_xml(dough="none"))
+    assert static.nflex == 1 and static.nflexvert == model.nflexvert
+    assert static.nv == bare.nv < model.nv and static.nbody == bare.nbody < model.nbody
+    assert static.flex_contype[0] == static.flex_conaffinity[0] == 0
+    assert model.flex_contype[0] != 0
 
 
 def test_every_part_is_in_the_model(model: mujoco.MjModel) -> None:
