@@ -264,9 +264,11 @@ class KitchenSim:
     """The kitchen's two compiled models (the dough simulated, the dough static) and the
     task-specific physics the env needs. ``model``, ``data``, ``base`` and ``xml`` are those of
     the kitchen the current episode runs on: :meth:`reset` switches them (read them after a
-    reset, never keep them across one). Ids are computed once and index both models alike."""
+    reset, never keep them across one). Ids are computed once and index both models alike.
+    ``dough_always``: simulate the dough in every episode, as before (for comparisons)."""
 
-    def __init__(self) -> None:
+    def __init__(self, dough_always: bool = False) -> None:
+        self.dough_always = dough_always
         self.kitchens = {True: Kitchen("simulated"), False: Kitchen("static")}
         _check_same_layout(self.kitchens[True].model, self.kitchens[False].model)
         self._use(True)
@@ -325,7 +327,7 @@ class KitchenSim:
         """Pick the kitchen (the dough simulated only when the episode can touch it,
         :func:`dough_reachable`), vary its scene from ``rng`` (colours, lights and cameras from
         the ``appearance`` pool), arrange the task's start pose, and let it settle."""
-        self._use(dough_reachable(task))
+        self._use(self.dough_always or dough_reachable(task))
         m, d = self.model, self.data
         var = scene.draw_variation(m, rng, appearance)
         scene.apply_variation(m, self.base, var)
