@@ -1,14 +1,16 @@
-"""KitchenSim's cheaper physics: resting objects sleep, the episode's own objects never do, and
-sleeping leaves an episode independent of the episodes the process ran before."""
+"""KitchenSim's cheaper physics: resting objects sleep, the episode's own objects never do, the
+dough is simulated only where it can be touched (and drawn alike everywhere), and neither
+leaves an episode dependent on the episodes the process ran before."""
 
 from __future__ import annotations
 
 import mujoco
 import numpy as np
 
+from mcenv import labeller
 from mcenv.demos import run_episode
 from mcenv.env import MotionCodeKitchenEnv
-from mcenv.physics import _flat_pairs
+from mcenv.physics import KitchenSim, _flat_pairs
 
 
 def _trees(env: MotionCodeKitchenEnv, names: list[str]) -> list[int]:
@@ -42,10 +44,12 @@ def test_fixtures_sit_where_the_seed_put_them() -> None:
 
 
 def test_an_episode_does_not_depend_on_the_one_before() -> None:
+    """Nor on the kitchen the one before ran on (squeeze: the simulated dough)."""
     fresh = MotionCodeKitchenEnv()
     run_episode(fresh, "peel", 0)
     used = MotionCodeKitchenEnv()
     run_episode(used, "pour", 0)
+    run_episode(used, "squeeze", 0)
     run_episode(used, "peel", 0)
     assert np.array_equal(fresh.data.qpos, used.data.qpos)
     assert int(fresh.model.opt.enableflags) & int(mujoco.mjtEnableBit.mjENBL_SLEEP)
@@ -82,3 +86,34 @@ def test_touching_reads_the_hand_dough_contacts_as_the_mask_does() -> None:
 
     run_episode(env, "squeeze", 0, on_step=check)
     assert seen["flex"] > 0 and seen["hit"] > 0
+
+
+def _always() -> MotionCodeKitchenEnv:
+    """An env whose every episode simulates the dough (the kitchen before issue 14)."""
+    env = MotionCodeKitchenEnv(width=64, height=64)
+    env.sim = KitchenSim(dough_always=True)
+    return env
+
+
+def test_an_episode_off_the_dough_runs_without_it_and_draws_it_as_settled() -> None:
+    env, always = MotionCodeKitchenEnv(width=64, height=64), _always()
+    frames = {}
+    for task in ("squeeze", "press"):  # a dough episode first: the switch back is rendered too
+        for e in (env, always):
+            e.reset(seed=1, options={"task": task})
+            e.step(np.zeros(7))
+        frames[task] = [e.render_camera("third") for e in (env, always)]
+    assert env.model is env.sim.model and env.data is env.sim.data
+    assert env.model.nv == always.model.nv - 12  # the dough's 4 free nodes, 3 DOFs each
+    assert env.model.flex_contype[0] == env.model.flex_conaffinity[0] == 0
+    np.testing.assert_allclose(env.data.flexvert_xpos, always.data.flexvert_xpos, atol=1e-9)
+    assert np.array_equal(*frames["press"]), "drawn as the simulated dough, pixel for pixel"
+    env.model.flex_group[0] = 5  # a group MuJoCo does not draw: the frame without the dough
+    assert not np.array_equal(env.render_camera("third"), frames["press"][0])
+
+
+def test_a_dough_episode_simulates_the_dough() -> None:
+    env = MotionCodeKitchenEnv()
+    run_episode(env, "squeeze", 0)
+    assert env.model is env.sim.kitchens[True].model and env.model.flex_contype[0] != 0
+    assert env.trajectory().deformation.max() > labeller.SOFT_DEFORMATION

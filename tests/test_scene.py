@@ -35,6 +35,7 @@ def test_the_static_dough_is_drawn_but_has_no_dofs_and_no_contacts(model) -> Non
     assert static.nv == bare.nv < model.nv and static.nbody == bare.nbody < model.nbody
     assert static.flex_contype[0] == static.flex_conaffinity[0] == 0
     assert model.flex_contype[0] != 0
+    assert static.ngeom == model.ngeom and static.nmat == model.nmat
 
 
 def test_every_part_is_in_the_model(model: mujoco.MjModel) -> None:
