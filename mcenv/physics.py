@@ -7,9 +7,9 @@ the blade has passed through a cut plane, and measure the trajectory sample from
 (contacts, penetration, deformation, pieces). It never reads a task's declared code.
 
 The kitchen is compiled twice: with the dough simulated, for the episodes whose passive object
-is the dough, and with the dough static (drawn in its settled shape, no DOFs, no contacts) for
-every other episode, which cannot touch it; :meth:`KitchenSim.reset` picks one, so ``model`` and
-``data`` may be other objects after each reset.
+is the dough, and with the dough static (a mesh of its settled skin: drawn alike, no DOFs, no
+contacts) for every other episode, which cannot touch it. :meth:`KitchenSim.reset` picks one,
+so ``model`` and ``data`` may be other objects after each reset.
 """
 
 from __future__ import annotations
@@ -101,8 +101,8 @@ the unsettled grid, an untouched dough read 0.03-0.05, near SOFT_DEFORMATION).""
 
 
 @functools.cache
-def _settle_dough() -> tuple[dict[str, np.ndarray], np.ndarray]:
-    """The dough settled in a model of it alone: node qpos per body name, and vertices (m)."""
+def settled_dough() -> dict[str, np.ndarray]:
+    """The dough's free node positions once settled: joint qpos per node body name."""
     m = mujoco.MjModel.from_xml_string(scene.dough_xml())
     d = mujoco.MjData(m)
     mujoco.mj_step(m, d, nstep=DOUGH_SETTLE_STEPS)
@@ -110,19 +110,28 @@ def _settle_dough() -> tuple[dict[str, np.ndarray], np.ndarray]:
     for b in range(1, m.nbody):
         adr, num = m.body_jntadr[b], m.body_jntnum[b]
         out[m.body(b).name] = d.qpos[m.jnt_qposadr[adr] : m.jnt_qposadr[adr] + num].copy()
-    mujoco.mj_forward(m, d)
-    return out, d.flexvert_xpos.copy()
+    return out
 
 
-def settled_dough() -> dict[str, np.ndarray]:
-    """The dough's free node positions once settled: joint qpos per node body name."""
-    return _settle_dough()[0]
-
-
-def settled_dough_vertices() -> np.ndarray:
-    """The settled dough's flex vertices (world frame, m): the shape the static dough is
-    drawn in (the dough sits at the same place in its own model and in the kitchen)."""
-    return _settle_dough()[1].copy()
+def dough_skin(model: mujoco.MjModel, data: mujoco.MjData) -> scene.DoughSkin:
+    """The dough flex's skin as MuJoCo draws it in this state (``mjv_updateScene`` with the
+    default options, as ``mujoco.Renderer`` renders): its triangles, offset by the flex's radius,
+    and their normals. No GL is needed."""
+    scn = mujoco.MjvScene(model, maxgeom=model.ngeom + 100)
+    mujoco.mjv_updateScene(
+        model,
+        data,
+        mujoco.MjvOption(),
+        mujoco.MjvPerturb(),
+        mujoco.MjvCamera(),
+        int(mujoco.mjtCatBit.mjCAT_ALL),
+        scn,
+    )
+    f = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_FLEX, "dough")
+    adr, used = int(scn.flexfaceadr[f]), int(scn.flexfaceused[f])
+    faces = np.array(scn.flexface[9 * adr : 9 * (adr + used)], float).reshape(used, 3, 3)
+    normals = np.array(scn.flexnormal[9 * adr : 9 * (adr + used)], float).reshape(used, 3, 3)
+    return faces, normals
 
 
 def dough_reachable(task: Setup) -> bool:
@@ -215,9 +224,8 @@ class Kitchen:
     """One compiled kitchen: its MJCF text, model and data, the model's values before any
     variation, and its compiled sleep policy."""
 
-    def __init__(self, dough: str) -> None:
-        self.dough = dough
-        self.xml = scene.compose_xml(dough=dough)
+    def __init__(self, xml: str) -> None:
+        self.xml = xml
         self.model = mujoco.MjModel.from_xml_string(self.xml)
         self.data = mujoco.MjData(self.model)
         self.base = scene.SceneBase(self.model)
@@ -228,19 +236,21 @@ class Kitchen:
 
 
 def _check_same_layout(full: mujoco.MjModel, static: mujoco.MjModel) -> None:
-    """Raise unless ``static`` is ``full`` without the dough's node bodies (which come last):
-    the ids the sim computes once on ``full`` then index either model alike."""
-    sizes = ("ngeom", "nsite", "neq", "nu", "nmocap", "ncam", "nlight", "nmat", "ntex", "nflex")
+    """Raise unless ``static`` is ``full`` with the dough's node bodies (which come last)
+    replaced by one static body with one geom (also last): the ids the sim computes once on
+    ``full`` then index either model alike."""
+    sizes = ("nsite", "neq", "nu", "nmocap", "ncam", "nlight", "nmat", "ntex")
     wrong = [n for n in sizes if getattr(full, n) != getattr(static, n)]
-    nb, nj = static.nbody, static.njnt
-    if [full.body(b).name for b in range(nb)] != [static.body(b).name for b in range(nb)]:
+    if static.ngeom != full.ngeom + 1 or static.nflex != 0 or static.njnt > full.njnt:
+        wrong.append("ngeom, nflex or njnt")
+    shared = static.nbody - 1
+    if [full.body(b).name for b in range(shared)] != [static.body(b).name for b in range(shared)]:
         wrong.append("body names")
-    for name in ("geom_bodyid", "jnt_qposadr", "jnt_dofadr", "flex_vertnum"):
+    for name in ("geom_bodyid", "jnt_qposadr", "jnt_dofadr", "jnt_bodyid"):
         a, b = getattr(full, name), getattr(static, name)
-        if not np.array_equal(a[: len(b)], b):
+        n = min(len(a), len(b))
+        if not np.array_equal(a[:n], b[:n]):
             wrong.append(name)
-    if nj and not np.array_equal(full.jnt_bodyid[:nj], static.jnt_bodyid):
-        wrong.append("jnt_bodyid")
     if wrong:
         raise RuntimeError(
             f"the static-dough kitchen differs from the simulated one in {', '.join(wrong)}: "
@@ -269,10 +279,21 @@ class KitchenSim:
 
     def __init__(self, dough_always: bool = False) -> None:
         self.dough_always = dough_always
-        self.kitchens = {True: Kitchen("simulated"), False: Kitchen("static")}
-        _check_same_layout(self.kitchens[True].model, self.kitchens[False].model)
+        simulated = Kitchen(scene.compose_xml(dough="simulated"))
+        m, d = simulated.model, simulated.data
+        self.dough_qpos = [
+            (int(m.jnt_qposadr[m.body_jntadr[m.body(name).id]]), qpos)
+            for name, qpos in settled_dough().items()
+        ]
+        for adr, qpos in self.dough_qpos:
+            d.qpos[adr : adr + len(qpos)] = qpos
+        mujoco.mj_kinematics(m, d)  # poses only: the skin needs no contacts
+        mujoco.mj_flex(m, d)
+        skin = dough_skin(m, d)  # the settled dough as drawn: the static kitchen draws it so
+        static = Kitchen(scene.compose_xml(dough="static", dough_skin=skin))
+        _check_same_layout(m, static.model)
+        self.kitchens = {True: simulated, False: static}
         self._use(True)
-        m = self.model
         self.hand = m.body("hand").id
         self.mocap = int(m.body_mocapid[m.body("hand_mocap").id])
         self.grasp_site = m.site("hand_grasp").id
@@ -281,10 +302,6 @@ class KitchenSim:
         self.cut_eqs = [m.equality(f"cut_{i}").id for i in range(len(scene.LOAF_SLICES) - 1)]
         self.slices = [m.body(f"loaf_{i}").id for i in range(len(scene.LOAF_SLICES))]
         self.dough_flex = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_FLEX, "dough")
-        self.dough_qpos = [
-            (int(m.jnt_qposadr[m.body_jntadr[m.body(name).id]]), qpos)
-            for name, qpos in settled_dough().items()
-        ]
         self.graspable = np.array([m.body(n).id for n in scene.GRASPABLE])
         self.handles = [(m.body(b).id, m.site(s).id) for b, s in scene.HANDLES.items()]
         self.finger_acts = [m.actuator("finger_l_act").id, m.actuator("finger_r_act").id]
@@ -295,9 +312,6 @@ class KitchenSim:
         for finger in ("finger_l", "finger_r"):
             self.hand_geoms += list(_geoms_of(m, m.body(finger).id))
         self.knife_tip = m.site("knife_tip").id
-        static = self.kitchens[False].model
-        adr, num = static.flex_vertadr[self.dough_flex], static.flex_vertnum[self.dough_flex]
-        static.flex_vert[adr : adr + num] = settled_dough_vertices()
         self.dough_trees = sorted(
             {int(m.body_treeid[b]) for b in range(m.nbody) if m.body(b).name.startswith("dough_")}
         )
@@ -481,6 +495,7 @@ class KitchenSim:
         if task.tool is not None:
             geoms += list(_geoms_of(m, m.body(task.tool).id))
         self.active_geoms = geoms
+        self._geom_owner = np.append(m.geom_bodyid, -1).astype(int)
         # pair_mask[g1, g2]: an active-passive pair; index -1 (the last row) is a flex side.
         active = np.zeros(m.ngeom + 1, bool)
         active[geoms] = True

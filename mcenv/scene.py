@@ -201,10 +201,8 @@ def _loaf(worldbody: ET.Element, equality: ET.Element) -> None:
         )
 
 
-def _dough(worldbody: ET.Element, static: bool = False) -> None:
-    """Add the squeezable dough: a trilinear flex box (``<composite>`` is gone in MuJoCo 4).
-    ``static``: the same flex with every node pinned and no contacts, so it has no DOFs and
-    takes part in no collision (drawn only; its vertices stay where the model puts them)."""
+def _dough(worldbody: ET.Element) -> None:
+    """Add the squeezable dough: a trilinear flex box (``<composite>`` is gone in MuJoCo 4)."""
     flex = ET.SubElement(
         worldbody,
         "flexcomp",
@@ -219,23 +217,52 @@ def _dough(worldbody: ET.Element, static: bool = False) -> None:
         mass="0.08",
         material="dough",
     )
-    if not static:
-        ET.SubElement(
-            flex, "elasticity", young=f"{DOUGH_YOUNG:g}", poisson="0.3", damping="0.002"
-        )
-    bits = "0" if static else "16"
+    ET.SubElement(flex, "elasticity", young=f"{DOUGH_YOUNG:g}", poisson="0.3", damping="0.002")
     ET.SubElement(
         flex,
         "contact",
         condim="3",
         solref="0.01 1",
         selfcollide="none",
-        contype=bits,
-        conaffinity=bits,
+        contype="16",
+        conaffinity="16",
     )
     last = 1  # trilinear: pins index the 2x2x2 corner nodes, not the vertex grid
-    top = last if static else 0
-    ET.SubElement(flex, "pin", gridrange=_fmt((0, 0, 0, last, last, top)))
+    ET.SubElement(flex, "pin", gridrange=_fmt((0, 0, 0, last, last, 0)))
+
+
+def _static_dough(root: ET.Element, worldbody: ET.Element, skin: DoughSkin) -> None:
+    """Add the dough drawn, not simulated: a mesh of ``skin`` in a body without joints (static:
+    no DOFs), its geom in no collision. Each triangle has its own three vertices and normals, so
+    it is shaded as MuJoCo shades the flex's skin."""
+    faces, normals = (np.asarray(a, float) for a in skin)
+    if faces.ndim != 3 or faces.shape[1:] != (3, 3) or normals.shape != faces.shape:
+        raise ValueError(
+            f"the dough's skin must be triangles and their normals, both (T, 3, 3); got "
+            f"{faces.shape} and {normals.shape}"
+        )
+    asset = root.find("asset")
+    assert asset is not None
+    ET.SubElement(
+        asset,
+        "mesh",
+        name="dough_skin",
+        vertex=" ".join(f"{v:.9g}" for v in faces.reshape(-1)),
+        normal=" ".join(f"{v:.9g}" for v in normals.reshape(-1)),
+        face=" ".join(str(i) for i in range(3 * len(faces))),
+        inertia="shell",
+    )
+    body = ET.SubElement(worldbody, "body", name="dough_static")
+    ET.SubElement(
+        body,
+        "geom",
+        name="dough_skin",
+        type="mesh",
+        mesh="dough_skin",
+        material="dough",
+        contype="0",
+        conaffinity="0",
+    )
 
 
 def dough_xml() -> str:
@@ -252,16 +279,23 @@ def dough_xml() -> str:
 
 DOUGH_MODES: tuple[str, ...] = ("none", "simulated", "static")
 """How :func:`compose_xml` includes the dough: not at all; as the simulated flex (its 12 node
-DOFs and its elasticity cost step time in every episode, touched or not); or ``static``, the
-same flex with every node pinned and no contacts: drawn, never simulated. Only a static and a
-simulated kitchen share every body, geom, joint and material id (the dough's node bodies come
-last), so a model of either can be read with ids from the other."""
+DOFs, its elasticity and its flex kinematics cost step time in every episode, touched or not);
+or ``static``, a mesh of a given skin (the settled flex's, as MuJoCo draws it) in a body without
+joints and in no collision: drawn, never simulated. The dough comes last in either (the flex's
+node bodies, or the static body and its one geom), so a static and a simulated kitchen share
+every other body, geom, joint, site and material id."""
+
+DoughSkin = tuple[np.ndarray, np.ndarray]
+"""A drawn surface: triangles (T, 3, 3; world frame, m) and each corner's normal (T, 3, 3)."""
 
 
-def compose_xml(dough: str = "none") -> str:
-    """The whole kitchen as MJCF text, with the dough as ``dough`` says (DOUGH_MODES)."""
+def compose_xml(dough: str = "none", dough_skin: DoughSkin | None = None) -> str:
+    """The whole kitchen as MJCF text, with the dough as ``dough`` says (DOUGH_MODES); a
+    ``static`` dough is drawn as ``dough_skin``."""
     if dough not in DOUGH_MODES:
         raise ValueError(f"dough must be one of {', '.join(DOUGH_MODES)}; got {dough!r}")
+    if (dough == "static") != (dough_skin is not None):
+        raise ValueError("dough_skin is given exactly when dough is 'static'")
     root = ET.fromstring(_asset_text("kitchen.xml"))
     for name in (*FIXTURES, *TOOLS, *ITEMS, "hand"):
         _merge(root, ET.fromstring(_asset_text(f"{name}.xml")))
@@ -269,8 +303,10 @@ def compose_xml(dough: str = "none") -> str:
     equality = root.find("equality")
     assert worldbody is not None and equality is not None
     _loaf(worldbody, equality)
-    if dough != "none":
-        _dough(worldbody, static=dough == "static")
+    if dough == "simulated":
+        _dough(worldbody)
+    elif dough_skin is not None:
+        _static_dough(root, worldbody, dough_skin)
     for name, pos, diffuse in LIGHTS:
         ET.SubElement(
             worldbody,

@@ -105,10 +105,12 @@ def test_an_episode_off_the_dough_runs_without_it_and_draws_it_as_settled() -> N
         frames[task] = [e.render_camera("third") for e in (env, always)]
     assert env.model is env.sim.model and env.data is env.sim.data
     assert env.model.nv == always.model.nv - 12  # the dough's 4 free nodes, 3 DOFs each
-    assert env.model.flex_contype[0] == env.model.flex_conaffinity[0] == 0
-    np.testing.assert_allclose(env.data.flexvert_xpos, always.data.flexvert_xpos, atol=1e-9)
-    assert np.array_equal(*frames["press"]), "drawn as the simulated dough, pixel for pixel"
-    env.model.flex_group[0] = 5  # a group MuJoCo does not draw: the frame without the dough
+    assert env.model.nflex == 0 and always.model.nflex == 1
+    skin = env.model.geom("dough_skin")
+    assert skin.contype[0] == skin.conaffinity[0] == 0
+    a, b = (f.astype(int) for f in frames["press"])
+    assert np.abs(a - b).max() <= 1, "drawn as the simulated dough (float32 skin: 1 level at most)"
+    env.model.geom_group[skin.id] = 5  # a group MuJoCo does not draw: the frame without it
     assert not np.array_equal(env.render_camera("third"), frames["press"][0])
 
 

@@ -21,21 +21,27 @@ def model() -> mujoco.MjModel:
 
 def test_compose_is_deterministic_and_compiles(model: mujoco.MjModel) -> None:
     assert scene.compose_xml(dough="simulated") == scene.compose_xml(dough="simulated")
-    assert len({scene.compose_xml(dough=d) for d in scene.DOUGH_MODES}) == len(scene.DOUGH_MODES)
+    assert scene.compose_xml(dough="none") != scene.compose_xml(dough="simulated")
     assert model.ngeom <= MAX_GEOMS
     assert model.nflex == 1
     with pytest.raises(ValueError, match="dough must be one of none, simulated, static"):
         scene.compose_xml(dough=True)  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="dough_skin is given exactly when dough is 'static'"):
+        scene.compose_xml(dough="static")
 
 
-def test_the_static_dough_is_drawn_but_has_no_dofs_and_no_contacts(model) -> None:
-    static = mujoco.MjModel.from_xml_string(scene.compose_xml(dough="static"))
+def test_the_static_dough_is_a_mesh_without_dofs_or_contacts(model: mujoco.MjModel) -> None:
+    corners = np.array([[0.2, 0.2, 0.93], [0.25, 0.2, 0.93], [0.2, 0.25, 0.93], [0.2, 0.2, 0.98]])
+    tri = corners[[[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]]]  # a tetrahedron's four faces
+    skin = (tri, np.broadcast_to([0.0, 0.0, 1.0], tri.shape))
+    static = mujoco.MjModel.from_xml_string(scene.compose_xml(dough="static", dough_skin=skin))
     bare = mujoco.MjModel.from_xml_string(scene.compose_xml(dough="none"))
-    assert static.nflex == 1 and static.nflexvert == model.nflexvert
-    assert static.nv == bare.nv < model.nv and static.nbody == bare.nbody < model.nbody
-    assert static.flex_contype[0] == static.flex_conaffinity[0] == 0
-    assert model.flex_contype[0] != 0
-    assert static.ngeom == model.ngeom and static.nmat == model.nmat
+    assert static.nflex == 0 and static.nv == bare.nv < model.nv
+    geom = static.geom("dough_skin")
+    assert geom.contype[0] == geom.conaffinity[0] == 0 and static.body_jntnum[geom.bodyid[0]] == 0
+    assert static.ngeom == model.ngeom + 1 and static.nmat == model.nmat
+    with pytest.raises(ValueError, match="triangles and their normals"):
+        scene.compose_xml(dough="static", dough_skin=(tri[0], tri[0]))
 
 
 def test_every_part_is_in_the_model(model: mujoco.MjModel) -> None:
