@@ -5,6 +5,11 @@ each step: move the mocap target, grasp or release by switching a weld (or a poi
 handles) with the current relative pose written into ``eq_data``, release the loaf's welds once
 the blade has passed through a cut plane, and measure the trajectory sample from physics
 (contacts, penetration, deformation, pieces). It never reads a task's declared code.
+
+The kitchen is compiled twice: with the dough simulated, for the episodes whose passive object
+is the dough, and with the dough static (a mesh of its settled skin: drawn alike, no DOFs, no
+contacts) for every other episode, which cannot touch it. :meth:`KitchenSim.reset` picks one,
+so ``model`` and ``data`` may be other objects after each reset.
 """
 
 from __future__ import annotations
@@ -108,6 +113,36 @@ def settled_dough() -> dict[str, np.ndarray]:
     return out
 
 
+def dough_skin(model: mujoco.MjModel, data: mujoco.MjData) -> scene.DoughSkin:
+    """The dough flex's skin as MuJoCo draws it in this state (``mjv_updateScene`` with the
+    default options, as ``mujoco.Renderer`` renders): its triangles, offset by the flex's radius,
+    and their normals. No GL is needed."""
+    scn = mujoco.MjvScene(model, maxgeom=model.ngeom + 100)
+    mujoco.mjv_updateScene(
+        model,
+        data,
+        mujoco.MjvOption(),
+        mujoco.MjvPerturb(),
+        mujoco.MjvCamera(),
+        int(mujoco.mjtCatBit.mjCAT_ALL),
+        scn,
+    )
+    f = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_FLEX, "dough")
+    adr, used = int(scn.flexfaceadr[f]), int(scn.flexfaceused[f])
+    faces = np.array(scn.flexface[9 * adr : 9 * (adr + used)], float).reshape(used, 3, 3)
+    normals = np.array(scn.flexnormal[9 * adr : 9 * (adr + used)], float).reshape(used, 3, 3)
+    return faces, normals
+
+
+def dough_reachable(task: Setup) -> bool:
+    """Whether an episode can touch the dough, from its plain data: its passive object is the
+    dough. Every other episode runs on the kitchen whose dough is static: no scripted or
+    composed episode touches the dough unless it is the passive object (measured: the 111
+    episodes of ``check-labels --seeds 3`` and the 130 of ``compose --check --seeds 1`` on
+    the simulated dough, 0 physics steps with a flex contact outside the 9 dough episodes)."""
+    return task.passive == "dough"
+
+
 SLEEP = True
 """Let resting trees sleep (MuJoCo's island sleeping): a tree whose speed stays under the
 model's ``sleep_tolerance`` (1 mm/s) for ``mjMINAWAKE`` steps drops out of kinematics, collision
@@ -185,6 +220,44 @@ def _neg_quat(q: np.ndarray) -> np.ndarray:
     return res
 
 
+class Kitchen:
+    """One compiled kitchen: its MJCF text, model and data, the model's values before any
+    variation, and its compiled sleep policy."""
+
+    def __init__(self, xml: str) -> None:
+        self.xml = xml
+        self.model = mujoco.MjModel.from_xml_string(self.xml)
+        self.data = mujoco.MjData(self.model)
+        self.base = scene.SceneBase(self.model)
+        if SLEEP:
+            self.model.opt.enableflags |= int(mujoco.mjtEnableBit.mjENBL_SLEEP)
+            self.model.opt.sleep_tolerance = SLEEP_TOLERANCE
+        self.sleep_policy = self.model.tree_sleep_policy.copy()
+
+
+def _check_same_layout(full: mujoco.MjModel, static: mujoco.MjModel) -> None:
+    """Raise unless ``static`` is ``full`` with the dough's node bodies (which come last)
+    replaced by one static body with one geom (also last): the ids the sim computes once on
+    ``full`` then index either model alike."""
+    sizes = ("nsite", "neq", "nu", "nmocap", "ncam", "nlight", "nmat", "ntex")
+    wrong = [n for n in sizes if getattr(full, n) != getattr(static, n)]
+    if static.ngeom != full.ngeom + 1 or static.nflex != 0 or static.njnt > full.njnt:
+        wrong.append("ngeom, nflex or njnt")
+    shared = static.nbody - 1
+    if [full.body(b).name for b in range(shared)] != [static.body(b).name for b in range(shared)]:
+        wrong.append("body names")
+    for name in ("geom_bodyid", "jnt_qposadr", "jnt_dofadr", "jnt_bodyid"):
+        a, b = getattr(full, name), getattr(static, name)
+        n = min(len(a), len(b))
+        if not np.array_equal(a[:n], b[:n]):
+            wrong.append(name)
+    if wrong:
+        raise RuntimeError(
+            f"the static-dough kitchen differs from the simulated one in {', '.join(wrong)}: "
+            "ids computed on one would index the other wrongly"
+        )
+
+
 def _flat_pairs(mask: np.ndarray) -> np.ndarray:
     """``mask`` ((n + 1) x (n + 1), index -1 a flex side) as a flat table indexed by
     ``g1 * (n + 1) + g2`` for contact geoms g1, g2 in [-1, n - 1]: those codes are distinct, and
@@ -198,14 +271,29 @@ def _flat_pairs(mask: np.ndarray) -> np.ndarray:
 
 
 class KitchenSim:
-    """One kitchen model and its data, with the task-specific physics the env needs."""
+    """The kitchen's two compiled models (the dough simulated, the dough static) and the
+    task-specific physics the env needs. ``model``, ``data``, ``base`` and ``xml`` are those of
+    the kitchen the current episode runs on: :meth:`reset` switches them (read them after a
+    reset, never keep them across one). Ids are computed once and index both models alike.
+    ``dough_always``: simulate the dough in every episode, as before (for comparisons)."""
 
-    def __init__(self) -> None:
-        self.xml = scene.compose_xml(dough=True)
-        self.model = mujoco.MjModel.from_xml_string(self.xml)
-        self.data = mujoco.MjData(self.model)
-        self.base = scene.SceneBase(self.model)
-        m = self.model
+    def __init__(self, dough_always: bool = False) -> None:
+        self.dough_always = dough_always
+        simulated = Kitchen(scene.compose_xml(dough="simulated"))
+        m, d = simulated.model, simulated.data
+        self.dough_qpos = [
+            (int(m.jnt_qposadr[m.body_jntadr[m.body(name).id]]), qpos)
+            for name, qpos in settled_dough().items()
+        ]
+        for adr, qpos in self.dough_qpos:
+            d.qpos[adr : adr + len(qpos)] = qpos
+        mujoco.mj_kinematics(m, d)  # poses only: the skin needs no contacts
+        mujoco.mj_flex(m, d)
+        skin = dough_skin(m, d)  # the settled dough as drawn: the static kitchen draws it so
+        static = Kitchen(scene.compose_xml(dough="static", dough_skin=skin))
+        _check_same_layout(m, static.model)
+        self.kitchens = {True: simulated, False: static}
+        self._use(True)
         self.hand = m.body("hand").id
         self.mocap = int(m.body_mocapid[m.body("hand_mocap").id])
         self.grasp_site = m.site("hand_grasp").id
@@ -214,10 +302,6 @@ class KitchenSim:
         self.cut_eqs = [m.equality(f"cut_{i}").id for i in range(len(scene.LOAF_SLICES) - 1)]
         self.slices = [m.body(f"loaf_{i}").id for i in range(len(scene.LOAF_SLICES))]
         self.dough_flex = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_FLEX, "dough")
-        self.dough_qpos = [
-            (int(m.jnt_qposadr[m.body_jntadr[m.body(name).id]]), qpos)
-            for name, qpos in settled_dough().items()
-        ]
         self.graspable = np.array([m.body(n).id for n in scene.GRASPABLE])
         self.handles = [(m.body(b).id, m.site(s).id) for b, s in scene.HANDLES.items()]
         self.finger_acts = [m.actuator("finger_l_act").id, m.actuator("finger_r_act").id]
@@ -228,10 +312,6 @@ class KitchenSim:
         for finger in ("finger_l", "finger_r"):
             self.hand_geoms += list(_geoms_of(m, m.body(finger).id))
         self.knife_tip = m.site("knife_tip").id
-        if SLEEP:
-            m.opt.enableflags |= int(mujoco.mjtEnableBit.mjENBL_SLEEP)
-            m.opt.sleep_tolerance = SLEEP_TOLERANCE
-        self.sleep_policy = m.tree_sleep_policy.copy()
         self.dough_trees = sorted(
             {int(m.body_treeid[b]) for b in range(m.nbody) if m.body(b).name.startswith("dough_")}
         )
@@ -250,9 +330,18 @@ class KitchenSim:
 
     # ----- reset -------------------------------------------------------------------------
 
+    def _use(self, dough_simulated: bool) -> None:
+        """Run on the kitchen whose dough is simulated (True) or static (False)."""
+        kitchen = self.kitchens[dough_simulated]
+        self.dough_simulated = dough_simulated
+        self.xml, self.model, self.data = kitchen.xml, kitchen.model, kitchen.data
+        self.base, self.sleep_policy = kitchen.base, kitchen.sleep_policy
+
     def reset(self, task: Setup, rng: np.random.Generator, appearance: str = "train") -> None:
-        """Vary the scene from ``rng`` (colours, lights and cameras from the ``appearance``
-        pool), arrange the task's start pose, and let it settle."""
+        """Pick the kitchen (the dough simulated only when the episode can touch it,
+        :func:`dough_reachable`), vary its scene from ``rng`` (colours, lights and cameras from
+        the ``appearance`` pool), arrange the task's start pose, and let it settle."""
+        self._use(self.dough_always or dough_reachable(task))
         m, d = self.model, self.data
         var = scene.draw_variation(m, rng, appearance)
         scene.apply_variation(m, self.base, var)
@@ -262,8 +351,9 @@ class KitchenSim:
         # episode left.
         m.tree_sleep_policy[:] = self.sleep_policy
         mujoco.mj_resetData(m, d)
-        for adr, qpos in self.dough_qpos:
-            d.qpos[adr : adr + len(qpos)] = qpos
+        if self.dough_simulated:
+            for adr, qpos in self.dough_qpos:
+                d.qpos[adr : adr + len(qpos)] = qpos
         self.task = task
         self._place_rest(var)
         for joint, value in task.start.joints:
@@ -405,6 +495,7 @@ class KitchenSim:
         if task.tool is not None:
             geoms += list(_geoms_of(m, m.body(task.tool).id))
         self.active_geoms = geoms
+        self._geom_owner = np.append(m.geom_bodyid, -1).astype(int)
         # pair_mask[g1, g2]: an active-passive pair; index -1 (the last row) is a flex side.
         active = np.zeros(m.ngeom + 1, bool)
         active[geoms] = True

@@ -231,6 +231,40 @@ def _dough(worldbody: ET.Element) -> None:
     ET.SubElement(flex, "pin", gridrange=_fmt((0, 0, 0, last, last, 0)))
 
 
+def _static_dough(root: ET.Element, worldbody: ET.Element, skin: DoughSkin) -> None:
+    """Add the dough drawn, not simulated: a mesh of ``skin`` in a body without joints (static:
+    no DOFs), its geom in no collision. Each triangle has its own three vertices and normals, so
+    it is shaded as MuJoCo shades the flex's skin."""
+    faces, normals = (np.asarray(a, float) for a in skin)
+    if faces.ndim != 3 or faces.shape[1:] != (3, 3) or normals.shape != faces.shape:
+        raise ValueError(
+            f"the dough's skin must be triangles and their normals, both (T, 3, 3); got "
+            f"{faces.shape} and {normals.shape}"
+        )
+    asset = root.find("asset")
+    assert asset is not None
+    ET.SubElement(
+        asset,
+        "mesh",
+        name="dough_skin",
+        vertex=" ".join(f"{v:.9g}" for v in faces.reshape(-1)),
+        normal=" ".join(f"{v:.9g}" for v in normals.reshape(-1)),
+        face=" ".join(str(i) for i in range(3 * len(faces))),
+        inertia="shell",
+    )
+    body = ET.SubElement(worldbody, "body", name="dough_static")
+    ET.SubElement(
+        body,
+        "geom",
+        name="dough_skin",
+        type="mesh",
+        mesh="dough_skin",
+        material="dough",
+        contype="0",
+        conaffinity="0",
+    )
+
+
 def dough_xml() -> str:
     """The kitchen's options and materials with the dough alone (its counter contacts are off,
     its bottom pinned): a model that settles the dough's shape in milliseconds."""
@@ -243,8 +277,25 @@ def dough_xml() -> str:
     return ET.tostring(root, encoding="unicode")
 
 
-def compose_xml(dough: bool = False) -> str:
-    """The whole kitchen as MJCF text; ``dough`` adds the flex object (it costs step time)."""
+DOUGH_MODES: tuple[str, ...] = ("none", "simulated", "static")
+"""How :func:`compose_xml` includes the dough: not at all; as the simulated flex (its 12 node
+DOFs, its elasticity and its flex kinematics cost step time in every episode, touched or not);
+or ``static``, a mesh of a given skin (the settled flex's, as MuJoCo draws it) in a body without
+joints and in no collision: drawn, never simulated. The dough comes last in either (the flex's
+node bodies, or the static body and its one geom), so a static and a simulated kitchen share
+every other body, geom, joint, site and material id."""
+
+DoughSkin = tuple[np.ndarray, np.ndarray]
+"""A drawn surface: triangles (T, 3, 3; world frame, m) and each corner's normal (T, 3, 3)."""
+
+
+def compose_xml(dough: str = "none", dough_skin: DoughSkin | None = None) -> str:
+    """The whole kitchen as MJCF text, with the dough as ``dough`` says (DOUGH_MODES); a
+    ``static`` dough is drawn as ``dough_skin``."""
+    if dough not in DOUGH_MODES:
+        raise ValueError(f"dough must be one of {', '.join(DOUGH_MODES)}; got {dough!r}")
+    if (dough == "static") != (dough_skin is not None):
+        raise ValueError("dough_skin is given exactly when dough is 'static'")
     root = ET.fromstring(_asset_text("kitchen.xml"))
     for name in (*FIXTURES, *TOOLS, *ITEMS, "hand"):
         _merge(root, ET.fromstring(_asset_text(f"{name}.xml")))
@@ -252,8 +303,10 @@ def compose_xml(dough: bool = False) -> str:
     equality = root.find("equality")
     assert worldbody is not None and equality is not None
     _loaf(worldbody, equality)
-    if dough:
+    if dough == "simulated":
         _dough(worldbody)
+    elif dough_skin is not None:
+        _static_dough(root, worldbody, dough_skin)
     for name, pos, diffuse in LIGHTS:
         ET.SubElement(
             worldbody,
