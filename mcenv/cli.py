@@ -15,6 +15,26 @@ from mcenv.taxonomy import MotionCode
 from mcenv.verbs import VERB_TABLE, rows_for
 
 
+def _add_code_choice(s: argparse.ArgumentParser, item: str) -> None:
+    """``--codes`` and ``--balance``, shared by generate and score: how each ``item``'s code is
+    chosen."""
+    s.add_argument(
+        "--codes",
+        default="tasks",
+        metavar="tasks|all|table|LIST",
+        help=f"tasks: the scripted tasks (task-first); else code-first: each {item}'s code drawn "
+        "from every code a composed motion performs (all), those in the paper's Table II "
+        "(table) or a comma-separated list, then a scene that performs it",
+    )
+    s.add_argument(
+        "--balance",
+        choices=("none", "components"),
+        default="none",
+        help="code-first: codes uniform (none) or each component's values about equally "
+        "frequent (components)",
+    )
+
+
 def _cmd_codes(args: argparse.Namespace) -> int:
     print(f"{'code':<15} motions")
     for row in VERB_TABLE:
@@ -442,21 +462,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument(
         "--tasks", default="", help="comma-separated task names (default: all; --codes tasks)"
     )
-    s.add_argument(
-        "--codes",
-        default="tasks",
-        metavar="tasks|all|table|LIST",
-        help="tasks: the scripted tasks (task-first); else code-first: each clip's code drawn "
-        "from every code a composed motion performs (all), those in the paper's Table II "
-        "(table) or a comma-separated list, then a scene that performs it",
-    )
-    s.add_argument(
-        "--balance",
-        choices=("none", "components"),
-        default="none",
-        help="code-first: codes uniform (none) or each component's values about equally "
-        "frequent (components)",
-    )
+    _add_code_choice(s, "clip")
     s.add_argument(
         "--flow",
         nargs="?",
@@ -513,21 +519,7 @@ def build_parser() -> argparse.ArgumentParser:
         default="all",
         help="with --data: a split name (or all); 'appearance': like --appearance heldout",
     )
-    s.add_argument(
-        "--codes",
-        default="tasks",
-        metavar="tasks|all|table|LIST",
-        help="as for generate: tasks, the scripted tasks (--tasks); else code-first, each demo's "
-        "code drawn from every code a composed motion performs (all), those in Table II "
-        "(table) or a comma-separated list, then a scene that performs it",
-    )
-    s.add_argument(
-        "--balance",
-        choices=("none", "components"),
-        default="none",
-        help="code-first: codes uniform (none) or each component's values about equally "
-        "frequent (components)",
-    )
+    _add_code_choice(s, "demo")
     s.add_argument(
         "--appearance",
         choices=("train", "heldout"),
