@@ -22,9 +22,14 @@ class MainConfig:
     seed: int = 0
     workers: int = 2
     size: int = 64
-    frames: int = 8
+    frames: int = 32
+    """Frames the model sees per clip, spread over it. Composed clips run 3-26 s at 6 fps (19-156
+    frames): 8 frames sampled one every 1-3 s, slower than any repetition, and the recurrence
+    head stayed at chance (48% on test); with 32 it read 83% (the README has both runs)."""
     variant: str = "tiny"
-    epochs: int = 12
+    epochs: int = 16
+    """An epoch of ``tiny`` at 32x64 px takes about a minute on 2 cores: 16 fit the 30-minute
+    budget beside generation (about 4 minutes) and evaluation."""
     batch_size: int = 8
     lr: float = 1e-3
     """Higher than the paper's 3e-4: a tiny I3D from scratch in a few epochs (no pretrained
