@@ -1,7 +1,7 @@
 """How large the labelled motion is in the picture: for each view, how often the active unit is
 in frame and how many pixels the labeller's thresholds span at a frame size.
 
-    python bench/visibility.py [--codes 40] [--seed 0] [--size 64] \\
+    python bench/bench_motion_pixels.py [--codes 40] [--seed 0] [--size 64] \\
         [--views ego,ego-heldout,third,top]
 
 Runs composed motions of randomly drawn reachable codes (no rendering), projects the active
