@@ -9,7 +9,7 @@ Prints a markdown table, writes ``curve.json`` (resumable: points done are kept)
 ``curve.png``: whole-code accuracy against epochs, one line per N, for both splits.
 
     .venv/bin/python bench/learning_curve.py --data out/main/data --out out/curve \\
-        [--clips 100,200,400] [--epochs 2,4,8] [--variant tiny] [--size 64] [--frames 8]
+        [--clips 100,200,400] [--epochs 2,4,8] [--variant tiny] [--size 64] [--frames 32]
 
 The dataset needs a ``heldout_codes`` split (``mcenv generate --codes all --holdout-codes K``,
 as the main job's is).
@@ -94,7 +94,7 @@ def main() -> None:
     p.add_argument("--epochs", default="2,4,8", help="epochs at which each run is evaluated")
     p.add_argument("--variant", default="tiny")
     p.add_argument("--size", type=int, default=64)
-    p.add_argument("--frames", type=int, default=8)
+    p.add_argument("--frames", type=int, default=32, help="frames per clip (the main job's)")
     p.add_argument("--lr", type=float, default=1e-3)
     p.add_argument("--seed", type=int, default=0)
     args = p.parse_args()
