@@ -66,7 +66,9 @@ class ScoreResult:
         """Text: the metric rows, the per-task breakdown and the most frequent confusions."""
         lines = [f"{len(self.clips)} simulated demos"]
         lines += [f"  {name:<28} {value:5.1f}%" for name, value in self.metrics.items()]
-        lines.append("per task (entire code / within one bit, %):")
+        code_first = any(c.drawn for c in self.clips)
+        heading = "per scene (the task whose scene performed it)" if code_first else "per task"
+        lines.append(f"{heading} (entire code / within one bit, %):")
         for task, m in self.per_task.items():
             lines.append(
                 f"  {task:<18} {m['clips']:4d} clips  {m['entire_code']:5.1f}  "

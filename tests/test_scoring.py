@@ -71,6 +71,7 @@ def test_score_draws_codes_first_and_the_truth_is_the_measured_code():
     right = sum(str(c.true) == COMPOSED[0] for c in result.clips)
     assert result.metrics["Entire code"] == pytest.approx(100 * right / 4)
     assert set(result.per_code) == {str(c.true) for c in result.clips}
+    assert "per scene" in result.report() and "per task" not in result.report()
 
 
 def test_a_code_first_truth_is_what_the_labeller_measured_not_the_code_drawn(monkeypatch):
