@@ -156,23 +156,10 @@ def clip_episodes(dataset_dir: str | Path) -> list[ClipEpisode]:
 def replay_clip(recorder: EpisodeRecorder, clip: ClipEpisode) -> dict[str, Any]:
     """Run ``clip``'s scripted (or composed) episode again through ``recorder``; its final info,
     checked to measure the clip's label (another kitchen version could measure another code)."""
-    from mcenv.demos import run_episode
+    from mcenv.demos import run_composed, run_episode
 
     if clip.code:
-        from mcenv.compose import context_for
-        from mcenv.motions import Script
-
-        comp = context_for(clip.code, clip.seed)
-        info, _, _ = run_episode(
-            recorder,
-            comp.task,
-            clip.seed,
-            clip.appearance,
-            motion=Script(comp.plan, recorder.state_layout, recorder.dt),
-            variant=comp.variant,
-            start=comp.start,
-            target=comp.code,
-        )
+        _, info, _ = run_composed(recorder, clip.code, clip.seed, clip.appearance)
     else:
         info, _, _ = run_episode(recorder, clip.task, clip.seed, clip.appearance)
     if info.get("executed_code") != clip.motion_code:

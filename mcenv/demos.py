@@ -235,10 +235,10 @@ def measure_composed(code: MotionCode | str, seeds: Sequence[int] | int = 3) -> 
 
 
 def run_composed(
-    env: Any, code: MotionCode | str, seed: int
+    env: Any, code: MotionCode | str, seed: int, appearance: str = "train"
 ) -> tuple[MotionCode, dict[str, Any], Any]:
-    """One composed episode of ``code`` with ``seed`` in ``env`` (unrendered): the measured
-    code, the final info and the composition (scene and plan)."""
+    """One composed episode of ``code`` with ``seed`` (and ``appearance``) in ``env``
+    (unrendered): the measured code, the final info and the composition (scene and plan)."""
     from mcenv.compose import context_for
     from mcenv.motions import Script
 
@@ -248,6 +248,7 @@ def run_composed(
         env,
         comp.task,
         seed,
+        appearance,
         motion=motion,
         variant=comp.variant,
         start=comp.start,
