@@ -15,12 +15,14 @@ from mcenv.taxonomy import MotionCode
 from mcenv.verbs import VERB_TABLE, rows_for
 
 
-def _add_code_choice(s: argparse.ArgumentParser, item: str) -> None:
-    """``--codes`` and ``--balance``, shared by generate and score: how each ``item``'s code is
-    chosen."""
+def _add_code_choice(
+    s: argparse.ArgumentParser, item: str, codes: str = "tasks", balance: str = "none"
+) -> None:
+    """``--codes`` and ``--balance`` (defaults ``codes`` and ``balance``), shared by generate,
+    score and main: how each ``item``'s code is chosen."""
     s.add_argument(
         "--codes",
-        default="tasks",
+        default=codes,
         metavar="tasks|all|table|LIST",
         help=f"tasks: the scripted tasks (task-first); else code-first: each {item}'s code drawn "
         "from every code a composed motion performs (all), those in the paper's Table II "
@@ -29,7 +31,7 @@ def _add_code_choice(s: argparse.ArgumentParser, item: str) -> None:
     s.add_argument(
         "--balance",
         choices=("none", "components"),
-        default="none",
+        default=balance,
         help="code-first: codes uniform (none) or each component's values about equally "
         "frequent (components)",
     )
@@ -400,18 +402,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--epochs", type=int, default=d.epochs, help="training epochs")
     s.add_argument("--workers", type=int, default=d.workers, help="generator worker processes")
     s.add_argument("--seed", type=int, default=d.seed)
-    s.add_argument(
-        "--codes",
-        default=d.codes,
-        metavar="tasks|all|table|LIST",
-        help="the codes clips are drawn from (as for generate); tasks: the scripted tasks",
-    )
-    s.add_argument(
-        "--balance",
-        choices=("none", "components"),
-        default=d.balance,
-        help="code-first: codes uniform, or each component's values about equally frequent",
-    )
+    _add_code_choice(s, "clip", d.codes, d.balance)
     s.add_argument(
         "--holdout-codes",
         default=d.holdout_codes,

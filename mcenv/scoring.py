@@ -109,10 +109,6 @@ def tasks_for_codes(codes: Sequence[str]) -> tuple[str, ...]:
     return tuple(t for t in TASKS if get_task(t).code in wanted)
 
 
-APPEARANCES: tuple[str, ...] = ("train", "heldout")
-"""``appearance``: the looks training draws from, or the pools it never sees."""
-
-
 def score(
     predict_fn: PredictFn,
     clips: int = 40,
@@ -143,6 +139,7 @@ def score(
     if data is not None:
         return _score_dataset(predict_fn, Path(data), split, progress)
     from mcenv.dataset import GenerateConfig, plan_clips, record_clip
+    from mcenv.scene import APPEARANCES
     from mcenv.tasks import TASKS
 
     if appearance not in APPEARANCES:
