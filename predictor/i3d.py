@@ -100,11 +100,19 @@ def _pad(x: torch.Tensor, pads: tuple[tuple[int, int], ...]) -> torch.Tensor:
     return F.pad(x, [p for front_back in reversed(pads) for p in front_back])
 
 
+def _symmetric(pads: tuple[tuple[int, int], ...]) -> tuple[int, ...] | None:
+    """The per-dimension padding when ``pads`` puts as much in front as behind, else None: such
+    padding can go to the conv or pool itself instead of a padded copy of the input."""
+    if all(front == back for front, back in pads):
+        return tuple(front for front, _ in pads)
+    return None
+
+
 class Unit3D(nn.Module):
     """Conv3d with "SAME" padding computed from each input, then BatchNorm and ReLU if enabled.
 
     Symmetric padding (every stride-1 conv) goes to the convolution itself: the same zeros without
-    copying the input into a padded tensor first (a tenth of a tiny model's CPU time)."""
+    copying the input into a padded tensor first (4% of a ``tiny`` fwd+bwd's CPU at 32x64x64)."""
 
     def __init__(
         self,
@@ -122,9 +130,10 @@ class Unit3D(nn.Module):
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         pads = same_padding(x.shape[2:], self.kernel, self.stride)
-        if all(front == back for front, back in pads):
+        padding = _symmetric(pads)
+        if padding is not None:
             conv = self.conv3d
-            x = F.conv3d(x, conv.weight, conv.bias, conv.stride, tuple(p for p, _ in pads))
+            x = F.conv3d(x, conv.weight, conv.bias, conv.stride, padding)
         else:
             x = self.conv3d(_pad(x, pads))
         if self.bn is not None:
@@ -144,8 +153,9 @@ class MaxPool3dSame(nn.Module):
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         pads = same_padding(x.shape[2:], self.kernel, self.stride)
-        if all(front == back for front, back in pads):
-            return F.max_pool3d(x, self.kernel, self.stride, tuple(p for p, _ in pads))
+        padding = _symmetric(pads)
+        if padding is not None:
+            return F.max_pool3d(x, self.kernel, self.stride, padding)
         return F.max_pool3d(_pad(x, pads), self.kernel, self.stride)
 
 
