@@ -570,7 +570,7 @@ class CameraPose:
         depth = float(-rel[2])
         if depth <= 0.0:
             return float("nan"), float("nan"), depth
-        focal = 0.5 * height / np.tan(np.radians(self.fovy) / 2)
+        focal = self._focal(height)
         return (
             0.5 * height + focal * float(rel[0]) / depth,
             0.5 * height - focal * float(rel[1]) / depth,
@@ -580,9 +580,11 @@ class CameraPose:
     def pixels_per_metre(self, point: np.ndarray, height: int) -> float:
         """How many pixels a metre across the view spans at ``point``'s depth."""
         depth = self.project(point, height)[2]
-        if depth <= 0.0:
-            return 0.0
-        return 0.5 * height / (np.tan(np.radians(self.fovy) / 2) * depth)
+        return self._focal(height) / depth if depth > 0.0 else 0.0
+
+    def _focal(self, height: int) -> float:
+        """The focal length in pixels of a frame ``height`` pixels high."""
+        return 0.5 * height / float(np.tan(np.radians(self.fovy) / 2))
 
     @property
     def up(self) -> np.ndarray:
