@@ -267,8 +267,7 @@ def draw_code_sequence(codes: Sequence[str], n: int, seed: int, balance: str) ->
     give or take one), or with ``balance="components"`` an apportionment of
     ``component_weights`` (clip i goes to the code furthest below its share of i + 1 clips; ties
     to a seed-drawn order)."""
-    if balance not in BALANCE_MODES:
-        raise DatasetError(f"--balance must be one of {', '.join(BALANCE_MODES)}, got {balance!r}")
+    _check_balance(balance)
     out: list[str] = []
     if balance == "none":
         for rnd in range(-(-n // len(codes))):
@@ -418,11 +417,13 @@ def route_split(
     return planned
 
 
+def _check_balance(balance: str) -> None:
+    if balance not in BALANCE_MODES:
+        raise DatasetError(f"--balance must be one of {', '.join(BALANCE_MODES)}, got {balance!r}")
+
+
 def _check_codes_request(cfg: GenerateConfig) -> None:
-    if cfg.balance not in BALANCE_MODES:
-        raise DatasetError(
-            f"--balance must be one of {', '.join(BALANCE_MODES)}, got {cfg.balance!r}"
-        )
+    _check_balance(cfg.balance)
     if not cfg.code_first:
         if cfg.balance != "none":
             raise DatasetError(
