@@ -267,6 +267,14 @@ def test_rest_before_or_after_does_not_change_the_code(kind, name, before, after
     assert code(pad(traj, before, after)) == code(traj)
 
 
+def test_rest_before_a_small_stir_in_place_leaves_it_cyclical():
+    """Every pad from 0 to 75 samples, not a sample of them: the cycle count along the samples'
+    axes lost this stir (0.5 cycles) for a band of pads that random draws can miss."""
+    traj = SYNTHETIC["vibrate"]()
+    assert code(traj) == "111-1-00-00-0"
+    assert all(code(pad(traj, before, 0)) == code(traj) for before in range(0, 76, 3))
+
+
 @pytest.mark.parametrize(("kind", "name"), all_cases())
 @PROPERTY
 @given(factor=st.floats(0.5, 2.0))
