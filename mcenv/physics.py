@@ -239,14 +239,14 @@ def _check_same_layout(full: mujoco.MjModel, static: mujoco.MjModel) -> None:
     """Raise unless ``static`` is ``full`` with the dough's node bodies (which come last)
     replaced by one static body with one geom (also last): the ids the sim computes once on
     ``full`` then index either model alike."""
-    sizes = ("nsite", "neq", "nu", "nmocap", "ncam", "nlight", "nmat", "ntex")
+    sizes = ("nsite", "neq", "nu", "nmocap", "ncam", "nlight", "nmat", "ntex", "nsensor")
     wrong = [n for n in sizes if getattr(full, n) != getattr(static, n)]
     if static.ngeom != full.ngeom + 1 or static.nflex != 0 or static.njnt > full.njnt:
         wrong.append("ngeom, nflex or njnt")
     shared = static.nbody - 1
     if [full.body(b).name for b in range(shared)] != [static.body(b).name for b in range(shared)]:
         wrong.append("body names")
-    for name in ("geom_bodyid", "jnt_qposadr", "jnt_dofadr", "jnt_bodyid"):
+    for name in ("geom_bodyid", "jnt_qposadr", "jnt_dofadr", "jnt_bodyid", "sensor_historyadr"):
         a, b = getattr(full, name), getattr(static, name)
         n = min(len(a), len(b))
         if not np.array_equal(a[:n], b[:n]):
@@ -256,6 +256,49 @@ def _check_same_layout(full: mujoco.MjModel, static: mujoco.MjModel) -> None:
             f"the static-dough kitchen differs from the simulated one in {', '.join(wrong)}: "
             "ids computed on one would index the other wrongly"
         )
+
+
+def _check_hand_subtree(model: mujoco.MjModel, hand: int, hand_geoms: list[int]) -> None:
+    """Raise unless the hand's subtree collides with exactly ``hand_geoms``: the contact
+    sensors match the hand by its subtree, the Python check by those geoms."""
+    inside = [b for b in range(model.nbody) if _descends(model, b, hand)]
+    colliding = {
+        g
+        for b in inside
+        for g in _geoms_of(model, b)
+        if model.geom_contype[g] or model.geom_conaffinity[g]
+    }
+    expected = {g for g in hand_geoms if model.geom_contype[g] or model.geom_conaffinity[g]}
+    if colliding != expected:
+        raise RuntimeError(
+            "the hand's subtree collides with other geoms than the hand and its fingers: "
+            "the contact sensors (subtree1='hand') would see contacts the physics does not"
+        )
+
+
+def _descends(model: mujoco.MjModel, body: int, ancestor: int) -> bool:
+    while body > 0:
+        if body == ancestor:
+            return True
+        body = int(model.body_parentid[body])
+    return body == ancestor
+
+
+def _touch_history(model: mujoco.MjModel, sensors: list[int]) -> tuple[np.ndarray, np.ndarray]:
+    """Where the contact sensors' histories keep their values in ``data.history``: indices
+    (sensors, samples, 2: found, distance) and each sensor's cursor (its newest sample). A
+    sensor's history is [user slot, cursor, nsample times, nsample values of its dim]."""
+    n = int(model.sensor_history[sensors[0], 0])
+    bad = [
+        model.sensor(s).name
+        for s in sensors
+        if model.sensor_history[s, 0] != n or model.sensor_dim[s] != 2
+    ]
+    if bad or n < 1:
+        raise RuntimeError(f"contact sensors {bad} need one history length and 2 values each")
+    adr = model.sensor_historyadr[sensors].astype(int)
+    values = adr[:, None, None] + 2 + n + 2 * np.arange(n)[None, :, None] + np.arange(2)
+    return values, adr + 1
 
 
 def _flat_pairs(mask: np.ndarray) -> np.ndarray:
@@ -275,10 +318,13 @@ class KitchenSim:
     task-specific physics the env needs. ``model``, ``data``, ``base`` and ``xml`` are those of
     the kitchen the current episode runs on: :meth:`reset` switches them (read them after a
     reset, never keep them across one). Ids are computed once and index both models alike.
-    ``dough_always``: simulate the dough in every episode, as before (for comparisons)."""
+    ``dough_always``: simulate the dough in every episode, as before (for comparisons).
+    ``python_contacts``: check active-passive contact in Python after every physics step, as
+    before the contact sensors (for comparisons; the dough's episodes always do)."""
 
-    def __init__(self, dough_always: bool = False) -> None:
+    def __init__(self, dough_always: bool = False, python_contacts: bool = False) -> None:
         self.dough_always = dough_always
+        self.python_contacts = python_contacts
         simulated = Kitchen(scene.compose_xml(dough="simulated"))
         m, d = simulated.model, simulated.data
         self.dough_qpos = [
@@ -311,6 +357,10 @@ class KitchenSim:
         self.hand_geoms = list(_geoms_of(m, self.hand))
         for finger in ("finger_l", "finger_r"):
             self.hand_geoms += list(_geoms_of(m, m.body(finger).id))
+        _check_hand_subtree(m, self.hand, self.hand_geoms)
+        self.touch_sensors = [m.sensor(f"touch_{i}").id for i in range(scene.TOUCH_SLOTS)]
+        self._touch_values, self._touch_cursor = _touch_history(m, self.touch_sensors)
+        self._touch_pairs = 0
         self.knife_tip = m.site("knife_tip").id
         self.dough_trees = sorted(
             {int(m.body_treeid[b]) for b in range(m.nbody) if m.body(b).name.startswith("dough_")}
@@ -505,6 +555,7 @@ class KitchenSim:
             passive[-1] = True  # the dough is the model's only flex
         self.pair_mask = np.outer(active, passive) | np.outer(passive, active)
         self._pair_flat = _flat_pairs(self.pair_mask)
+        self._point_touch_sensors(task)
         self._pair_stride = np.array([m.ngeom + 1, 1], np.int32)
         self.overlap_pairs = [
             (a, p)
@@ -598,15 +649,59 @@ class KitchenSim:
 
     def step(self, n: int) -> None:
         """Advance ``n`` physics steps, noting active-passive contact after each, then release
-        any cut the blade has passed through."""
+        any cut the blade has passed through. The contact sensors note it inside MuJoCo (up
+        to TOUCH_HISTORY steps per ``mj_step`` call); the dough's episodes check in Python."""
         m, d = self.model, self.data
-        for _ in range(n):
-            mujoco.mj_step(m, d)
-            touching, depth = self._touching()
-            if touching:
-                self._contact_since = True
-                self._depth_since = max(self._depth_since, depth)
+        if self._touch_pairs:
+            while n > 0:
+                k = min(n, scene.TOUCH_HISTORY)
+                mujoco.mj_step(m, d, nstep=k)
+                self._note_sensed(k)
+                n -= k
+        else:
+            for _ in range(n):
+                mujoco.mj_step(m, d)
+                touching, depth = self._touching()
+                if touching:
+                    self._contact_since = True
+                    self._depth_since = max(self._depth_since, depth)
         self._check_cuts()
+
+    def _note_sensed(self, k: int) -> None:
+        """Note the contact sensors' last ``k`` physics steps: any matching contact, and the
+        deepest (most negative distance) of them."""
+        history = self.data.history
+        if k == scene.TOUCH_HISTORY:
+            values = history[self._touch_values]
+        else:
+            newest = int(history[self._touch_cursor[0]])
+            rows = (newest - np.arange(k)) % scene.TOUCH_HISTORY
+            values = history[self._touch_values[:, rows]]
+        found = values[..., 0] > 0
+        if found.any():
+            self._contact_since = True
+            self._depth_since = max(self._depth_since, float(-values[..., 1][found].min()))
+
+    def _point_touch_sensors(self, task: Setup) -> None:
+        """Point the contact sensors at this episode's pairs (the hand's subtree and the tool,
+        each against every passive body), or leave the check to Python when a side is the
+        dough's flex (which a contact sensor cannot match) or when asked to."""
+        m = self.model
+        self._touch_pairs = 0
+        if self.python_contacts or self.passive_flex >= 0 or not self.passive_bodies:
+            return
+        sides = [(int(mujoco.mjtObj.mjOBJ_XBODY), self.hand)]
+        if task.tool is not None:
+            sides.append((int(mujoco.mjtObj.mjOBJ_BODY), m.body(task.tool).id))
+        pairs = [(side, body) for side in sides for body in self.passive_bodies]
+        if len(pairs) > len(self.touch_sensors):
+            raise RuntimeError(f"{len(pairs)} contact pairs, {len(self.touch_sensors)} sensors")
+        for i, sensor in enumerate(self.touch_sensors):
+            (objtype, objid), body = pairs[min(i, len(pairs) - 1)]  # repeats change nothing
+            m.sensor_objtype[sensor], m.sensor_objid[sensor] = objtype, objid
+            m.sensor_reftype[sensor] = int(mujoco.mjtObj.mjOBJ_BODY)
+            m.sensor_refid[sensor] = body
+        self._touch_pairs = len(pairs)
 
     def _grasp_nearest(self) -> None:
         """Weld the nearest free graspable, or connect the nearest handle, within reach."""

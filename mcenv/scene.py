@@ -56,6 +56,15 @@ LOAF_HALF_HEIGHT = 0.035
 LOAF_GAP = 0.001
 """Gap between slices (m): no slice-slice contacts, which measured.md shows costs most."""
 
+TOUCH_SLOTS = 2 * len(LOAF_SLICES)
+"""Contact sensors (``touch_0``...) that the physics points, per episode, at one active side (the
+hand's subtree, or the tool) and one passive body each: two sides times up to every loaf slice."""
+
+TOUCH_HISTORY = 20
+"""Physics steps each contact sensor keeps (MuJoCo's sensor history): one control step at the
+env's default frame_skip, so a control step's contacts are read at once after ``mj_step``
+instead of after every physics step."""
+
 DOUGH_COUNT = 4
 """Flex grid points per side: the 4^3 trilinear box mujoco-notes.md found well behaved."""
 
@@ -167,6 +176,27 @@ def look_at_xyaxes(pos: tuple[float, ...], target: tuple[float, ...]) -> np.ndar
     right /= np.linalg.norm(right)
     up = np.cross(right, forward)
     return np.concatenate([right, up])
+
+
+def _touch_sensors(root: ET.Element) -> None:
+    """Add the TOUCH_SLOTS contact sensors: whether a matching contact exists and its least
+    distance, at each of the last TOUCH_HISTORY physics steps. They match the hand and the
+    world until the physics points them at an episode's active and passive bodies."""
+    sensor = root.find("sensor")
+    if sensor is None:
+        sensor = ET.SubElement(root, "sensor")
+    for i in range(TOUCH_SLOTS):
+        ET.SubElement(
+            sensor,
+            "contact",
+            name=f"touch_{i}",
+            subtree1="hand",
+            body2="world",
+            data="found dist",
+            reduce="mindist",
+            num="1",
+            nsample=str(TOUCH_HISTORY),
+        )
 
 
 def _loaf(worldbody: ET.Element, equality: ET.Element) -> None:
@@ -307,6 +337,7 @@ def compose_xml(dough: str = "none", dough_skin: DoughSkin | None = None) -> str
         _dough(worldbody)
     elif dough_skin is not None:
         _static_dough(root, worldbody, dough_skin)
+    _touch_sensors(root)
     for name, pos, diffuse in LIGHTS:
         ET.SubElement(
             worldbody,

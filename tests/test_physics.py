@@ -1,14 +1,16 @@
 """KitchenSim's cheaper physics: resting objects sleep, the episode's own objects never do, the
-dough is simulated only where it can be touched (and drawn alike everywhere), and neither
-leaves an episode dependent on the episodes the process ran before."""
+dough is simulated only where it can be touched (and drawn alike everywhere), the contact
+sensors note what the Python check after every step notes, and none of it leaves an episode
+dependent on the episodes the process ran before."""
 
 from __future__ import annotations
 
 import mujoco
 import numpy as np
+import pytest
 
 from mcenv import labeller
-from mcenv.demos import run_episode
+from mcenv.demos import run_composed, run_episode
 from mcenv.env import MotionCodeKitchenEnv
 from mcenv.physics import KitchenSim, _flat_pairs
 
@@ -119,3 +121,54 @@ def test_a_dough_episode_simulates_the_dough() -> None:
     run_episode(env, "squeeze", 0)
     assert env.model is env.sim.kitchens[True].model and env.model.flex_contype[0] != 0
     assert env.trajectory().deformation.max() > labeller.SOFT_DEFORMATION
+
+
+def _same_trajectories(a: object, b: object) -> list[str]:
+    """The array fields in which two trajectories differ (by bytes)."""
+    fields = [f for f, v in vars(a).items() if isinstance(v, np.ndarray)]
+    return [f for f in fields if not np.array_equal(getattr(a, f), getattr(b, f))]
+
+
+@pytest.mark.parametrize(
+    ("task", "frame_skip"),
+    [("cut", 20), ("stir", 20), ("pick_place", 20), ("press", 7), ("wipe", 45)],
+)
+def test_the_contact_sensors_note_what_the_python_check_notes(task: str, frame_skip: int) -> None:
+    """Byte-identical trajectories either way: a loaf cut (the knife and the hand against six
+    slices), a tool in a bowl, a carried item, and control steps shorter (the sensors' newest
+    7 samples) and longer (three mj_step calls) than the sensors' history."""
+    sensed = MotionCodeKitchenEnv(frame_skip=frame_skip)
+    python = MotionCodeKitchenEnv(frame_skip=frame_skip)
+    python.sim = KitchenSim(python_contacts=True)
+    for env in (sensed, python):
+        run_episode(env, task, 3)
+    assert sensed.sim._touch_pairs > 0 and python.sim._touch_pairs == 0
+    a, b = sensed.trajectory(), python.trajectory()
+    assert b.contact.any() and _same_trajectories(a, b) == []
+
+
+def test_the_contact_sensors_agree_on_composed_motions_and_the_dough_stays_in_python() -> None:
+    sensed, python = MotionCodeKitchenEnv(), MotionCodeKitchenEnv()
+    python.sim = KitchenSim(python_contacts=True)
+    for code in ("111-1-11-00-0", "100-0-01-00-0", "101-0-11-01-0"):
+        measured = [run_composed(env, code, 11)[0] for env in (sensed, python)]
+        assert measured[0] == measured[1]
+        assert _same_trajectories(sensed.trajectory(), python.trajectory()) == []
+    run_episode(sensed, "squeeze", 0)
+    assert sensed.sim._touch_pairs == 0 and sensed.trajectory().contact.any()
+
+
+def test_a_contact_sensor_pointed_elsewhere_would_be_noticed() -> None:
+    """The comparison can fail: a sensor that matches the wrong body changes the contacts."""
+    sensed, python = MotionCodeKitchenEnv(), MotionCodeKitchenEnv()
+    python.sim = KitchenSim(python_contacts=True)
+    original = KitchenSim._point_touch_sensors
+
+    def misdirected(sim: KitchenSim, task: object) -> None:
+        original(sim, task)
+        sim.model.sensor_refid[sim.touch_sensors] = sim.model.body("plate").id
+
+    sensed.sim._point_touch_sensors = misdirected.__get__(sensed.sim)
+    for env in (sensed, python):
+        run_episode(env, "press", 3)
+    assert "contact" in _same_trajectories(sensed.trajectory(), python.trajectory())
