@@ -30,8 +30,9 @@ import numpy as np
 
 from mcenv.taxonomy import COMPONENTS, MotionCode
 
-GENERATOR_VERSION = "3"
-"""Bumped whenever the same arguments would give different bytes."""
+GENERATOR_VERSION = "4"
+"""Bumped whenever the same arguments would give different bytes (4: sites are no longer drawn
+in the frames; 3: the ego view drawn from ranges, the held-out splits)."""
 
 EPIC_COLUMNS: tuple[str, ...] = (
     "uid", "participant_id", "video_id", "narration", "start_timestamp", "stop_timestamp",

@@ -68,6 +68,21 @@ QUALITY_PRESETS: dict[str, dict[str, int | bool]] = {
 """Render presets. ``fast`` (default): no shadows and no MSAA, the two costs measured.md found
 dominate software GL (about 10x). ``high``: 4x MSAA and a 2048 shadow map from the key light."""
 
+CULLED_GROUP = 5
+"""The geom group a geom outside the view is moved to while the scene is updated: one that the
+env's scene option does not draw (MuJoCo draws groups 0-2 by default)."""
+
+
+def _drawn_option() -> mujoco.MjvOption:
+    """What the env draws: MuJoCo's defaults without sites. Sites (tool tips, handle grips, the
+    grasp point) are the physics' markers, not part of the look: the default draws them as grey
+    3-5 mm balls (1-2 pixels of a 112 px frame, a cue no real video has, 13-17% of a frame's
+    CPU)."""
+    option = mujoco.MjvOption()
+    option.sitegroup[:] = 0
+    return option
+
+
 STATE_BOUND = 50.0
 """Bound of every state value: positions (m) lie within a few metres, quaternions within 1,
 velocities far below this; values are clipped to it so observations stay in the space."""
@@ -131,6 +146,7 @@ class MotionCodeKitchenEnv(gym.Env):
         self.sim = KitchenSim()
         self.metadata = {**self.metadata, "render_fps": int(round(1.0 / self.dt))}
         self._renderers: dict[int, mujoco.Renderer] = {}
+        self._scene_option = _drawn_option()
         self._ego_views: dict[str, scene.EgoView] = {}
         self._gaze = np.zeros(3)
 
@@ -382,11 +398,12 @@ class MotionCodeKitchenEnv(gym.Env):
             raise RuntimeError("call reset() before rendering")
         renderer = self._get_renderer()
         spec = scene.parse_view(view)
-        if spec.second is None and spec.first in scene.CAMERA_NAMES and spec.first != "ego":
-            renderer.update_scene(self.data, camera=self.model.camera(spec.first).id)
-            return renderer
-        renderer.update_scene(self.data, camera=self.model.camera("ego").id)
         pose = self.view_pose(view)
+        own_camera = spec.second is None and spec.first in scene.CAMERA_NAMES
+        camera = spec.first if own_camera and spec.first != "ego" else "ego"
+        self._update_visible(renderer, self.model.camera(camera).id, pose)
+        if camera != "ego":
+            return renderer
         for gl_cam in renderer.scene.camera:
             half = gl_cam.frustum_near * np.tan(np.radians(pose.fovy) / 2)
             gl_cam.pos[:] = pose.pos
@@ -399,6 +416,22 @@ class MotionCodeKitchenEnv(gym.Env):
                 light.pos[:] = pose.pos
                 light.dir[:] = pose.forward
         return renderer
+
+    def _update_visible(
+        self, renderer: mujoco.Renderer, camera: int, pose: scene.CameraPose
+    ) -> None:
+        """Update the renderer's scene with the geoms ``pose`` can see: the others (wholly out
+        of its frustum, ``CameraPose.sees``) are left out for this update only, which changes
+        no pixel and spares llvmpipe their vertices (a fifth of an ego frame's CPU)."""
+        m = self.model
+        hidden = ~pose.sees(self.data.geom_xpos, m.geom_rbound, self.width / self.height)
+        hidden &= m.geom_rbound > 0  # a plane's bound is 0: it reaches every view
+        groups = m.geom_group[hidden].copy()
+        m.geom_group[hidden] = CULLED_GROUP
+        try:
+            renderer.update_scene(self.data, camera=camera, scene_option=self._scene_option)
+        finally:
+            m.geom_group[hidden] = groups
 
     def _get_renderer(self) -> mujoco.Renderer:
         """The current model's renderer (one per model: a GL context holds its model's

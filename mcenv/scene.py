@@ -613,6 +613,18 @@ class CameraPose:
         depth = self.project(point, height)[2]
         return self._focal(height) / depth if depth > 0.0 else 0.0
 
+    def sees(self, centres: np.ndarray, radii: np.ndarray, aspect: float = 1.0) -> np.ndarray:
+        """Which spheres (``centres`` (N, 3), ``radii`` (N,)) may show in this camera's frame
+        (``aspect`` = width / height): False only for a sphere wholly behind the camera or
+        wholly beyond one side of its view frustum, so leaving those out changes no pixel."""
+        rel = (np.asarray(centres, float) - self.pos) @ self.xmat
+        depth = -rel[:, 2]
+        half_y = float(np.tan(np.radians(self.fovy) / 2))
+        out = depth < -radii
+        for half, across in ((half_y * aspect, rel[:, 0]), (half_y, rel[:, 1])):
+            out |= (np.abs(across) - half * depth) / np.sqrt(1.0 + half * half) > radii
+        return ~out
+
     def _focal(self, height: int) -> float:
         """The focal length in pixels of a frame ``height`` pixels high."""
         return 0.5 * height / float(np.tan(np.radians(self.fovy) / 2))

@@ -231,3 +231,57 @@ def test_a_projected_point_lands_on_its_own_pixels(env, view) -> None:
         pose.pixels_per_metre(centre, SIZE) / 100, rel=0.02
     )
     assert pose.project(env.data.geom_xpos[palm] - 5 * pose.forward, SIZE)[2] < 0
+
+
+def _unculled(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Make every geom count as seen, as before the renderer left any out."""
+    monkeypatch.setattr(
+        scene.CameraPose, "sees", lambda self, centres, radii, aspect=1.0: np.ones(len(radii), bool)
+    )
+
+
+@pytest.mark.parametrize(("width", "height"), [(SIZE, SIZE), (96, 40)])
+def test_leaving_out_the_geoms_a_view_cannot_see_changes_no_pixel(monkeypatch, width, height):
+    env = MotionCodeKitchenEnv(render_mode="rgb_array", width=width, height=height)
+    views = ("ego", "ego-heldout", "third", "top", "ego-third-50")
+    frames, drawn = {}, {}
+    for task, seed in (("cut", 1), ("open_door", 2), ("stir", 3)):
+        env.reset(seed=seed, options={"task": task})
+        for _ in range(4):
+            env.step(np.zeros(7))
+        for view in views:
+            frames[task, view] = env.render_camera(view)
+            drawn[task, view] = env.update_scene_for(view).scene.ngeom
+    with monkeypatch.context() as patch:
+        _unculled(patch)
+        for task, seed in (("cut", 1), ("open_door", 2), ("stir", 3)):
+            env.reset(seed=seed, options={"task": task})
+            for _ in range(4):
+                env.step(np.zeros(7))
+            for view in views:
+                assert np.array_equal(env.render_camera(view), frames[task, view]), (task, view)
+                everything = env.update_scene_for(view).scene.ngeom
+                if view.startswith("ego"):
+                    assert drawn[task, view] < everything, (task, view)  # some were left out
+    env.close()
+
+
+def test_a_sphere_is_seen_unless_wholly_behind_or_beyond_a_side() -> None:
+    pose = scene.CameraPose.look_at(np.zeros(3), np.array([1.0, 0.0, 0.0]), 0.0, 60.0)
+    half = np.tan(np.radians(30.0))
+    edge = np.array([1.0, half, 0.0])  # on the frustum's side plane, 1 m ahead (y is left)
+    out = edge * np.array([1.0, 1.2, 1.0])
+    gap = np.linalg.norm(np.cross(out, edge)) / np.linalg.norm(edge)  # roughly its distance
+    centres = np.array([[2.0, 0.0, 0.0], [-0.5, 0.0, 0.0], [-0.5, 0.0, 0.0], out, out, edge])
+    radii = np.array([0.01, 0.1, 0.6, 0.5 * gap, 2.0 * gap, 0.001])
+    assert pose.sees(centres, radii).tolist() == [True, False, True, False, True, True]
+    assert not pose.sees(np.array([[1.0, 0.0, half * 1.5]]), np.array([0.01]))[0]  # above
+    assert pose.sees(np.array([[1.0, half * 1.5, 0.0]]), np.array([0.01]), aspect=2.0)[0]
+
+
+def test_sites_are_not_drawn(env) -> None:
+    env.reset(seed=0, options={"task": "cut"})
+    for view in ("ego", "third"):
+        sc = env.update_scene_for(view).scene
+        kinds = {int(sc.geoms[i].objtype) for i in range(sc.ngeom)}
+        assert int(mujoco.mjtObj.mjOBJ_SITE) not in kinds and env.model.nsite > 0
