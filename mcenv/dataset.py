@@ -28,6 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
+from mcenv.balance import component_weights
 from mcenv.taxonomy import COMPONENTS, MotionCode
 
 GENERATOR_VERSION = "4"
@@ -77,11 +78,7 @@ CODE_SETS: tuple[str, ...] = ("tasks", "all", "table")
 
 BALANCE_MODES: tuple[str, ...] = ("none", "components")
 """``--balance``: codes uniform (shuffled rounds), or code frequencies chosen so that each
-component's values are about equally frequent (``component_weights``)."""
-
-BALANCE_ITERATIONS = 500
-"""Rounds of iterative proportional fitting in ``component_weights``: it converges to the
-nearest feasible marginals well within this (the shares printed in the card show how close)."""
+component's values are about equally frequent (``code_weights``)."""
 
 CODE_FIRST_VERB = "manipulate"
 """The verb of a code-first clip whose measured code no row of Table II names."""
@@ -246,27 +243,16 @@ def _codes_among(
     return codes
 
 
-def component_weights(codes: Sequence[str]) -> np.ndarray:
+def code_weights(codes: Sequence[str]) -> np.ndarray:
     """Code frequencies (summing to 1) under which each component's values are as equally
-    frequent as the codes allow: iterative proportional fitting from uniform, i.e. the
-    distribution nearest to uniform over the codes with those marginals, so every code keeps a
-    share."""
-    comps = np.array([MotionCode.parse(c).components for c in codes])
-    w = np.full(len(codes), 1.0 / len(codes))
-    for _ in range(BALANCE_ITERATIONS):
-        for j in range(comps.shape[1]):
-            values = np.unique(comps[:, j])
-            for v in values:
-                mask = comps[:, j] == v
-                w[mask] *= (1.0 / len(values)) / w[mask].sum()
-            w /= w.sum()
-    return w
+    frequent as the codes allow (``mcenv.balance.component_weights`` over their components)."""
+    return component_weights(np.array([MotionCode.parse(c).components for c in codes]))
 
 
 def draw_code_sequence(codes: Sequence[str], n: int, seed: int, balance: str) -> list[str]:
     """The code of each of ``n`` clips: shuffled rounds of ``codes`` (each code ``n/len`` times
     give or take one), or with ``balance="components"`` an apportionment of
-    ``component_weights`` (clip i goes to the code furthest below its share of i + 1 clips; ties
+    ``code_weights`` (clip i goes to the code furthest below its share of i + 1 clips; ties
     to a seed-drawn order)."""
     _check_balance(balance)
     out: list[str] = []
@@ -275,7 +261,7 @@ def draw_code_sequence(codes: Sequence[str], n: int, seed: int, balance: str) ->
             order = np.random.default_rng([CODE_STREAM, seed, rnd]).permutation(len(codes))
             out.extend(codes[k] for k in order)
         return out[:n]
-    weights = component_weights(codes)
+    weights = code_weights(codes)
     order = np.random.default_rng([CODE_STREAM, seed]).permutation(len(codes))
     counts = np.zeros(len(codes))
     for i in range(n):

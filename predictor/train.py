@@ -23,6 +23,7 @@ import torch
 from torch import distributed as dist
 from torch.utils.data import ConcatDataset, DataLoader, DistributedSampler, Subset
 
+from mcenv.balance import component_weights
 from predictor.augment import AugmentConfig
 from predictor.config import TrainConfig
 from predictor.data import ClipDataset, replace_nouns
@@ -53,31 +54,9 @@ NOUN_NOISE_STREAM = 0x6E6F6973
 """Entropy mixed with the run's seed to draw which training clips get wrong nouns."""
 
 
-RAKING_ROUNDS = 100
-"""Rounds of iterative proportional fitting in component_weights: each round rescales every
-component's values to equal shares; the shares converge geometrically where they can be met."""
-
-
-def component_weights(targets: np.ndarray) -> np.ndarray:
-    """Sampling weight per clip (summing to 1) under which every component whose value varies
-    shows each of its values equally often: found by raking (iterative proportional fitting),
-    which among such weightings stays closest to uniform. Uniform when nothing varies."""
-    targets = np.asarray(targets)
-    weights = np.full(len(targets), 1.0 / len(targets))
-    groups = []
-    for c in range(targets.shape[1]):
-        values, inverse = np.unique(targets[:, c], return_inverse=True)
-        if len(values) > 1:
-            groups.append((len(values), inverse))
-    for _ in range(RAKING_ROUNDS if groups else 0):
-        for k, inverse in groups:
-            share = np.bincount(inverse, weights=weights, minlength=k)
-            weights = weights / (k * share[inverse])
-    return weights / weights.sum()
-
-
 def balanced_order(targets: np.ndarray, gen: torch.Generator) -> list[int]:
-    """One epoch's clip order (as many draws as clips, with replacement) by component_weights."""
+    """One epoch's clip order (as many draws as clips, with replacement), weighted so that
+    each component's values come about equally often (``mcenv.balance.component_weights``)."""
     w = torch.as_tensor(component_weights(targets), dtype=torch.float64)
     return torch.multinomial(w, len(w), replacement=True, generator=gen).tolist()
 

@@ -12,10 +12,11 @@ import pytest
 import torch
 
 from mcenv import MotionCode
+from mcenv.balance import component_weights
 from predictor.augment import AugmentConfig, augment_clip, draw_augment
 from predictor.config import TrainConfig
 from predictor.data import ClipDataset, read_annotations
-from predictor.train import balanced_order, component_weights, noisy_noun_records, train
+from predictor.train import balanced_order, noisy_noun_records, train
 from predictor.video import write_video
 
 STILL_COLOUR = {"brightness": 0.0, "contrast": 0.0, "saturation": 0.0, "channel_gain": 0.0}
