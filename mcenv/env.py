@@ -318,9 +318,8 @@ class MotionCodeKitchenEnv(gym.Env):
         state[lay["fingers"]] = sim.finger_opening()
         state[lay["holding"]] = float(sim.held_body >= 0 or sim.held_handle >= 0)
         state[lay["tip_pos"]] = d.site_xpos[sim.tip_site]
-        tool = self.model.body(self.task.tool).id if self.task and self.task.tool else sim.hand
-        state[lay["tool_pos"]] = d.xpos[tool]
-        state[lay["tool_quat"]] = d.xquat[tool]
+        state[lay["tool_pos"]] = d.xpos[sim.tool_body]
+        state[lay["tool_quat"]] = d.xquat[sim.tool_body]
         pos, quat = sim.passive_pose()
         state[lay["passive_pos"]] = pos
         state[lay["passive_quat"]] = quat

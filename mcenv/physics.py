@@ -222,7 +222,7 @@ def _neg_quat(q: np.ndarray) -> np.ndarray:
 
 class Kitchen:
     """One compiled kitchen: its MJCF text, model and data, the model's values before any
-    variation, and its compiled sleep policy."""
+    variation, its compiled sleep policy and its body names (looked up once, not per sample)."""
 
     def __init__(self, xml: str) -> None:
         self.xml = xml
@@ -233,6 +233,7 @@ class Kitchen:
             self.model.opt.enableflags |= int(mujoco.mjtEnableBit.mjENBL_SLEEP)
             self.model.opt.sleep_tolerance = SLEEP_TOLERANCE
         self.sleep_policy = self.model.tree_sleep_policy.copy()
+        self.body_names = [self.model.body(b).name for b in range(self.model.nbody)]
 
 
 def _check_same_layout(full: mujoco.MjModel, static: mujoco.MjModel) -> None:
@@ -354,6 +355,7 @@ class KitchenSim:
         self.finger_qpos = [
             m.jnt_qposadr[m.joint(n).id] for n in ("finger_l_slide", "finger_r_slide")
         ]
+        self._finger_ids = np.array(self.finger_qpos, int)
         self.hand_geoms = list(_geoms_of(m, self.hand))
         for finger in ("finger_l", "finger_r"):
             self.hand_geoms += list(_geoms_of(m, m.body(finger).id))
@@ -386,6 +388,7 @@ class KitchenSim:
         self.dough_simulated = dough_simulated
         self.xml, self.model, self.data = kitchen.xml, kitchen.model, kitchen.data
         self.base, self.sleep_policy = kitchen.base, kitchen.sleep_policy
+        self._body_names = kitchen.body_names
 
     def reset(self, task: Setup, rng: np.random.Generator, appearance: str = "train") -> None:
         """Pick the kitchen (the dough simulated only when the episode can touch it,
@@ -513,6 +516,9 @@ class KitchenSim:
             bodies = [] if task.passive == "dough" else [m.body(task.passive).id]
             self.cut_planes = []
         self.passive_bodies = bodies
+        self._passive_ids = np.array(bodies, int)
+        self._passive_mass = m.body_mass[self._passive_ids]
+        self._passive_total = self._passive_mass.sum()
         self.passive_geoms = [g for b in bodies for g in _geoms_of(m, b)]
         self.passive_flex = self.dough_flex if task.passive == "dough" else -1
         self.passive_joint = -1
@@ -545,6 +551,7 @@ class KitchenSim:
         if task.tool is not None:
             geoms += list(_geoms_of(m, m.body(task.tool).id))
         self.active_geoms = geoms
+        self.tool_body = m.body(task.tool).id if task.tool is not None else self.hand
         self._geom_owner = np.append(m.geom_bodyid, -1).astype(int)
         # pair_mask[g1, g2]: an active-passive pair; index -1 (the last row) is a flex side.
         active = np.zeros(m.ngeom + 1, bool)
@@ -784,12 +791,12 @@ class KitchenSim:
 
     def passive_pose(self) -> tuple[np.ndarray, np.ndarray]:
         """Centre (mass-weighted) and orientation of the passive object."""
-        m, d = self.model, self.data
+        d = self.data
         if not self.passive_bodies:
             return self._dough_verts().mean(axis=0), np.array([1.0, 0.0, 0.0, 0.0])
-        mass = m.body_mass[self.passive_bodies]
-        centre = (d.xipos[self.passive_bodies] * mass[:, None]).sum(0) / mass.sum()
-        return centre, d.xquat[self.passive_bodies[0]].copy()
+        ids = self._passive_ids
+        centre = (d.xipos[ids] * self._passive_mass[:, None]).sum(0) / self._passive_total
+        return centre, d.xquat[ids[0]].copy()
 
     def _touching(self) -> tuple[bool, float]:
         """Whether the contact list has an active-passive contact now and its deepest depth."""
@@ -906,7 +913,7 @@ class KitchenSim:
         """A touched body's name; -1 stands for a flex (the model's only flex is the dough)."""
         if body < 0:
             return mujoco.mj_id2name(self.model, mujoco.mjtObj.mjOBJ_FLEX, 0) or "flex"
-        return self.model.body(body).name
+        return self._body_names[body]
 
     def deformation(self) -> float:
         """The largest shape change of the passive object's flexes: the largest vertex
@@ -940,4 +947,4 @@ class KitchenSim:
 
     def finger_opening(self) -> float:
         """Mean finger closure (m, 0 open)."""
-        return float(np.mean(self.data.qpos[self.finger_qpos]))
+        return float(np.mean(self.data.qpos[self._finger_ids]))
