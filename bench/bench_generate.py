@@ -4,6 +4,7 @@
     python bench/bench_generate.py --flow --profile --clips 20
     python bench/bench_generate.py --flow --shares-only --clips 20   # CPU only, no wall clock
     python bench/bench_generate.py --flow --baseline 080e660 [--baseline-python PY] [--rounds 2]
+    python bench/bench_generate.py --flow --codes all     # code-first clips (composed motions)
 
 Shares are measured in one process on the same clips, in CPU time (the process's, GL threads
 included, so a busy machine's other work does not land in them): physics (the scripted episode
@@ -47,27 +48,38 @@ def _cpu_seconds() -> float:
     return own.ru_utime + own.ru_stime + kids.ru_utime + kids.ru_stime
 
 
+def _config(out: Path, clips: int, size: int, fps: float, flow: bool, codes: str):
+    """The generator's config for the measured clips (``codes``: ``tasks`` or code-first)."""
+    from mcenv.dataset import GenerateConfig
+
+    return GenerateConfig(
+        out=str(out), clips=clips, seed=11, size=size, fps=fps, flow=flow, codes=codes
+    )
+
+
 def _time_generate(
-    out: Path, clips: int, workers: int, size: int, fps: float, flow: bool
+    out: Path, clips: int, workers: int, size: int, fps: float, flow: bool, codes: str
 ) -> tuple[float, float]:
     """Wall seconds and CPU seconds (all processes) to generate ``clips`` clips."""
-    from mcenv.dataset import GenerateConfig, generate
+    from mcenv.dataset import generate
 
-    cfg = GenerateConfig(out=str(out), clips=clips, seed=11, size=size, fps=fps, flow=flow)
+    cfg = _config(out, clips, size, fps, flow, codes)
     t, cpu = time.perf_counter(), _cpu_seconds()
     generate(cfg, workers=workers, show_progress=False)
     return time.perf_counter() - t, _cpu_seconds() - cpu
 
 
-def _shares(clips: int, size: int, fps: float, flow: bool) -> dict[str, float]:
-    from mcenv.dataset import GenerateConfig, make_clip, plan_clips
-    from mcenv.demos import record_demo, run_episode
+def _shares(
+    clips: int, size: int, fps: float, flow: bool, codes: str = "tasks"
+) -> dict[str, float]:
+    from mcenv.dataset import make_clip, plan_clips, record_clip
+    from mcenv.demos import run_composed, run_episode
     from mcenv.env import MotionCodeKitchenEnv
     from mcenv.tasks import TASKS
     from predictor.video import write_video
 
     tmp = Path(tempfile.mkdtemp())
-    cfg = GenerateConfig(out=str(tmp), clips=clips, seed=11, size=size, fps=fps, flow=flow)
+    cfg = _config(tmp, clips, size, fps, flow, codes)
     for sub in ("videos", "trajectories", "rows", "flow"):
         (tmp / sub).mkdir()
     plans = plan_clips(cfg, TASKS)
@@ -78,10 +90,13 @@ def _shares(clips: int, size: int, fps: float, flow: bool) -> dict[str, float]:
     env = MotionCodeKitchenEnv(width=size, height=size)
     for p in plans:
         t = time.process_time()
-        run_episode(env, p.task, p.seed)
+        if p.code:
+            run_composed(env, p.code, p.seed, p.appearance)
+        else:
+            run_episode(env, p.task, p.seed, p.appearance)
         times["physics"] += time.process_time() - t
         t = time.process_time()
-        demo = record_demo(p.task, seed=p.seed, width=size, height=size, fps=fps)
+        demo = record_clip(cfg, p)
         times["physics+render"] += time.process_time() - t
         t = time.process_time()
         write_video(tmp / "enc.mp4", demo.video, fps)
@@ -108,16 +123,18 @@ def _shares(clips: int, size: int, fps: float, flow: bool) -> dict[str, float]:
     }
 
 
-def profile(clips: int, size: int, fps: float, flow: bool, top: int = 25) -> None:
+def profile(
+    clips: int, size: int, fps: float, flow: bool, codes: str = "tasks", top: int = 25
+) -> None:
     """Print cProfile's top ``top`` functions (own time) over writing ``clips`` clips here."""
     import cProfile
     import pstats
 
-    from mcenv.dataset import GenerateConfig, make_clip, plan_clips
+    from mcenv.dataset import make_clip, plan_clips
     from mcenv.tasks import TASKS
 
     tmp = Path(tempfile.mkdtemp())
-    cfg = GenerateConfig(out=str(tmp), clips=clips + 1, seed=11, size=size, fps=fps, flow=flow)
+    cfg = _config(tmp, clips + 1, size, fps, flow, codes)
     for sub in ("videos", "trajectories", "rows", "flow"):
         (tmp / sub).mkdir()
     plans = plan_clips(cfg, TASKS)
@@ -143,7 +160,7 @@ def _files(root: Path) -> dict[str, bytes]:
     return out
 
 
-def measure(clips: int, size: int, fps: float, flow: bool) -> dict:
+def measure(clips: int, size: int, fps: float, flow: bool, codes: str = "tasks") -> dict:
     """clips/s with 1 and 2 workers, whether their outputs match, and one clip's time shares."""
     import mujoco
 
@@ -151,7 +168,7 @@ def measure(clips: int, size: int, fps: float, flow: bool) -> dict:
     rates, cpu = {}, {}
     for workers in (1, 2):
         out = root / f"w{workers}"
-        seconds, cpu[workers] = _time_generate(out, clips, workers, size, fps, flow)
+        seconds, cpu[workers] = _time_generate(out, clips, workers, size, fps, flow, codes)
         rates[workers] = clips / seconds
     one, two = _files(root / "w1"), _files(root / "w2")
     shutil.rmtree(root)
@@ -164,7 +181,7 @@ def measure(clips: int, size: int, fps: float, flow: bool) -> dict:
         "CPU s per clip 2 workers": cpu[2] / clips,
         "files": len(one),
         "same bytes": one == two,
-        "shares": _shares(min(clips, 20), size, fps, flow),
+        "shares": _shares(min(clips, 20), size, fps, flow, codes),
     }
 
 
@@ -189,6 +206,7 @@ def _compare(args: argparse.Namespace) -> None:
     old_root = export_revision(args.baseline)
     forward = ["--clips", str(args.clips), "--size", str(args.size), "--fps", str(args.fps)]
     forward += ["--flow"] if args.flow else []
+    forward += ["--codes", args.codes]
     runs: dict[str, list[dict]] = {"baseline": [], "new": []}
     for r in range(args.rounds):
         for side, python, root in (
@@ -216,6 +234,7 @@ def main() -> None:
     ap.add_argument("--size", type=int, default=112)
     ap.add_argument("--fps", type=float, default=6.0)
     ap.add_argument("--flow", action="store_true", help="also compute and store flow")
+    ap.add_argument("--codes", default="tasks", help="generate's --codes: tasks, all, table")
     ap.add_argument("--baseline", metavar="REV", help="git revision measured alongside")
     ap.add_argument("--baseline-python", default=sys.executable, help="interpreter for REV")
     ap.add_argument("--rounds", type=int, default=1, help="baseline/new rounds (alternating)")
@@ -226,10 +245,10 @@ def main() -> None:
     )
     args = ap.parse_args()
     if args.profile:
-        profile(args.clips, args.size, args.fps, args.flow)
+        profile(args.clips, args.size, args.fps, args.flow, args.codes)
         return
     if args.shares_only:
-        shares = _shares(args.clips, args.size, args.fps, args.flow)
+        shares = _shares(args.clips, args.size, args.fps, args.flow, args.codes)
         per = shares.pop("CPU seconds per clip")
         print(f"one clip: {per:.3f} CPU s; by part (CPU s per clip):")
         for name, share in shares.items():
@@ -238,7 +257,7 @@ def main() -> None:
     if args.baseline:
         _compare(args)
         return
-    result = measure(args.clips, args.size, args.fps, args.flow)
+    result = measure(args.clips, args.size, args.fps, args.flow, args.codes)
     if args.json:
         print(json.dumps(result))
     else:
