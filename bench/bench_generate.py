@@ -189,7 +189,7 @@ def _report(m: dict) -> None:
     print(f"mujoco {m['mujoco']}")
     for w in ("1 worker", "2 workers"):
         rate, cpu = m["clips/s " + w], m["CPU s per clip " + w]
-        print(f"{w}: {rate:.2f} clips/s, {cpu:.3f} CPU s per clip")
+        print(f"{w}: {rate:.2f} clips/s, {cpu:.3f} CPU s per clip, {rate * cpu:.2f} cores busy")
     same = "identical" if m["same bytes"] else "DIFFERENT"
     print(f"2 workers / 1 worker: {m['scaling']:.2f}x ({m['files']} files {same})")
     shares = dict(m["shares"])
