@@ -421,10 +421,14 @@ class MotionCodeKitchenEnv(gym.Env):
     ) -> None:
         """Update the renderer's scene with the geoms ``pose`` can see: the others (wholly out
         of its frustum, ``CameraPose.sees``) are left out for this update only, which changes
-        no pixel and spares llvmpipe their vertices (a fifth of an ego frame's CPU)."""
+        no pixel and spares llvmpipe their vertices (a fifth of an ego frame's CPU). Nothing is
+        left out where an unseen geom could still show: its shadow (the ``high`` preset) or its
+        reflection (a reflective material)."""
         m = self.model
         hidden = ~pose.sees(self.data.geom_xpos, m.geom_rbound, self.width / self.height)
         hidden &= m.geom_rbound > 0  # a plane's bound is 0: it reaches every view
+        if QUALITY_PRESETS[self.quality]["shadows"] or (m.mat_reflectance > 0).any():
+            hidden[:] = False
         groups = m.geom_group[hidden].copy()
         m.geom_group[hidden] = CULLED_GROUP
         try:

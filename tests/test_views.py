@@ -266,6 +266,18 @@ def test_leaving_out_the_geoms_a_view_cannot_see_changes_no_pixel(monkeypatch, w
     env.close()
 
 
+def test_nothing_is_left_out_where_shadows_could_show_it(monkeypatch) -> None:
+    env = MotionCodeKitchenEnv(render_mode="rgb_array", width=SIZE, height=SIZE, quality="high")
+    env.reset(seed=1, options={"task": "cut"})
+    everything = env.update_scene_for("ego").scene.ngeom
+    frame = env.render_camera("ego")
+    with monkeypatch.context() as patch:
+        _unculled(patch)
+        assert env.update_scene_for("ego").scene.ngeom == everything
+        assert np.array_equal(env.render_camera("ego"), frame)
+    env.close()
+
+
 def test_a_sphere_is_seen_unless_wholly_behind_or_beyond_a_side() -> None:
     pose = scene.CameraPose.look_at(np.zeros(3), np.array([1.0, 0.0, 0.0]), 0.0, 60.0)
     half = np.tan(np.radians(30.0))
