@@ -30,7 +30,6 @@ Version history: v0, the first version.
 
 from __future__ import annotations
 
-import importlib.util
 from dataclasses import replace
 from typing import Any
 
@@ -279,7 +278,7 @@ class MotionCodeKitchenEnv(gym.Env):
     def _score(self, info: dict[str, Any]) -> float:
         """At the episode's end, measure the executed code and give the labeller's reward."""
         labeller = self._load_labeller()
-        if labeller is None or self.task is None:
+        if self.task is None:
             return 0.0
         executed, evidence = labeller.measure_code(self.trajectory())
         info["executed_code"] = str(executed)
@@ -288,8 +287,9 @@ class MotionCodeKitchenEnv(gym.Env):
         return float(labeller.code_reward(self.target, executed))
 
     def _load_labeller(self) -> Any:
-        """mcenv.labeller once it exists (it is written separately); None until then."""
-        if self._labeller is None and importlib.util.find_spec("mcenv.labeller") is not None:
+        """mcenv.labeller, imported at the first episode's end rather than with the env (it
+        brings scipy in)."""
+        if self._labeller is None:
             import mcenv.labeller as labeller
 
             self._labeller = labeller
