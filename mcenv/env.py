@@ -425,10 +425,11 @@ class MotionCodeKitchenEnv(gym.Env):
         left out where an unseen geom could still show: its shadow (the ``high`` preset) or its
         reflection (a reflective material)."""
         m = self.model
-        hidden = ~pose.sees(self.data.geom_xpos, m.geom_rbound, self.width / self.height)
-        hidden &= m.geom_rbound > 0  # a plane's bound is 0: it reaches every view
-        if QUALITY_PRESETS[self.quality]["shadows"] or (m.mat_reflectance > 0).any():
-            hidden[:] = False
+        unseen_shows = QUALITY_PRESETS[self.quality]["shadows"] or (m.mat_reflectance > 0).any()
+        hidden = np.zeros(m.ngeom, bool)
+        if not unseen_shows:
+            hidden = ~pose.sees(self.data.geom_xpos, m.geom_rbound, self.width / self.height)
+            hidden &= m.geom_rbound > 0  # a plane's bound is 0: it reaches every view
         groups = m.geom_group[hidden].copy()
         m.geom_group[hidden] = CULLED_GROUP
         try:

@@ -285,10 +285,11 @@ def _descends(model: mujoco.MjModel, body: int, ancestor: int) -> bool:
     return body == ancestor
 
 
-def _touch_history(model: mujoco.MjModel, sensors: list[int]) -> tuple[np.ndarray, np.ndarray]:
+def _touch_history(model: mujoco.MjModel, sensors: list[int]) -> tuple[np.ndarray, int]:
     """Where the contact sensors' histories keep their values in ``data.history``: indices
-    (sensors, samples, 2: found, distance) and each sensor's cursor (its newest sample). A
-    sensor's history is [user slot, cursor, nsample times, nsample values of its dim]."""
+    (sensors, samples, 2: found, distance) and the first sensor's cursor (its newest sample;
+    every sensor's history advances with each step alike). A sensor's history is [user slot,
+    cursor, nsample times, nsample values of its dim]."""
     n = int(model.sensor_history[sensors[0], 0])
     bad = [
         model.sensor(s).name
@@ -299,7 +300,7 @@ def _touch_history(model: mujoco.MjModel, sensors: list[int]) -> tuple[np.ndarra
         raise RuntimeError(f"contact sensors {bad} need one history length and 2 values each")
     adr = model.sensor_historyadr[sensors].astype(int)
     values = adr[:, None, None] + 2 + n + 2 * np.arange(n)[None, :, None] + np.arange(2)
-    return values, adr + 1
+    return values, int(adr[0]) + 1
 
 
 def _flat_pairs(mask: np.ndarray) -> np.ndarray:
@@ -547,11 +548,11 @@ class KitchenSim:
     def _select_active(self, task: Setup) -> None:
         """The active unit's geoms (hand, plus the tool), and masks for vectorised contacts."""
         m = self.model
+        self.tool_body = m.body(task.tool).id if task.tool is not None else self.hand
         geoms = list(self.hand_geoms)
         if task.tool is not None:
-            geoms += list(_geoms_of(m, m.body(task.tool).id))
+            geoms += list(_geoms_of(m, self.tool_body))
         self.active_geoms = geoms
-        self.tool_body = m.body(task.tool).id if task.tool is not None else self.hand
         self._geom_owner = np.append(m.geom_bodyid, -1).astype(int)
         # pair_mask[g1, g2]: an active-passive pair; index -1 (the last row) is a flex side.
         active = np.zeros(m.ngeom + 1, bool)
@@ -681,7 +682,7 @@ class KitchenSim:
         if k == scene.TOUCH_HISTORY:
             values = history[self._touch_values]
         else:
-            newest = int(history[self._touch_cursor[0]])
+            newest = int(history[self._touch_cursor])
             rows = (newest - np.arange(k)) % scene.TOUCH_HISTORY
             values = history[self._touch_values[:, rows]]
         found = values[..., 0] > 0
@@ -699,7 +700,7 @@ class KitchenSim:
             return
         sides = [(int(mujoco.mjtObj.mjOBJ_XBODY), self.hand)]
         if task.tool is not None:
-            sides.append((int(mujoco.mjtObj.mjOBJ_BODY), m.body(task.tool).id))
+            sides.append((int(mujoco.mjtObj.mjOBJ_BODY), self.tool_body))
         pairs = [(side, body) for side in sides for body in self.passive_bodies]
         if len(pairs) > len(self.touch_sensors):
             raise RuntimeError(f"{len(pairs)} contact pairs, {len(self.touch_sensors)} sensors")
