@@ -435,7 +435,12 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--out", required=True, help="dataset folder (resumes if it exists)")
     s.add_argument("--clips", type=int, required=True, help="number of clips")
     s.add_argument("--seed", type=int, default=0, help="dataset seed")
-    s.add_argument("--workers", type=int, default=1, help="worker processes (spawned)")
+    s.add_argument(
+        "--workers",
+        type=int,
+        default=0,
+        help="worker processes (spawned); 0: one per CPU core (the same bytes either way)",
+    )
     s.add_argument(
         "--backend",
         choices=("local", "ray"),

@@ -679,6 +679,20 @@ def _worker(args: tuple[GenerateConfig, ClipPlan]) -> int:
     return plan.index
 
 
+def usable_cores() -> int:
+    """CPU cores this process may run on (its affinity mask where the OS has one)."""
+    if hasattr(os, "sched_getaffinity"):
+        return max(1, len(os.sched_getaffinity(0)))
+    return max(1, os.cpu_count() or 1)
+
+
+def resolve_workers(workers: int, clips: int) -> int:
+    """``workers`` as given, or for 0 one per usable core; never more than the clips to make."""
+    if workers < 0:
+        raise ValueError(f"workers must be 0 (one per core) or positive, got {workers}")
+    return max(1, min(workers or usable_cores(), clips))
+
+
 def run_plans(
     cfg: GenerateConfig,
     plans: Sequence[ClipPlan],
@@ -787,7 +801,8 @@ def _run_ray(
 def generate(
     cfg: GenerateConfig, workers: int = 1, backend: str = "local", show_progress: bool = True
 ) -> Path:
-    """Write (or finish) the dataset; return the manifest's path."""
+    """Write (or finish) the dataset; return the manifest's path. ``workers`` 0 starts one
+    worker process per usable core (never more than the clips left to make)."""
     from tqdm import tqdm
 
     from mcenv.tasks import TASKS
@@ -806,7 +821,7 @@ def generate(
         unit="clip",
         disable=not show_progress,
     ) as bar:
-        run_plans(cfg, todo, workers, backend, bar.update)
+        run_plans(cfg, todo, resolve_workers(workers, len(todo)), backend, bar.update)
     rows = [r for p in plans for r in json.loads((out / ROWS_DIR / f"{p.uid}.json").read_text())]
     _write_manifest(out / MANIFEST, rows)
     _write_card(out, cfg, plans, rows)

@@ -26,7 +26,9 @@ from mcenv.dataset import (
     generate,
     plan_clips,
     resolve_holdouts,
+    resolve_workers,
     route_split,
+    usable_cores,
     validate,
 )
 from mcenv.scene import VIEW_RANGES
@@ -97,6 +99,15 @@ def test_plan_is_balanced_and_split_by_seed():
     assert {p.split for p in held} == {"train", "val", "test", "heldout_appearance"}
 
 
+def test_workers_zero_means_one_per_core_and_never_more_than_the_clips():
+    assert resolve_workers(0, 10_000) == usable_cores()
+    assert resolve_workers(0, 1) == 1
+    assert resolve_workers(3, 2) == 2
+    assert resolve_workers(1, 0) == 1
+    with pytest.raises(ValueError, match="workers must be 0"):
+        resolve_workers(-2, 5)
+
+
 def test_sigkill_then_rerun_finishes_exactly_once(one_worker, tmp_path):
     cmd = [
         sys.executable,
@@ -114,6 +125,8 @@ def test_sigkill_then_rerun_finishes_exactly_once(one_worker, tmp_path):
         "--tasks",
         ",".join(TASKS_SMALL),
         "--flow",
+        "--workers",
+        "1",
     ]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     deadline = time.monotonic() + 120
