@@ -6,6 +6,10 @@ from __future__ import annotations
 
 import numpy as np
 
+BALANCE_MODES: tuple[str, ...] = ("none", "components")
+"""How clips are drawn: ``none`` (codes uniform, clips in order) or ``components`` (each
+component's values about equally often); the dataset's ``--balance`` and the trainer's."""
+
 RAKING_ROUNDS = 500
 """Rounds of iterative proportional fitting: each rescales every component's values to equal
 shares; the shares converge geometrically where they can be met and settle at the nearest

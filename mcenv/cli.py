@@ -10,6 +10,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from mcenv.balance import BALANCE_MODES
 from mcenv.commandline import OneLineParser, UsageError, run_command
 from mcenv.taxonomy import MotionCode
 from mcenv.verbs import VERB_TABLE, rows_for
@@ -30,7 +31,7 @@ def _add_code_choice(
     )
     s.add_argument(
         "--balance",
-        choices=("none", "components"),
+        choices=BALANCE_MODES,
         default=balance,
         help="code-first: codes uniform (none) or each component's values about equally "
         "frequent (components)",

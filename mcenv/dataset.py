@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mcenv.balance import component_weights
+from mcenv.balance import BALANCE_MODES, component_weights
 from mcenv.taxonomy import COMPONENTS, MotionCode
 
 GENERATOR_VERSION = "4"
@@ -75,10 +75,6 @@ CODE_STREAM = 0x636F6465
 CODE_SETS: tuple[str, ...] = ("tasks", "all", "table")
 """``--codes``: the scripted tasks (task-first), every code a composed motion performs
 (``mcenv.reachable_codes()``), or those of them in the paper's Table II; else a list of codes."""
-
-BALANCE_MODES: tuple[str, ...] = ("none", "components")
-"""``--balance``: codes uniform (shuffled rounds), or code frequencies chosen so that each
-component's values are about equally frequent (``code_weights``)."""
 
 CODE_FIRST_VERB = "manipulate"
 """The verb of a code-first clip whose measured code no row of Table II names."""

@@ -23,7 +23,7 @@ import torch
 from torch import distributed as dist
 from torch.utils.data import ConcatDataset, DataLoader, DistributedSampler, Subset
 
-from mcenv.balance import component_weights
+from mcenv.balance import BALANCE_MODES, component_weights
 from predictor.augment import AugmentConfig
 from predictor.config import TrainConfig
 from predictor.data import ClipDataset, replace_nouns
@@ -47,8 +47,6 @@ __all__ = ["dataset_source", "fingerprint", "open_sources", "train", "train_mode
 
 MODEL_NAMES = {False: "baseline", True: "nouns"}
 """Sub-folder of the run for the model trained without / with noun vectors."""
-
-BALANCE_MODES = ("none", "components")
 
 NOUN_NOISE_STREAM = 0x6E6F6973
 """Entropy mixed with the run's seed to draw which training clips get wrong nouns."""
