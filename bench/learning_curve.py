@@ -119,7 +119,6 @@ def main() -> None:
                     size=args.size,
                     lr=args.lr,
                     lr_step=LR_STEP,
-                    freeze_epochs=1,
                     max_clips=n,
                     resume=True,
                     seed=args.seed,

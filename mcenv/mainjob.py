@@ -124,7 +124,6 @@ def run_main(cfg: MainConfig) -> Path:
             size=cfg.size,
             lr=cfg.lr,
             lr_step=max(1, cfg.epochs // 3),
-            freeze_epochs=1,
             resume=True,
             seed=cfg.seed,
             augment=cfg.augment,

@@ -32,7 +32,9 @@ class TrainConfig:
     lr: float = _f(3e-4, "Adam learning rate")
     lr_decay: float = _f(0.6, "learning-rate factor applied every lr_step epochs")
     lr_step: int = _f(5, "epochs between learning-rate decays")
-    freeze_epochs: int = _f(3, "epochs with the I3D backbone frozen (heads only)")
+    freeze_epochs: int = _f(
+        3, "epochs with the pretrained I3D backbones frozen (heads only; from scratch: none)"
+    )
     weight_decay: float = _f(1e-5, "L2 weight decay")
     lambdas: str = _f("1,1,1,1,1", "loss weight per head: interaction..passive")
     frames: int = _f(16, "frames per clip fed to the model")

@@ -63,6 +63,7 @@ class VisualStream(nn.Module):
         self.noun_dim = noun_dim
         self.heads = CodeHeads(self.backbone.num_features + noun_dim, dropout)
         self.backbone_frozen = False
+        self.pretrained = False  # set by MotionCodeNet.load_backbone
 
     def forward(self, clip: torch.Tensor, nouns: torch.Tensor | None = None) -> list[torch.Tensor]:
         with torch.set_grad_enabled(torch.is_grad_enabled() and not self.backbone_frozen):
@@ -110,16 +111,21 @@ class MotionCodeNet(nn.Module):
         load_i3d_checkpoint(backbone, state)
         if backbone.num_classes != own_classes:
             backbone.replace_logits(own_classes)
+        self.streams[stream].pretrained = True
 
-    def set_backbone_frozen(self, frozen: bool) -> None:
-        """Freeze the I3D backbones (no gradients: the recipe's first epochs train heads only)."""
+    def set_backbone_frozen(self, frozen: bool) -> tuple[str, ...]:
+        """Freeze the pretrained I3D backbones (no gradients: the recipe's first epochs train
+        their heads only); return the frozen streams. A backbone trained from scratch never
+        freezes: heads on its random features would only spend the epochs."""
         for s in self.streams.values():
-            s.backbone_frozen = frozen
+            s.backbone_frozen = frozen and s.pretrained
+        return tuple(name for name, s in self.streams.items() if s.backbone_frozen)
 
     def backbones_eval(self) -> None:
-        """Put the backbones' BatchNorm in eval mode, so a frozen backbone stays fixed."""
+        """Put the frozen backbones' BatchNorm in eval mode, so they stay fixed."""
         for s in self.streams.values():
-            s.backbone.eval()
+            if s.backbone_frozen:
+                s.backbone.eval()
 
     def forward(self, batch: Mapping[str, torch.Tensor]) -> dict[str, list[torch.Tensor]]:
         """Logits per stream and head: {"rgb": [5 tensors], "flow": [...], "nouns": [...]}."""

@@ -252,11 +252,9 @@ def train_model(
 
     last_save = time.monotonic()
     for epoch in range(start_epoch, cfg.epochs):
-        frozen = epoch < cfg.freeze_epochs
-        model.set_backbone_frozen(frozen)
+        frozen = bool(model.set_backbone_frozen(epoch < cfg.freeze_epochs))
         model.train()
-        if frozen:
-            model.backbones_eval()
+        model.backbones_eval()
         for part in parts:
             part.set_epoch(epoch)
         epoch_rng = gen.get_state()

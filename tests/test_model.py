@@ -6,7 +6,7 @@ import pytest
 import torch
 
 from mcenv import MotionCode
-from predictor.i3d import CheckpointError, InceptionI3d
+from predictor.i3d import CheckpointError, InceptionI3d, build_i3d
 from predictor.model import (
     ModelSpec,
     MotionCodeNet,
@@ -53,14 +53,22 @@ def test_loss_is_the_weighted_sum_of_head_cross_entropies():
     torch.testing.assert_close(weighted, 2 * torch.log(torch.tensor(5.0)))
 
 
-def test_frozen_backbone_gets_no_gradient():
-    net = MotionCodeNet(ModelSpec(variant="tiny", streams=("rgb",)))
-    net.set_backbone_frozen(True)
-    loss = code_loss(net(_batch())["rgb"], torch.zeros(2, 5, dtype=torch.long))
-    loss.backward()
-    backbone = net.streams["rgb"].backbone
-    assert all(p.grad is None for p in backbone.parameters())
+def test_only_a_pretrained_backbone_freezes_and_gets_no_gradient(tmp_path):
+    net = MotionCodeNet(ModelSpec(variant="tiny", streams=("rgb", "flow")))
+    path = tmp_path / "rgb_tiny.pt"
+    torch.save(build_i3d("tiny", in_channels=3, num_classes=400).state_dict(), path)
+    net.load_backbone("rgb", str(path))
+    assert net.set_backbone_frozen(True) == ("rgb",)
+    net.train()
+    net.backbones_eval()
+    assert not net.streams["rgb"].backbone.training and net.streams["flow"].backbone.training
+    target = torch.zeros(2, 5, dtype=torch.long)
+    logits = net(_batch())
+    sum(code_loss(logits[s], target) for s in ("rgb", "flow")).backward()
+    assert all(p.grad is None for p in net.streams["rgb"].backbone.parameters())
     assert all(p.grad is not None for p in net.streams["rgb"].heads.parameters())
+    assert any(p.grad is not None for p in net.streams["flow"].backbone.parameters())
+    assert net.set_backbone_frozen(False) == ()
 
 
 def test_backbone_initialises_from_a_pytorch_i3d_state_dict(tmp_path):

@@ -72,8 +72,14 @@ def _cli(*args: str, env: dict | None = None) -> subprocess.CompletedProcess[str
 
 @pytest.fixture(scope="module")
 def run(dataset, tmp_path_factory) -> Path:
+    """Two epochs, the first with the flow backbone (initialised from a checkpoint) frozen."""
+    from predictor.i3d import build_i3d
+
     out = tmp_path_factory.mktemp("run")
-    r = _cli("train", "--data", str(dataset), "--out", str(out), "--epochs", "2", *TINY)
+    init = out / "flow_init.pt"
+    torch.save(build_i3d("tiny", in_channels=2, num_classes=400).state_dict(), init)
+    r = _cli("train", "--data", str(dataset), "--out", str(out), "--epochs", "2",
+             "--flow-init", str(init), *TINY)  # fmt: skip
     assert r.returncode == 0, r.stderr[-2000:]
     return out
 
