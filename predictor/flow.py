@@ -11,7 +11,10 @@ used again.
 Flow is float32 ``(T - 1, H, W, 2)`` (u = x, v = y displacement), clipped to +-``FLOW_BOUND``
 pixels and divided by it, so it lies in [-1, 1] as I3D's flow checkpoints expect. On disk it
 is quantised to uint8 the way EPIC-KITCHENS distributes flow: 128 is zero, one step is
-``FLOW_BOUND / 128`` px (0.16 px), 0 is -20 px and 255 is +19.84 px.
+``FLOW_BOUND / 128`` px (0.16 px), 0 is -20 px and 255 is +19.84 px. A flow file is an
+uncompressed ``.npz`` whose ``uv_zstd`` is one zstd frame of the u planes then the v planes
+(``FLOW_ZSTD_LEVEL``), with their ``shape``, ``method`` and ``spec``; files written before
+(``np.savez_compressed`` of ``u`` and ``v``) load the same way.
 """
 
 from __future__ import annotations
@@ -28,6 +31,7 @@ from pathlib import Path
 
 import cv2
 import numpy as np
+import zstandard
 
 from predictor.video import VideoError, read_image, resize_frames
 
@@ -51,6 +55,16 @@ DEFAULT_DIS_PRESET = "medium"
 
 TVL1_FAST = {"nscales": 3, "warps": 3, "epsilon": 0.05}
 """TV-L1 with fewer scales and warps: ~4.7 ms per 112² pair instead of 56 (measured.md)."""
+
+FLOW_ZSTD_LEVEL = 3
+"""zstd's default level for a flow file's u/v planes: on 20 real 112-px clips' flow
+(/work/exp/d112/flow, 975 KB of planes each) it took 5.0 ms CPU and 104 KB per file against
+zlib level 6's 30 ms and 84 KB (np.savez_compressed before), 6x less CPU for 1.23x the bytes;
+level 7 would give 85 KB for 16 ms. Generation writes one file per clip, reads are cheap at any
+level (2 ms), so speed wins."""
+
+_UNREADABLE = (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile, zstandard.ZstdError)
+"""What a missing entry, a truncated zip or a corrupt zstd frame raises while a flow file loads."""
 
 _KEY_PATTERN = re.compile(r"^[A-Za-z0-9._-]+$")
 
@@ -246,16 +260,20 @@ def dequantise_flow(u: np.ndarray, v: np.ndarray) -> np.ndarray:
 def save_flow(
     path: str | os.PathLike, flow: np.ndarray, method: FlowMethod, spec: FlowSpec | None = None
 ) -> Path:
-    """Write flow as an npz of uint8 ``u``, ``v`` plus the method (and the whole spec when
-    given), atomically."""
+    """Write flow as an uncompressed npz of uint8 u and v planes in one zstd frame, their shape
+    and the method (and the whole spec when given), atomically; the same flow gives the same
+    bytes (one-threaded compressor, zip entries dated 1980-01-01 by zipfile)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     u, v = quantise_flow(flow)
+    compressor = zstandard.ZstdCompressor(level=FLOW_ZSTD_LEVEL)
+    payload = np.frombuffer(compressor.compress(np.stack([u, v])), np.uint8)
     handle, tmp_name = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=".npz", dir=path.parent)
     try:
         with os.fdopen(handle, "wb") as f:
             extra = {"spec": np.array(json.dumps(spec.to_dict()))} if spec is not None else {}
-            np.savez_compressed(f, u=u, v=v, method=np.array(method.describe()), **extra)
+            shape = np.array(u.shape, np.int64)
+            np.savez(f, uv_zstd=payload, shape=shape, method=np.array(method.describe()), **extra)
         os.replace(tmp_name, path)
     except BaseException:
         Path(tmp_name).unlink(missing_ok=True)
@@ -263,15 +281,34 @@ def save_flow(
     return path
 
 
+def _flow_planes(data: np.lib.npyio.NpzFile) -> tuple[np.ndarray, np.ndarray]:
+    """The u and v planes of a flow file: its zstd frame, or the ``u`` and ``v`` arrays of a
+    file written before (np.savez_compressed); ValueError when the frame does not fit the shape."""
+    if "uv_zstd" not in data.files:
+        return data["u"], data["v"]
+    shape = tuple(int(n) for n in data["shape"])
+    if len(shape) != 3 or min(shape) < 1:
+        raise ValueError(f"flow shape {shape} is not (frames, height, width)")
+    payload = data["uv_zstd"].tobytes()
+    want = 2 * int(np.prod(shape))
+    found = zstandard.frame_content_size(payload)
+    if found != want:
+        raise ValueError(f"zstd frame holds {found} bytes, u and v of shape {shape} need {want}")
+    planes = np.frombuffer(zstandard.ZstdDecompressor().decompress(payload), np.uint8)
+    planes = planes.reshape(2, *shape)
+    return planes[0], planes[1]
+
+
 def load_flow(path: str | os.PathLike) -> tuple[np.ndarray, str]:
-    """Read a ``save_flow`` file: scaled float32 flow (T - 1, H, W, 2) and the method's JSON."""
+    """Read a ``save_flow`` file, new or old: scaled float32 flow (T - 1, H, W, 2) and the
+    method's JSON; VideoError naming the file when it is missing or unreadable."""
     path = Path(path)
     if not path.is_file():
         raise VideoError(f"flow {path}: file not found")
     try:
         with np.load(path) as data:
-            return dequantise_flow(data["u"], data["v"]), str(data["method"])
-    except (OSError, ValueError, KeyError, zipfile.BadZipFile, EOFError) as err:
+            return dequantise_flow(*_flow_planes(data)), str(data["method"])
+    except _UNREADABLE as err:
         raise VideoError(f"flow {path}: unreadable ({type(err).__name__}: {err})") from err
 
 

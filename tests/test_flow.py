@@ -1,6 +1,7 @@
 """Optical flow: values on a known translation, the [-1, 1] scaling, the cache, EPIC flow JPEGs."""
 
 import json
+import zipfile
 
 import cv2
 import numpy as np
@@ -97,6 +98,57 @@ def test_save_and_load_round_trip(tmp_path):
         load_flow(tmp_path / "bad.npz")
     with pytest.raises(VideoError, match="file not found"):
         load_flow(tmp_path / "none.npz")
+
+
+def test_flow_file_is_one_zstd_frame_and_reads_as_the_old_format(tmp_path):
+    method = dis_method("ultrafast")
+    flow = compute_flow(shifting_texture(), method)
+    path = save_flow(tmp_path / "new.npz", flow, method)
+    with zipfile.ZipFile(path) as zf:
+        assert {i.compress_type for i in zf.infolist()} == {zipfile.ZIP_STORED}
+    with np.load(path) as data:
+        assert sorted(data.files) == ["method", "shape", "uv_zstd"]
+        assert data["uv_zstd"][:4].tobytes() == b"\x28\xb5\x2f\xfd"  # zstd's frame magic
+    u, v = quantise_flow(flow)
+    np.savez_compressed(tmp_path / "old.npz", u=u, v=v, method=np.array(method.describe()))
+    new_flow, new_method = load_flow(path)
+    old_flow, old_method = load_flow(tmp_path / "old.npz")
+    assert np.array_equal(new_flow, old_flow) and new_method == old_method
+    assert np.array_equal(new_flow, dequantise_flow(u, v))
+
+
+def test_same_flow_same_file_bytes(tmp_path):
+    spec = FlowSpec(dis_method("ultrafast"), 6.0, 64)
+    flow = spec.compute(shifting_texture())
+    first = save_flow(tmp_path / "a" / "clip.npz", flow, spec.method, spec).read_bytes()
+    second = save_flow(tmp_path / "b" / "clip.npz", flow.copy(), spec.method, spec).read_bytes()
+    assert first == second
+    other = save_flow(tmp_path / "c.npz", np.roll(flow, 1, axis=0), spec.method, spec)
+    assert other.read_bytes() != first
+
+
+@pytest.mark.parametrize(
+    "damage",
+    [
+        lambda b: b[: len(b) // 2],  # truncated frame
+        lambda b: b[:40] + bytes([b[40] ^ 0xFF]) + b[41:],  # one byte flipped
+        lambda b: b"\x00" * len(b),  # not a zstd frame
+    ],
+    ids=["truncated", "flipped", "garbage"],
+)
+def test_corrupt_zstd_payload_is_a_video_error_naming_the_file(tmp_path, damage):
+    path = save_flow(tmp_path / "clip.npz", compute_flow(shifting_texture()), default_method())
+    with np.load(path) as data:
+        arrays = {k: data[k] for k in data.files}
+    payload = damage(arrays["uv_zstd"].tobytes())
+    arrays["uv_zstd"] = np.frombuffer(payload, np.uint8)
+    np.savez(tmp_path / "bad.npz", **arrays)  # a whole zip: only the zstd frame is damaged
+    with pytest.raises(VideoError, match=r"flow .*bad\.npz: unreadable"):
+        load_flow(tmp_path / "bad.npz")
+    arrays["uv_zstd"], arrays["shape"] = np.load(path)["uv_zstd"], np.array([1, 64, 64])
+    np.savez(tmp_path / "wrong_shape.npz", **arrays)
+    with pytest.raises(VideoError, match=r"wrong_shape\.npz: unreadable .*need 8192"):
+        load_flow(tmp_path / "wrong_shape.npz")
 
 
 def test_cache_computes_once_and_keys_on_the_method(tmp_path):
