@@ -5,12 +5,18 @@ for one clip (quantise + write, read) and its size on disk. Frames are a smooth 
 drifting 1 px per frame diagonally and a noise square moving 3 px per frame across it, so every
 method has structure to track. Prints markdown tables; times are medians over ``--repeats``.
 
+With ``--flow-files GLOB`` (a generated dataset's ``flow/*.npz``) it also compares the flow file
+formats on that real flow: the zlib-6 npz written before (``np.savez_compressed`` of u and v)
+against ``save_flow``'s zstd frame, in CPU ms per file written and read and KB per file.
+
     .venv/bin/python bench/bench_flow.py [--pairs 20] [--repeats 5] [--sizes 112,224]
+        [--flow-files 'data/flow/*.npz'] [--flow-count 40]
 """
 
 from __future__ import annotations
 
 import argparse
+import glob
 import statistics
 import tempfile
 import time
@@ -28,6 +34,7 @@ from predictor.flow import (
     dis_method,
     has_tvl1,
     load_flow,
+    quantise_flow,
     save_flow,
     tvl1_method,
 )
@@ -110,11 +117,46 @@ def cache_costs(size: int, repeats: int) -> tuple[float, float, int]:
     return statistics.median(writes), statistics.median(reads), nbytes
 
 
+def _save_zlib6(path: Path, flow: np.ndarray, method: FlowMethod) -> None:
+    """The flow file format before zstd: np.savez_compressed (zlib level 6) of u and v."""
+    u, v = quantise_flow(flow)
+    np.savez_compressed(path, u=u, v=v, method=np.array(method.describe()))
+
+
+def file_costs(pattern: str, count: int) -> dict[str, tuple[float, float, float]]:
+    """Per format, (write CPU ms, read CPU ms, KB) per file, averaged over the first ``count``
+    flow files matching ``pattern``; each is read, then written and read back in each format."""
+    paths = sorted(glob.glob(pattern))[:count]
+    if not paths:
+        raise SystemExit(f"--flow-files {pattern!r} matches no file")
+    flows = [load_flow(p)[0] for p in paths]
+    method = dis_method()
+    writers = {"zlib-6 npz (before)": _save_zlib6, "zstd npz (save_flow)": save_flow}
+    costs = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for name, write in writers.items():
+            out = [Path(tmp) / f"{name[:4]}-{i}.npz" for i in range(len(flows))]
+            start = time.process_time()
+            for path, flow in zip(out, flows, strict=True):
+                write(path, flow, method)
+            write_s = time.process_time() - start
+            start = time.process_time()
+            back = [load_flow(path)[0] for path in out]
+            read_s = time.process_time() - start
+            kb = sum(p.stat().st_size for p in out) / 1000
+            costs[name] = (write_s * 1000 / len(out), read_s * 1000 / len(out), kb / len(out))
+            if not all(np.array_equal(b, f) for b, f in zip(back, flows, strict=True)):
+                raise SystemExit(f"{name}: flow read back differs from the flow written")
+    return costs
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--pairs", type=int, default=20, help="frame pairs per timing")
     parser.add_argument("--repeats", type=int, default=5, help="timings per figure (median)")
     parser.add_argument("--sizes", default="112,224", help="square frame sizes, comma-separated")
+    parser.add_argument("--flow-files", help="glob of real flow files to compare formats on")
+    parser.add_argument("--flow-count", type=int, default=40, help="flow files to compare on")
     args = parser.parse_args()
     sizes = [int(s) for s in args.sizes.split(",")]
 
@@ -135,12 +177,22 @@ def main() -> None:
     if not has_tvl1():
         print("| TV-L1 | not available (needs opencv-contrib-python-headless) |")
 
-    print(f"\nFlow cache, one {CACHE_CLIP_FRAMES}-frame clip (uint8 u/v, compressed npz):\n")
+    print(f"\nFlow cache, one {CACHE_CLIP_FRAMES}-frame clip (uint8 u/v, zstd npz):\n")
     print("| size | write ms | read ms | bytes |")
     print("|---|---|---|---|")
     for s in sizes:
         write_ms, read_ms, nbytes = cache_costs(s, args.repeats)
         print(f"| {s}² | {write_ms:.1f} | {read_ms:.1f} | {nbytes / 1000:.1f} k |")
+
+    if args.flow_files:
+        costs = file_costs(args.flow_files, args.flow_count)
+        print(f"\nFlow file formats on {args.flow_files} (CPU ms per file, mean):\n")
+        print("| format | write ms | read ms | KB |")
+        print("|---|---|---|---|")
+        for name, (write_ms, read_ms, kb) in costs.items():
+            print(f"| {name} | {write_ms:.1f} | {read_ms:.1f} | {kb:.1f} |")
+        (w0, r0, k0), (w1, r1, k1) = costs.values()
+        print(f"\nzlib-6 / zstd: write {w0 / w1:.2f}x, read {r0 / r1:.2f}x; bytes {k1 / k0:.2f}x")
 
 
 if __name__ == "__main__":
