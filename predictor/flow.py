@@ -57,11 +57,13 @@ TVL1_FAST = {"nscales": 3, "warps": 3, "epsilon": 0.05}
 """TV-L1 with fewer scales and warps: ~4.7 ms per 112² pair instead of 56 (measured.md)."""
 
 FLOW_ZSTD_LEVEL = 3
-"""zstd's default level for a flow file's u/v planes: on 20 real 112-px clips' flow
-(/work/exp/d112/flow, 975 KB of planes each) it took 5.0 ms CPU and 104 KB per file against
-zlib level 6's 30 ms and 84 KB (np.savez_compressed before), 6x less CPU for 1.23x the bytes;
-level 7 would give 85 KB for 16 ms. Generation writes one file per clip, reads are cheap at any
-level (2 ms), so speed wins."""
+"""zstd's default level for a flow file's u/v planes. Generation writes one file per clip, so
+write CPU wins over bytes: on 40 real 112-px clips' flow (/work/exp/d112/flow, 20 pairs,
+975 KB of planes; ``bench_flow.py --flow-files``, CPU time on a loaded machine) a file took
+7.1 ms to write and was 101 KB, against 32.4 ms and 82 KB with zlib level 6 (the
+np.savez_compressed before); at 64 px (/work/exp/d2000) 2.6 against 8.5 ms, 22 against 19 KB.
+Reading costs the same either way (10 ms at 112 px: dequantising dominates). Level 7 would
+match zlib's bytes (85 KB of planes) for 3x level 3's compression CPU (16.4 against 5.0 ms)."""
 
 _UNREADABLE = (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile, zstandard.ZstdError)
 """What a missing entry, a truncated zip or a corrupt zstd frame raises while a flow file loads."""
