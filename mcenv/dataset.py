@@ -963,6 +963,7 @@ def validate(out: str | Path) -> list[str]:
     and card agree, every video and flow file is there and whole, and every clip's code,
     re-measured from its stored trajectory by the labeller, is the manifest's."""
     from mcenv.trajectory import Trajectory
+    from predictor.flow import load_flow
     from predictor.video import VideoError, read_video
 
     out = Path(out)
@@ -1004,8 +1005,11 @@ def validate(out: str | Path) -> list[str]:
                 )
         except VideoError as err:
             problems.append(f"{where}: {err}")
-        if flow and not (out / "flow" / f"{r['video_id']}.npz").exists():
-            problems.append(f"{where}: flow file missing")
+        if flow:
+            try:
+                load_flow(out / "flow" / f"{r['video_id']}.npz")
+            except VideoError as err:
+                problems.append(f"{where}: {err}")
         clip = r["video_id"][: -len(r["camera"]) - 1]
         if clip not in checked_traj:
             checked_traj.add(clip)

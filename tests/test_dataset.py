@@ -148,8 +148,11 @@ def test_validate_names_what_is_wrong(one_worker, tmp_path):
     shutil.copytree(one_worker, broken)
     video = sorted((broken / "videos").glob("*.mp4"))[0]
     video.write_bytes(b"truncated")
+    flow = sorted((broken / "flow").glob("*.npz"))[1]
+    flow.write_bytes(flow.read_bytes()[:-100])
     problems = validate(broken)
     assert any(video.name in p for p in problems)
+    assert any(f"{flow.name}: unreadable" in p for p in problems), problems
     (broken / "manifest.csv").write_text((broken / "manifest.csv").read_text() + "x\n")
     assert any("checksum" in p for p in validate(broken))
     r = subprocess.run(
