@@ -58,12 +58,11 @@ TVL1_FAST = {"nscales": 3, "warps": 3, "epsilon": 0.05}
 
 FLOW_ZSTD_LEVEL = 3
 """zstd's default level for a flow file's u/v planes. Generation writes one file per clip, so
-write CPU wins over bytes: on 40 real 112-px clips' flow (/work/exp/d112/flow, 20 pairs,
-975 KB of planes; ``bench_flow.py --flow-files``, CPU time on a loaded machine) a file took
-7.1 ms to write and was 101 KB, against 32.4 ms and 82 KB with zlib level 6 (the
-np.savez_compressed before); at 64 px (/work/exp/d2000) 2.6 against 8.5 ms, 22 against 19 KB.
-Reading costs the same either way (10 ms at 112 px: dequantising dominates). Level 7 would
-match zlib's bytes (85 KB of planes) for 3x level 3's compression CPU (16.4 against 5.0 ms)."""
+write CPU wins over bytes: on 40 generated 112-px clips' flow (20 pairs, 975 KB of planes;
+``bench/bench_flow.py --flow-files``) a file took 7.1 ms of CPU to write and was 101 KB, against
+32.4 ms and 82 KB with zlib level 6 (np.savez_compressed, the format before); at 64 px 2.6
+against 8.5 ms, 22 against 19 KB. Reading costs the same either way (dequantising dominates).
+Level 7 would match zlib's bytes for 3x level 3's compression CPU (16.4 against 5.0 ms)."""
 
 _UNREADABLE = (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile, zstandard.ZstdError)
 """What a missing entry, a truncated zip or a corrupt zstd frame raises while a flow file loads."""
