@@ -32,9 +32,10 @@ The definitions (docs/labeller.md has them at length, with the paper's flip exam
   respect to the active unit (per step the smaller of the two, less what a change of shape
   explains), by at least PASSIVE_MIN_OWN and PASSIVE_MIN_FRACTION of its motion in the world.
 
-Each component has a small pure function ``measure_<component>(traj) -> (class index,
-evidence)``; :func:`measure_code` runs all five and returns the code with the evidence behind
-every decision. Every threshold is a module constant in physical units with the reason for its
+Each component has a small pure function ``measure_<component>(traj, phase=None) -> (class
+index, evidence)``; :func:`measure_code` finds the manipulation phase once, runs all five over it
+and returns the code with the evidence behind every decision (a component given no phase finds
+it itself). Every threshold is a module constant in physical units with the reason for its
 value. Ratios of times and lengths make the code independent of rest before or after, of the
 speed of execution (within MIN_SWING_SECONDS, the fastest deliberate repetition), and of where
 in the kitchen and facing which way the motion is done (tests/test_invariance.py).
@@ -42,6 +43,7 @@ in the kitchen and facing which way the motion is done (tests/test_invariance.py
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -209,8 +211,8 @@ _TINY_LENGTH = 1e-12
 
 def _qmul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Hamilton product of quaternion arrays (..., 4)."""
-    aw, ax, ay, az = np.moveaxis(a, -1, 0)
-    bw, bx, by, bz = np.moveaxis(b, -1, 0)
+    aw, ax, ay, az = a[..., 0], a[..., 1], a[..., 2], a[..., 3]
+    bw, bx, by, bz = b[..., 0], b[..., 1], b[..., 2], b[..., 3]
     return np.stack(
         [
             aw * bw - ax * bx - ay * by - az * bz,
@@ -245,6 +247,13 @@ def _qrotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
     return v + w * t + np.cross(u, t)
 
 
+def _norm(v: np.ndarray) -> float:
+    """Length of a contiguous float64 vector, the same bits as ``float(np.linalg.norm(v))``
+    (which is ``sqrt(v.dot(v))`` for one), without its argument handling: the labeller takes it
+    once per sample in the loops that follow a path."""
+    return math.sqrt(v.dot(v))
+
+
 def rotation_path(quats: np.ndarray) -> np.ndarray:
     """Rotation vectors (T, 3) of q_t q_0^-1 (world frame, from the first orientation), unwrapped.
 
@@ -259,11 +268,11 @@ def rotation_path(quats: np.ndarray) -> np.ndarray:
     path = np.zeros_like(logs)
     prev = np.zeros(3)
     for t, r in enumerate(logs):
-        angle = float(np.linalg.norm(r))
+        angle = _norm(r)
         if angle > _TINY_ANGLE:
             axis = r / angle
-        elif np.linalg.norm(prev) > _TINY_ANGLE:
-            axis, angle = prev / np.linalg.norm(prev), 0.0
+        elif (prev_angle := _norm(prev)) > _TINY_ANGLE:
+            axis, angle = prev / prev_angle, 0.0
         else:
             path[t] = r
             prev = r
@@ -462,9 +471,11 @@ def _held_level(signal: np.ndarray) -> float:
     return float(np.quantile(signal, 1.0 - SOFT_HOLD_FRACTION))
 
 
-def measure_interaction(traj: Trajectory) -> tuple[int, dict[str, Any]]:
+def measure_interaction(
+    traj: Trajectory, phase: Phase | None = None
+) -> tuple[int, dict[str, Any]]:
     """Contact, engagement (rigid/soft) and duration (discontinuous/continuous) -> index 0..4."""
-    ph = manipulation_phase(traj)
+    ph = phase or manipulation_phase(traj)
     contact = np.asarray(traj.contact, dtype=bool)
     steps = int(contact.sum())
     touched = ph.contact is not None
@@ -622,10 +633,12 @@ def _path_cycles(path: np.ndarray, dt: float, min_swing: float) -> dict[str, Any
     return best
 
 
-def measure_recurrence(traj: Trajectory) -> tuple[int, dict[str, Any]]:
+def measure_recurrence(
+    traj: Trajectory, phase: Phase | None = None
+) -> tuple[int, dict[str, Any]]:
     """Cyclical (1) when, during the manipulation phase, the translation or the rotation path
     repeats >= CYCLICAL_MIN_CYCLES."""
-    traj = crop(traj, manipulation_phase(traj).phase)
+    traj = crop(traj, (phase or manipulation_phase(traj)).phase)
     pos = np.asarray(traj.active_pos, dtype=np.float64)
     rot = rotation_path(traj.active_quat)
     trans = _path_cycles(pos, traj.dt, CYCLE_MIN_SWING)
@@ -691,10 +704,12 @@ def _dof_index(axes: int) -> int:
     return min(axes, 2)
 
 
-def measure_prismatic(traj: Trajectory) -> tuple[int, dict[str, Any]]:
+def measure_prismatic(
+    traj: Trajectory, phase: Phase | None = None
+) -> tuple[int, dict[str, Any]]:
     """Translation DOF from the principal extents of the active unit's positions during the
     manipulation phase."""
-    traj = crop(traj, manipulation_phase(traj).phase)
+    traj = crop(traj, (phase or manipulation_phase(traj)).phase)
     extents = principal_extents(traj.active_pos)
     axes = _count_axes(extents, PRISMATIC_MIN_EXTENT, PRISMATIC_MIN_FRACTION)
     evidence = {
@@ -706,10 +721,12 @@ def measure_prismatic(traj: Trajectory) -> tuple[int, dict[str, Any]]:
     return _dof_index(axes), evidence
 
 
-def measure_revolute(traj: Trajectory) -> tuple[int, dict[str, Any]]:
+def measure_revolute(
+    traj: Trajectory, phase: Phase | None = None
+) -> tuple[int, dict[str, Any]]:
     """Rotation DOF from the principal extents of the rotation-vector path during the
     manipulation phase."""
-    traj = crop(traj, manipulation_phase(traj).phase)
+    traj = crop(traj, (phase or manipulation_phase(traj)).phase)
     path = rotation_path(traj.active_quat)
     extents = principal_extents(path)
     axes = _count_axes(extents, REVOLUTE_MIN_EXTENT, REVOLUTE_MIN_FRACTION)
@@ -732,7 +749,7 @@ def _path_length(path: np.ndarray, step: float) -> float:
     total = 0.0
     anchor = path[0]
     for point in path[1:]:
-        d = float(np.linalg.norm(point - anchor))
+        d = _norm(point - anchor)
         if d >= step:
             total += d
             anchor = point
@@ -755,7 +772,9 @@ def _joint_path(traj: Trajectory) -> float:
     return _path_length((scale * (q - q[0]))[:, None], PASSIVE_STEP)
 
 
-def measure_passive(traj: Trajectory) -> tuple[int, dict[str, Any]]:
+def measure_passive(
+    traj: Trajectory, phase: Phase | None = None
+) -> tuple[int, dict[str, Any]]:
     """1 when, during the manipulation phase, the passive object moves on a trajectory of its own.
 
     An articulated part's own motion is its path along its joint (all of its motion, so the
@@ -766,7 +785,7 @@ def measure_passive(traj: Trajectory) -> tuple[int, dict[str, Any]]:
     own steps are summed into a path whose length, at PASSIVE_STEP resolution, is compared with
     the length of its path in the world.
     """
-    traj = crop(traj, manipulation_phase(traj).phase)
+    traj = crop(traj, (phase or manipulation_phase(traj)).phase)
     pa = np.asarray(traj.active_pos, dtype=np.float64)
     qa = np.asarray(traj.active_quat, dtype=np.float64)
     pp = np.asarray(traj.passive_pos, dtype=np.float64)
@@ -825,14 +844,14 @@ _MEASURES = (
 def measure_code(traj: Trajectory) -> tuple[MotionCode, dict[str, Any]]:
     """The code the trajectory executed, with the JSON-serialisable evidence for each component."""
     check_trajectory(traj)
+    ph = manipulation_phase(traj)
     indices: list[int] = []
     evidence: dict[str, Any] = {}
     for i, (name, measure) in enumerate(zip(COMPONENTS, _MEASURES, strict=True)):
-        index, ev = measure(traj)
+        index, ev = measure(traj, ph)
         indices.append(index)
         evidence[name] = {"value": COMPONENT_VALUES[i][index], **ev}
     code = MotionCode.from_components(*indices)
-    ph = manipulation_phase(traj)
     evidence["phase"] = {
         "contact": list(ph.contact) if ph.contact else None,
         "motion": list(ph.motion) if ph.motion else None,
