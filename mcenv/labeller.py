@@ -48,7 +48,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from scipy.ndimage import uniform_filter1d
 
 from mcenv.taxonomy import COMPONENT_VALUES, COMPONENTS, MotionCode
 from mcenv.trajectory import Trajectory, trajectory_fields
@@ -265,12 +264,16 @@ def rotation_path(quats: np.ndarray) -> np.ndarray:
     """
     quats = np.asarray(quats, dtype=np.float64)
     logs = _qlog(_qmul(quats, _qconj(quats[:1]))) if len(quats) else np.zeros((0, 3))
+    angles = [_norm(r) for r in logs]
+    # Every turned sample's own axis at once (the same division as one sample at a time).
+    column = np.array(angles).reshape(-1, 1)
+    axes = np.divide(logs, column, out=np.zeros_like(logs), where=column > _TINY_ANGLE)
     path = np.zeros_like(logs)
     prev = np.zeros(3)
     for t, r in enumerate(logs):
-        angle = _norm(r)
+        angle = angles[t]
         if angle > _TINY_ANGLE:
-            axis = r / angle
+            axis = axes[t]
         elif (prev_angle := _norm(prev)) > _TINY_ANGLE:
             axis, angle = prev / prev_angle, 0.0
         else:
@@ -530,10 +533,16 @@ def measure_interaction(
 
 
 def _smooth(path: np.ndarray, dt: float) -> np.ndarray:
-    """Moving average over SMOOTH_SECONDS (at least one sample), edges held."""
+    """Moving average over SMOOTH_SECONDS (at least one sample), edges held.
+
+    scipy is imported here, not with the module: at the env's 40 ms control step the window is one
+    sample and nothing is filtered, so a generator worker never pays the import (0.2 s of its
+    start-up); only control steps under 33 ms bring it in."""
     window = max(1, int(round(SMOOTH_SECONDS / dt)))
     if window <= 1 or len(path) < 2:
         return path
+    from scipy.ndimage import uniform_filter1d
+
     return uniform_filter1d(path, size=window, axis=0, mode="nearest")
 
 
@@ -591,7 +600,7 @@ def _axis_cycles(
         while (
             j + 1 < n
             and ok[j + 1]
-            and np.linalg.norm(path[points[j + 2]] - path[points[j]])
+            and _norm(path[points[j + 2]] - path[points[j]])
             <= SAME_PLACE_FRACTION * max(amps[j], amps[j + 1])
         ):
             j += 1
