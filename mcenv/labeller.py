@@ -474,9 +474,7 @@ def _held_level(signal: np.ndarray) -> float:
     return float(np.quantile(signal, 1.0 - SOFT_HOLD_FRACTION))
 
 
-def measure_interaction(
-    traj: Trajectory, phase: Phase | None = None
-) -> tuple[int, dict[str, Any]]:
+def measure_interaction(traj: Trajectory, phase: Phase | None = None) -> tuple[int, dict[str, Any]]:
     """Contact, engagement (rigid/soft) and duration (discontinuous/continuous) -> index 0..4."""
     ph = phase or manipulation_phase(traj)
     contact = np.asarray(traj.contact, dtype=bool)
@@ -642,9 +640,7 @@ def _path_cycles(path: np.ndarray, dt: float, min_swing: float) -> dict[str, Any
     return best
 
 
-def measure_recurrence(
-    traj: Trajectory, phase: Phase | None = None
-) -> tuple[int, dict[str, Any]]:
+def measure_recurrence(traj: Trajectory, phase: Phase | None = None) -> tuple[int, dict[str, Any]]:
     """Cyclical (1) when, during the manipulation phase, the translation or the rotation path
     repeats >= CYCLICAL_MIN_CYCLES."""
     traj = crop(traj, (phase or manipulation_phase(traj)).phase)
@@ -713,9 +709,7 @@ def _dof_index(axes: int) -> int:
     return min(axes, 2)
 
 
-def measure_prismatic(
-    traj: Trajectory, phase: Phase | None = None
-) -> tuple[int, dict[str, Any]]:
+def measure_prismatic(traj: Trajectory, phase: Phase | None = None) -> tuple[int, dict[str, Any]]:
     """Translation DOF from the principal extents of the active unit's positions during the
     manipulation phase."""
     traj = crop(traj, (phase or manipulation_phase(traj)).phase)
@@ -730,9 +724,7 @@ def measure_prismatic(
     return _dof_index(axes), evidence
 
 
-def measure_revolute(
-    traj: Trajectory, phase: Phase | None = None
-) -> tuple[int, dict[str, Any]]:
+def measure_revolute(traj: Trajectory, phase: Phase | None = None) -> tuple[int, dict[str, Any]]:
     """Rotation DOF from the principal extents of the rotation-vector path during the
     manipulation phase."""
     traj = crop(traj, (phase or manipulation_phase(traj)).phase)
@@ -781,9 +773,7 @@ def _joint_path(traj: Trajectory) -> float:
     return _path_length((scale * (q - q[0]))[:, None], PASSIVE_STEP)
 
 
-def measure_passive(
-    traj: Trajectory, phase: Phase | None = None
-) -> tuple[int, dict[str, Any]]:
+def measure_passive(traj: Trajectory, phase: Phase | None = None) -> tuple[int, dict[str, Any]]:
     """1 when, during the manipulation phase, the passive object moves on a trajectory of its own.
 
     An articulated part's own motion is its path along its joint (all of its motion, so the

@@ -19,7 +19,7 @@ from mcenv.labeller import (
     measure_revolute,
     rotation_path,
 )
-from mcenv.taxonomy import MotionCode
+from mcenv.taxonomy import COMPONENTS, MotionCode
 from mcenv.trajectory import Trajectory
 
 DT = 0.02
@@ -603,3 +603,25 @@ def test_a_stir_in_the_bowl_is_cyclical_from_two_turns(turns, cyclical):
     spoon = 0.04 * np.stack([np.cos(a), np.sin(a), np.zeros(n)], axis=1)
     traj = make(pos=spoon, contact=np.ones(n, bool), penetration=np.full(n, 0.02), n=n)
     assert code_of(traj) == f"111-{cyclical}-11-00-0"
+
+
+def test_measure_code_gives_each_component_the_phase_it_would_find_alone():
+    """measure_code finds the manipulation phase once and hands it to the five components; each
+    component's evidence must be what it measures on its own (finding the phase itself), on a
+    record whose phase is neither the whole record nor its motion: rest, an approach, a contact
+    carrying and turning the object, a retreat, rest."""
+    n = 160
+    t = np.clip((np.arange(n) - 20) / 110, 0, 1)
+    hand = np.outer(0.05 * np.sin(np.pi * t), Z) + np.outer(0.2 * t, X)
+    quat = about(Y, 0.8 * np.sin(2 * np.pi * t))
+    contact = (np.arange(n) >= 40) & (np.arange(n) < 120)
+    cup = np.where(contact[:, None], hand + [0.02, 0, 0], np.nan)
+    cup[:40], cup[120:] = cup[40], cup[119]
+    traj = make(pos=hand, quat=quat, ppos=cup, contact=contact, n=n)
+    _, evidence = measure_code(traj)
+    assert evidence["phase"]["phase"] == [40, 119]
+    alone = (measure_interaction, measure_recurrence, measure_prismatic, measure_revolute,
+             measure_passive)  # fmt: skip
+    for name, measure in zip(COMPONENTS, alone, strict=True):
+        _, ev = measure(traj)
+        assert {"value": evidence[name]["value"], **ev} == evidence[name], name
