@@ -246,6 +246,12 @@ def _qrotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
     return v + w * t + np.cross(u, t)
 
 
+_NO_WRAP_REACH = 3.0
+"""Radians, under pi: while a sample and the one before it are together less than this from the
+start, no 2 pi shift of the sample is nearer the one before than the sample itself (k = 0), so
+``rotation_path`` skips the dot product that would find k; a shortcut, not a threshold."""
+
+
 def _norm(v: np.ndarray) -> float:
     """Length of a contiguous float64 vector, the same bits as ``float(np.linalg.norm(v))``
     (which is ``sqrt(v.dot(v))`` for one), without its argument handling: the labeller takes it
@@ -268,21 +274,32 @@ def rotation_path(quats: np.ndarray) -> np.ndarray:
     # Every turned sample's own axis at once (the same division as one sample at a time).
     column = np.array(angles).reshape(-1, 1)
     axes = np.divide(logs, column, out=np.zeros_like(logs), where=column > _TINY_ANGLE)
-    path = np.zeros_like(logs)
-    prev = np.zeros(3)
-    for t, r in enumerate(logs):
-        angle = angles[t]
+    # Sample t is axes[t] * scale[t] (multiplied at the end: the same products as one at a time),
+    # or its own log where it has not turned and there is no axis to follow yet (kept).
+    scale = np.zeros(len(logs))
+    kept = np.zeros(len(logs), bool)
+    reach = 0.0  # the previous sample's angle from the start (its length, to round-off)
+    for t, angle in enumerate(angles):
+        prev = None  # sample t - 1, made only when it is needed
+        if angle <= _TINY_ANGLE or reach + angle >= _NO_WRAP_REACH:
+            if t == 0:
+                prev = np.zeros(3)
+            else:
+                prev = logs[t - 1] if kept[t - 1] else axes[t - 1] * scale[t - 1]
         if angle > _TINY_ANGLE:
             axis = axes[t]
         elif (prev_angle := _norm(prev)) > _TINY_ANGLE:
             axis, angle = prev / prev_angle, 0.0
+            axes[t] = axis
         else:
-            path[t] = r
-            prev = r
+            kept[t] = True
+            reach = angle
             continue
-        k = round((float(prev @ axis) - angle) / (2.0 * np.pi))
-        path[t] = axis * (angle + 2.0 * np.pi * k)
-        prev = path[t]
+        k = 0 if prev is None else round((float(prev @ axis) - angle) / (2.0 * np.pi))
+        shifted = angle + 2.0 * np.pi * k
+        scale[t], reach = shifted, abs(shifted)
+    path = axes * scale[:, None]
+    path[kept] = logs[kept]
     return path
 
 
