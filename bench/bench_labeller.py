@@ -5,6 +5,10 @@
     python bench/bench_labeller.py --check ref.jsonl      # fail unless every output is identical
     python bench/bench_labeller.py --profile 300          # cProfile over the first 300
 
+Stored clips turn the hand by at most a radian or two, so ``--twisted K`` adds, for the first K,
+a copy whose active unit also turns 2-6 pi about a random fixed axis (seeded) over the record:
+rotation paths that wrap past pi, which the stored ones never reach.
+
 Trajectories are loaded first (``Trajectory.load``, as ``mcenv validate`` does) and only
 ``measure_code`` is timed, with ``time.process_time`` (CPU time of this process, so a loaded
 machine slows the wall clock but not the figure much). Each output is written as one JSON line:
@@ -16,12 +20,15 @@ from __future__ import annotations
 
 import argparse
 import cProfile
+import dataclasses
 import json
 import pstats
 import sys
 import time
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from mcenv.labeller import measure_code
 from mcenv.trajectory import Trajectory
@@ -53,6 +60,20 @@ def load_all(dirs: list[str], limit: int) -> list[tuple[str, Trajectory]]:
     return [(f"{p.parent.parent.name}/{p.stem}", Trajectory.load(p)) for p in paths]
 
 
+def twisted(traj: Trajectory, rng: np.random.Generator) -> Trajectory:
+    """``traj`` with its active unit turned, on top of its own orientation, by an angle growing
+    from 0 to 2-6 pi about a random fixed axis (world frame), so its rotation path wraps."""
+    axis = rng.normal(size=3)
+    axis /= np.linalg.norm(axis)
+    half = 0.5 * np.linspace(0.0, rng.uniform(2 * np.pi, 6 * np.pi), len(traj))
+    turn = np.concatenate([np.cos(half)[:, None], np.sin(half)[:, None] * axis], axis=1)
+    q = traj.active_quat
+    w1, v1, w2, v2 = turn[:, :1], turn[:, 1:], q[:, :1], q[:, 1:]
+    quat = np.concatenate([w1 * w2 - (v1 * v2).sum(1, keepdims=True),
+                           w1 * v2 + w2 * v1 + np.cross(v1, v2)], axis=1)  # fmt: skip
+    return dataclasses.replace(traj, active_quat=quat / np.linalg.norm(quat, axis=1)[:, None])
+
+
 def label_all(trajs: list[tuple[str, Trajectory]]) -> tuple[list[str], float]:
     """One exact JSON line per trajectory and the CPU seconds ``measure_code`` took in all."""
     lines = []
@@ -69,11 +90,14 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--dirs", nargs="+", default=list(DEFAULT_DIRS))
     parser.add_argument("--limit", type=int, default=3000, help="trajectories at most")
+    parser.add_argument("--twisted", type=int, default=500, help="turned copies of the first K")
     parser.add_argument("--write", type=Path, help="store the outputs here as the reference")
     parser.add_argument("--check", type=Path, help="compare the outputs with this reference")
     parser.add_argument("--profile", type=int, default=0, help="cProfile over this many")
     args = parser.parse_args()
     trajs = load_all(args.dirs, args.limit)
+    rng = np.random.default_rng(0)
+    trajs += [(f"{name}/twisted", twisted(t, rng)) for name, t in trajs[: args.twisted]]
     if args.profile:
         prof = cProfile.Profile()
         prof.enable()
