@@ -595,6 +595,15 @@ def _turning_points(s: np.ndarray, hysteresis: float) -> list[int]:
     return points
 
 
+def _median(values: np.ndarray) -> float:
+    """The median of a short 1-D array of finite floats, the value np.median gives (the middle
+    one, or the mean of the middle two) without its partition and mean machinery, which cost
+    more than the few swings of a run."""
+    ordered = sorted(values.tolist())
+    mid = len(ordered) // 2
+    return ordered[mid] if len(ordered) % 2 else (ordered[mid - 1] + ordered[mid]) / 2
+
+
 def _axis_cycles(
     path: np.ndarray, s: np.ndarray, swing: float, min_steps: int
 ) -> tuple[float, int]:
@@ -628,7 +637,7 @@ def _axis_cycles(
         ):
             j += 1
         run = amps[start : j + 1]
-        median = float(np.median(run))
+        median = _median(run)
         travel = float(run.sum())
         if start == 1:
             travel += min(float(amps[0]), median)
