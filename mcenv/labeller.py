@@ -32,9 +32,10 @@ The definitions (docs/labeller.md has them at length, with the paper's flip exam
   respect to the active unit (per step the smaller of the two, less what a change of shape
   explains), by at least PASSIVE_MIN_OWN and PASSIVE_MIN_FRACTION of its motion in the world.
 
-Each component has a small pure function ``measure_<component>(traj) -> (class index,
-evidence)``; :func:`measure_code` runs all five and returns the code with the evidence behind
-every decision. Every threshold is a module constant in physical units with the reason for its
+Each component has a small pure function ``measure_<component>(traj, phase=None) -> (class
+index, evidence)``; :func:`measure_code` finds the manipulation phase once, runs all five over it
+and returns the code with the evidence behind every decision (a component given no phase finds
+it itself). Every threshold is a module constant in physical units with the reason for its
 value. Ratios of times and lengths make the code independent of rest before or after, of the
 speed of execution (within MIN_SWING_SECONDS, the fastest deliberate repetition), and of where
 in the kitchen and facing which way the motion is done (tests/test_invariance.py).
@@ -42,11 +43,11 @@ in the kitchen and facing which way the motion is done (tests/test_invariance.py
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from scipy.ndimage import uniform_filter1d
 
 from mcenv.taxonomy import COMPONENT_VALUES, COMPONENTS, MotionCode
 from mcenv.trajectory import Trajectory, trajectory_fields
@@ -209,8 +210,8 @@ _TINY_LENGTH = 1e-12
 
 def _qmul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Hamilton product of quaternion arrays (..., 4)."""
-    aw, ax, ay, az = np.moveaxis(a, -1, 0)
-    bw, bx, by, bz = np.moveaxis(b, -1, 0)
+    aw, ax, ay, az = a[..., 0], a[..., 1], a[..., 2], a[..., 3]
+    bw, bx, by, bz = b[..., 0], b[..., 1], b[..., 2], b[..., 3]
     return np.stack(
         [
             aw * bw - ax * bx - ay * by - az * bz,
@@ -237,12 +238,33 @@ def _qlog(q: np.ndarray) -> np.ndarray:
     return v * scale
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Cross products of vector arrays (..., 3): the products and differences np.cross takes
+    (the same bits), without its axis handling, which cost more than the arithmetic here."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+
+
 def _qrotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
     """Rotate vectors v (..., 3) by unit quaternions q (..., 4)."""
     w = q[..., :1]
     u = q[..., 1:]
-    t = 2.0 * np.cross(u, v)
-    return v + w * t + np.cross(u, t)
+    t = 2.0 * _cross(u, v)
+    return v + w * t + _cross(u, t)
+
+
+_NO_WRAP_REACH = 3.0
+"""Radians, under pi: while a sample and the one before it are together less than this from the
+start, no 2 pi shift of the sample is nearer the one before than the sample itself (k = 0), so
+``rotation_path`` skips the dot product that would find k; a shortcut, not a threshold."""
+
+
+def _norm(v: np.ndarray) -> float:
+    """Length of a contiguous float64 vector, the same bits as ``float(np.linalg.norm(v))``
+    (which is ``sqrt(v.dot(v))`` for one), without its argument handling: the labeller takes it
+    once per sample in the loops that follow a path."""
+    return math.sqrt(v.dot(v))
 
 
 def rotation_path(quats: np.ndarray) -> np.ndarray:
@@ -256,21 +278,36 @@ def rotation_path(quats: np.ndarray) -> np.ndarray:
     """
     quats = np.asarray(quats, dtype=np.float64)
     logs = _qlog(_qmul(quats, _qconj(quats[:1]))) if len(quats) else np.zeros((0, 3))
-    path = np.zeros_like(logs)
-    prev = np.zeros(3)
-    for t, r in enumerate(logs):
-        angle = float(np.linalg.norm(r))
+    angles = [_norm(r) for r in logs]
+    # Every turned sample's own axis at once (the same division as one sample at a time).
+    column = np.array(angles).reshape(-1, 1)
+    axes = np.divide(logs, column, out=np.zeros_like(logs), where=column > _TINY_ANGLE)
+    # Sample t is axes[t] * scale[t] (multiplied at the end: the same products as one at a time),
+    # or its own log where it has not turned and there is no axis to follow yet (kept).
+    scale = np.zeros(len(logs))
+    kept = np.zeros(len(logs), bool)
+    reach = 0.0  # the previous sample's angle from the start (its length, to round-off)
+    for t, angle in enumerate(angles):
+        prev = None  # sample t - 1, made only when it is needed
+        if angle <= _TINY_ANGLE or reach + angle >= _NO_WRAP_REACH:
+            if t == 0:
+                prev = np.zeros(3)
+            else:
+                prev = logs[t - 1] if kept[t - 1] else axes[t - 1] * scale[t - 1]
         if angle > _TINY_ANGLE:
-            axis = r / angle
-        elif np.linalg.norm(prev) > _TINY_ANGLE:
-            axis, angle = prev / np.linalg.norm(prev), 0.0
+            axis = axes[t]
+        elif (prev_angle := _norm(prev)) > _TINY_ANGLE:
+            axis, angle = prev / prev_angle, 0.0
+            axes[t] = axis
         else:
-            path[t] = r
-            prev = r
+            kept[t] = True
+            reach = angle
             continue
-        k = round((float(prev @ axis) - angle) / (2.0 * np.pi))
-        path[t] = axis * (angle + 2.0 * np.pi * k)
-        prev = path[t]
+        k = 0 if prev is None else round((float(prev @ axis) - angle) / (2.0 * np.pi))
+        shifted = angle + 2.0 * np.pi * k
+        scale[t], reach = shifted, abs(shifted)
+    path = axes * scale[:, None]
+    path[kept] = logs[kept]
     return path
 
 
@@ -462,9 +499,9 @@ def _held_level(signal: np.ndarray) -> float:
     return float(np.quantile(signal, 1.0 - SOFT_HOLD_FRACTION))
 
 
-def measure_interaction(traj: Trajectory) -> tuple[int, dict[str, Any]]:
+def measure_interaction(traj: Trajectory, phase: Phase | None = None) -> tuple[int, dict[str, Any]]:
     """Contact, engagement (rigid/soft) and duration (discontinuous/continuous) -> index 0..4."""
-    ph = manipulation_phase(traj)
+    ph = phase or manipulation_phase(traj)
     contact = np.asarray(traj.contact, dtype=bool)
     steps = int(contact.sum())
     touched = ph.contact is not None
@@ -519,10 +556,16 @@ def measure_interaction(traj: Trajectory) -> tuple[int, dict[str, Any]]:
 
 
 def _smooth(path: np.ndarray, dt: float) -> np.ndarray:
-    """Moving average over SMOOTH_SECONDS (at least one sample), edges held."""
+    """Moving average over SMOOTH_SECONDS (at least one sample), edges held.
+
+    scipy is imported here, not with the module: at the env's 40 ms control step the window is one
+    sample and nothing is filtered, so a generator worker never pays the import (0.2 s of its
+    start-up); only control steps under 33 ms bring it in."""
     window = max(1, int(round(SMOOTH_SECONDS / dt)))
     if window <= 1 or len(path) < 2:
         return path
+    from scipy.ndimage import uniform_filter1d
+
     return uniform_filter1d(path, size=window, axis=0, mode="nearest")
 
 
@@ -550,6 +593,15 @@ def _turning_points(s: np.ndarray, hysteresis: float) -> list[int]:
                 points.append(extreme)
                 direction, extreme = 1, i
     return points
+
+
+def _median(values: np.ndarray) -> float:
+    """The median of a short 1-D array of finite floats, the value np.median gives (the middle
+    one, or the mean of the middle two) without its partition and mean machinery, which cost
+    more than the few swings of a run."""
+    ordered = sorted(values.tolist())
+    mid = len(ordered) // 2
+    return ordered[mid] if len(ordered) % 2 else (ordered[mid - 1] + ordered[mid]) / 2
 
 
 def _axis_cycles(
@@ -580,12 +632,12 @@ def _axis_cycles(
         while (
             j + 1 < n
             and ok[j + 1]
-            and np.linalg.norm(path[points[j + 2]] - path[points[j]])
+            and _norm(path[points[j + 2]] - path[points[j]])
             <= SAME_PLACE_FRACTION * max(amps[j], amps[j + 1])
         ):
             j += 1
         run = amps[start : j + 1]
-        median = float(np.median(run))
+        median = _median(run)
         travel = float(run.sum())
         if start == 1:
             travel += min(float(amps[0]), median)
@@ -622,10 +674,10 @@ def _path_cycles(path: np.ndarray, dt: float, min_swing: float) -> dict[str, Any
     return best
 
 
-def measure_recurrence(traj: Trajectory) -> tuple[int, dict[str, Any]]:
+def measure_recurrence(traj: Trajectory, phase: Phase | None = None) -> tuple[int, dict[str, Any]]:
     """Cyclical (1) when, during the manipulation phase, the translation or the rotation path
     repeats >= CYCLICAL_MIN_CYCLES."""
-    traj = crop(traj, manipulation_phase(traj).phase)
+    traj = crop(traj, (phase or manipulation_phase(traj)).phase)
     pos = np.asarray(traj.active_pos, dtype=np.float64)
     rot = rotation_path(traj.active_quat)
     trans = _path_cycles(pos, traj.dt, CYCLE_MIN_SWING)
@@ -691,10 +743,10 @@ def _dof_index(axes: int) -> int:
     return min(axes, 2)
 
 
-def measure_prismatic(traj: Trajectory) -> tuple[int, dict[str, Any]]:
+def measure_prismatic(traj: Trajectory, phase: Phase | None = None) -> tuple[int, dict[str, Any]]:
     """Translation DOF from the principal extents of the active unit's positions during the
     manipulation phase."""
-    traj = crop(traj, manipulation_phase(traj).phase)
+    traj = crop(traj, (phase or manipulation_phase(traj)).phase)
     extents = principal_extents(traj.active_pos)
     axes = _count_axes(extents, PRISMATIC_MIN_EXTENT, PRISMATIC_MIN_FRACTION)
     evidence = {
@@ -706,10 +758,10 @@ def measure_prismatic(traj: Trajectory) -> tuple[int, dict[str, Any]]:
     return _dof_index(axes), evidence
 
 
-def measure_revolute(traj: Trajectory) -> tuple[int, dict[str, Any]]:
+def measure_revolute(traj: Trajectory, phase: Phase | None = None) -> tuple[int, dict[str, Any]]:
     """Rotation DOF from the principal extents of the rotation-vector path during the
     manipulation phase."""
-    traj = crop(traj, manipulation_phase(traj).phase)
+    traj = crop(traj, (phase or manipulation_phase(traj)).phase)
     path = rotation_path(traj.active_quat)
     extents = principal_extents(path)
     axes = _count_axes(extents, REVOLUTE_MIN_EXTENT, REVOLUTE_MIN_FRACTION)
@@ -732,7 +784,7 @@ def _path_length(path: np.ndarray, step: float) -> float:
     total = 0.0
     anchor = path[0]
     for point in path[1:]:
-        d = float(np.linalg.norm(point - anchor))
+        d = _norm(point - anchor)
         if d >= step:
             total += d
             anchor = point
@@ -755,7 +807,7 @@ def _joint_path(traj: Trajectory) -> float:
     return _path_length((scale * (q - q[0]))[:, None], PASSIVE_STEP)
 
 
-def measure_passive(traj: Trajectory) -> tuple[int, dict[str, Any]]:
+def measure_passive(traj: Trajectory, phase: Phase | None = None) -> tuple[int, dict[str, Any]]:
     """1 when, during the manipulation phase, the passive object moves on a trajectory of its own.
 
     An articulated part's own motion is its path along its joint (all of its motion, so the
@@ -766,7 +818,7 @@ def measure_passive(traj: Trajectory) -> tuple[int, dict[str, Any]]:
     own steps are summed into a path whose length, at PASSIVE_STEP resolution, is compared with
     the length of its path in the world.
     """
-    traj = crop(traj, manipulation_phase(traj).phase)
+    traj = crop(traj, (phase or manipulation_phase(traj)).phase)
     pa = np.asarray(traj.active_pos, dtype=np.float64)
     qa = np.asarray(traj.active_quat, dtype=np.float64)
     pp = np.asarray(traj.passive_pos, dtype=np.float64)
@@ -825,14 +877,14 @@ _MEASURES = (
 def measure_code(traj: Trajectory) -> tuple[MotionCode, dict[str, Any]]:
     """The code the trajectory executed, with the JSON-serialisable evidence for each component."""
     check_trajectory(traj)
+    ph = manipulation_phase(traj)
     indices: list[int] = []
     evidence: dict[str, Any] = {}
     for i, (name, measure) in enumerate(zip(COMPONENTS, _MEASURES, strict=True)):
-        index, ev = measure(traj)
+        index, ev = measure(traj, ph)
         indices.append(index)
         evidence[name] = {"value": COMPONENT_VALUES[i][index], **ev}
     code = MotionCode.from_components(*indices)
-    ph = manipulation_phase(traj)
     evidence["phase"] = {
         "contact": list(ph.contact) if ph.contact else None,
         "motion": list(ph.motion) if ph.motion else None,
