@@ -17,7 +17,10 @@ class MainConfig:
     """Sizes of the end-to-end run (budget: 30 minutes on 2 CPU cores; README: the time taken)."""
 
     out: str = "out/main"
-    clips: int = 1000
+    clips: int = 1500
+    """Clips to generate. At a fixed training budget more clips beat more epochs for codes never
+    trained on (docs/experiments.md: twice the clips lifted held-out codes 17 -> 29% at 20 epochs,
+    twice the epochs left them at 14%), so the main job trades half its epochs for 1.5x clips."""
     score_clips: int = 111
     seed: int = 0
     workers: int = 2
@@ -27,9 +30,9 @@ class MainConfig:
     frames): 8 frames sampled one every 1-3 s, slower than any repetition, and the recurrence
     head stayed at chance (48% on test); with 32 it read 83% (the README has both runs)."""
     variant: str = "tiny"
-    epochs: int = 16
-    """An epoch of ``tiny`` at 32x64 px takes about a minute on 2 cores: 16 fit the 30-minute
-    budget beside generation (about 4 minutes) and evaluation."""
+    epochs: int = 8
+    """An epoch of ``tiny`` at 32x64 px over the ~1,100 train clips takes about 2 minutes on 2
+    cores: 8 fit the 30-minute budget beside generation (about 6 minutes) and evaluation."""
     batch_size: int = 8
     lr: float = 1e-3
     """Higher than the paper's 3e-4: a tiny I3D from scratch in a few epochs (no pretrained
