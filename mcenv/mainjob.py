@@ -18,9 +18,11 @@ class MainConfig:
 
     out: str = "out/main"
     clips: int = 1500
-    """Clips to generate. At a fixed training budget more clips beat more epochs for codes never
-    trained on (docs/experiments.md: twice the clips lifted held-out codes 17 -> 29% at 20 epochs,
-    twice the epochs left them at 14%), so the main job trades half its epochs for 1.5x clips."""
+    """Clips to generate: 1.5x the clips at half the epochs of the earlier 1,000 x 16, the same
+    training compute. Which of the two binds is not settled at this scale (docs/experiments.md:
+    twice the clips lifted held-out codes 17 -> 29% at 20 epochs, twice the epochs left them at
+    14%, yet 4,000 clips at 8 epochs gave 14% too); more, varied clips are what held-out codes
+    need, so the default leans to clips."""
     score_clips: int = 111
     seed: int = 0
     workers: int = 2
