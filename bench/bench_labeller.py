@@ -33,8 +33,9 @@ import numpy as np
 from mcenv.labeller import measure_code
 from mcenv.trajectory import Trajectory
 
-DEFAULT_DIRS = ("/work/exp/d2000/trajectories", "/work/exp/d112/trajectories")
-"""Stored trajectories (generator v3 clips) labelled by default."""
+DEFAULT_DIRS = ("data/trajectories",)
+"""Stored trajectories labelled by default: those of a dataset made with ``mcenv generate --out
+data ...`` (the README's example; code-first ``--codes all`` clips cover every component)."""
 
 
 def exact(value: Any) -> Any:
@@ -88,7 +89,9 @@ def label_all(trajs: list[tuple[str, Trajectory]]) -> tuple[list[str], float]:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--dirs", nargs="+", default=list(DEFAULT_DIRS))
+    parser.add_argument(
+        "--dirs", nargs="+", default=list(DEFAULT_DIRS), help="folders of trajectory .npz files"
+    )
     parser.add_argument("--limit", type=int, default=3000, help="trajectories at most")
     parser.add_argument("--twisted", type=int, default=500, help="turned copies of the first K")
     parser.add_argument("--write", type=Path, help="store the outputs here as the reference")
