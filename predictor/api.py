@@ -11,6 +11,7 @@ import torch
 
 from mcenv.taxonomy import COMPONENT_VALUES, COMPONENTS, MotionCode
 from mcenv.verbs import rows_for
+from predictor.config import source_size
 from predictor.data import prepare_inputs
 from predictor.model import decode_codes, probabilities
 from predictor.runs import LoadedModel, load_run, run_flow_spec
@@ -131,7 +132,8 @@ class Predictor:
         inputs = {
             k: v.unsqueeze(0)
             for k, v in prepare_inputs(
-                rgb, flow, cfg["frames"], cfg["size"], model.spec.streams
+                rgb, flow, cfg["frames"], cfg["size"], model.spec.streams,
+                crop=cfg.get("crop", "centre"),
             ).items()
         }
         if model.encoder is not None:
@@ -161,9 +163,11 @@ class Predictor:
         self, path: str | Path, nouns: Sequence[str] | None = None, fps: float | None = None
     ) -> Clip:
         """A video file or frame folder (``fps``: a folder's rate) at the model's rate and
-        short side, by its timestamps (``predictor.video.read_clip``)."""
+        short side (the larger side a motion crop is cut from), by its timestamps
+        (``predictor.video.read_clip``)."""
         cfg = self.pick(nouns).config
-        return read_clip(path, cfg["fps"], cfg["size"], source_fps=fps, min_frames=MIN_FRAMES)
+        size = source_size(cfg)
+        return read_clip(path, cfg["fps"], size, source_fps=fps, min_frames=MIN_FRAMES)
 
     def predict_clip(self, clip: Clip, nouns: Sequence[str] | None = None) -> Prediction:
         """Code for a clip already at the model's rate (``read``)."""

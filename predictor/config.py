@@ -43,6 +43,14 @@ class TrainConfig:
     flow: str = _f(
         "dis", "optical flow: dis (OpenCV's DIS) or tvl1 (needs opencv-contrib-python-headless)"
     )
+    crop: str = _f(
+        "centre",
+        "spatial crop: centre (the whole frame) or motion (one square per clip around its flow, "
+        "cut from frames of --crop-source px)",
+    )
+    crop_source: int = _f(
+        0, "with --crop motion: short side (px) the crop is cut from and flow made at (0: --size)"
+    )
     split: str = _f("train", "manifest split to train on")
     split_by: str = _f(
         "video", "without a split column: split 80/10/10 by video or participant (recorded)"
@@ -74,7 +82,7 @@ class TrainConfig:
         run's fps and frame size."""
         from predictor.flow import FlowSpec, flow_method
 
-        return FlowSpec(flow_method(self.flow), self.fps, self.size)
+        return FlowSpec(flow_method(self.flow), self.fps, source_size(dataclasses.asdict(self)))
 
     @property
     def lambda_list(self) -> tuple[float, ...]:
@@ -90,6 +98,14 @@ class TrainConfig:
         if self.nouns not in table:
             raise ValueError(f"nouns must be on, off or both, got {self.nouns!r}")
         return table[self.nouns]
+
+
+def source_size(config: dict) -> int:
+    """The short side a run reads frames and makes flow at: ``crop_source`` for a motion crop,
+    else the model's ``size`` (a run config as a dict; runs before crops read ``size``)."""
+    if config.get("crop", "centre") == "motion" and config.get("crop_source"):
+        return int(config["crop_source"])
+    return int(config["size"])
 
 
 def add_dataclass_args(

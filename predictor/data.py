@@ -46,6 +46,7 @@ from torch.utils.data import Dataset
 
 from mcenv.taxonomy import COMPONENTS, MotionCode
 from predictor.augment import AugmentConfig, augment_clip
+from predictor.crop import CROPS, crop_to_motion
 from predictor.flow import FlowCache, FlowSpec, default_method, load_flow, read_flow_frames
 from predictor.nouns import NounEncoder
 from predictor.video import (
@@ -477,10 +478,18 @@ def prepare_inputs(
     streams: Sequence[str],
     box: tuple[float, float, float] = (1.0, 0.5, 0.5),
     flip: bool = False,
+    crop: str = "centre",
 ) -> dict[str, torch.Tensor]:
     """Model tensors from frames already sampled at the model's fps: ``rgb`` (3, T, H, W) in
     [-1, 1] and ``flow`` (2, T, H, W); the one preprocessing path for training and inference
-    (the default box is the eval centre crop)."""
+    (the default box is the eval centre crop). ``crop="motion"`` first cuts both to the square
+    around the clip's flow (``predictor.crop``), so it needs the flow even for an RGB model."""
+    if crop not in CROPS:
+        raise ValueError(f"crop must be one of {', '.join(CROPS)}, got {crop!r}")
+    if crop == "motion":
+        if flow is None:
+            raise ValueError("crop='motion' needs the clip's flow")
+        rgb, flow = crop_to_motion(rgb, flow)
     out: dict[str, torch.Tensor] = {}
     if "rgb" in streams:
         rgb = rgb[fit_length(len(rgb), frames)]
@@ -509,6 +518,8 @@ class ClipDataset(Dataset):
     every decoded clip in memory after its first read (about 2 MB per 112 px clip with flow),
     so later epochs skip decoding (per worker process).
     ``augment`` (training only) adds ``predictor.augment`` on top: crop, colour, tempo.
+    ``crop="motion"`` cuts every clip to the square around its flow first (``predictor.crop``;
+    the flow is then loaded even for an RGB-only model, at ``flow_spec``'s short side).
     """
 
     def __init__(
@@ -528,7 +539,10 @@ class ClipDataset(Dataset):
         source_fps: Mapping[str, float] | None = None,
         augment: AugmentConfig | None = None,
         flow_spec: FlowSpec | None = None,
+        crop: str = "centre",
     ) -> None:
+        if crop not in CROPS:
+            raise ValueError(f"crop must be one of {', '.join(CROPS)}, got {crop!r}")
         unknown = sorted(set(streams) - {"rgb", "flow"})
         if unknown or not streams:
             raise ValueError(f"streams must be a non-empty subset of rgb, flow; got {streams}")
@@ -552,6 +566,7 @@ class ClipDataset(Dataset):
         self._memory: dict[int, tuple[np.ndarray | None, np.ndarray | None]] | None = (
             {} if cache else None
         )
+        self.crop = crop
         self.train, self.seed, self.epoch = train, seed, 0
         self.augment = augment if train else None
         self.noun_vectors = (
@@ -582,7 +597,9 @@ class ClipDataset(Dataset):
         box = _crop_box(rng)
         flip = bool(rng.random() < 0.5) if rng is not None else False
         item: dict[str, torch.Tensor | str] = {"uid": record.uid}
-        item.update(prepare_inputs(rgb, flow, self.frames, self.size, self.streams, box, flip))
+        item.update(
+            prepare_inputs(rgb, flow, self.frames, self.size, self.streams, box, flip, self.crop)
+        )
         if self.noun_vectors is not None:
             item["nouns"] = torch.from_numpy(self.noun_vectors[index])
         item["target"] = torch.tensor(record.target, dtype=torch.int64)
@@ -590,7 +607,7 @@ class ClipDataset(Dataset):
 
     def _load(self, record: ClipRecord) -> tuple[np.ndarray | None, np.ndarray | None]:
         """(RGB uint8 (S, H, W, 3) or None, flow float32 (N, H, W, 2) or None), at ``fps``."""
-        want_flow = "flow" in self.streams
+        want_flow = "flow" in self.streams or self.crop == "motion"
         if self.layout.video is not None:
             return self._load_video(record, want_flow)
         return self._load_epic(record, want_flow)
@@ -671,7 +688,7 @@ class ClipDataset(Dataset):
 
     def flow_record(self) -> dict | None:
         """How this dataset's flow is made, for the run to record (None without a flow stream)."""
-        if "flow" not in self.streams:
+        if "flow" not in self.streams and self.crop != "motion":
             return None
         if self.layout.video is None and self.layout.flow_frame is not None:
             return {

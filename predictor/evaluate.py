@@ -85,6 +85,7 @@ def predict_dataset(
         layout=layout,
         source_fps=source_fps,
         flow_spec=run_flow_spec(model),
+        crop=cfg.get("crop", "centre"),
     )
     check_flow_record(model, ds.flow_record(), f"dataset {root}")
     loader = DataLoader(ds, batch_size=batch_size, shuffle=False, num_workers=workers)

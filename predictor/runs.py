@@ -8,6 +8,7 @@ from pathlib import Path
 
 import torch
 
+from predictor.config import source_size
 from predictor.flow import FlowMismatch, FlowSpec, default_method
 from predictor.model import ModelSpec, MotionCodeNet
 from predictor.nouns import NounEncoder, load_word_vectors
@@ -73,8 +74,9 @@ def load_checkpoint(path: Path, encoder_cache: dict | None = None) -> LoadedMode
                 f"{source or 'the default'} has {encoder.dim}"
             )
     name = "nouns" if spec.noun_dim else "baseline"
-    flow = state.get("flow") if "flow" in spec.streams else None
     config = dict(state["config"])
+    uses_flow = "flow" in spec.streams or config.get("crop", "centre") == "motion"
+    flow = state.get("flow") if uses_flow else None
     return LoadedModel(name, net, spec, config, encoder, int(state["epoch"]), flow)
 
 
@@ -88,9 +90,9 @@ def run_flow_spec(
     A run trained before runs recorded their flow is read as DIS at its fps and size (what
     ``predictor train`` computed where opencv-contrib was absent), with a warning.
     """
-    if "flow" not in model.spec.streams:
-        return None
     cfg = model.config
+    if "flow" not in model.spec.streams and cfg.get("crop", "centre") != "motion":
+        return None
     flow = model.flow
     if flow is not None and flow.get("method") == "mixed":
         records = _source_records(flow)
@@ -104,7 +106,7 @@ def run_flow_spec(
             "reading it as DIS",
             stacklevel=2,
         )
-        spec = FlowSpec(default_method(), cfg["fps"], cfg["size"])
+        spec = FlowSpec(default_method(), cfg["fps"], source_size(cfg))
     elif flow.get("method") == "frames" and asked is None and not new_video:
         return None
     else:
@@ -114,9 +116,9 @@ def run_flow_spec(
             f"the {model.name} model was trained on {spec.describe()}; --flow {asked} would "
             "give it other flow inputs"
         )
-    if abs(spec.fps - cfg["fps"]) > 1e-6 or spec.size != cfg["size"]:
+    if abs(spec.fps - cfg["fps"]) > 1e-6 or spec.size != source_size(cfg):
         raise FlowMismatch(f"the {model.name} model's flow record {flow} disagrees with "
-                           f"its config ({cfg['fps']} fps, {cfg['size']} px)")  # fmt: skip
+                           f"its config ({cfg['fps']} fps, {source_size(cfg)} px)")  # fmt: skip
     return spec
 
 

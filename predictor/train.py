@@ -78,6 +78,8 @@ def fingerprint(records: list, cfg: TrainConfig, names: Sequence[str] = ()) -> s
     h.update(f"{cfg.frames}|{cfg.size}|{cfg.fps}|{cfg.streams}".encode())
     if cfg.mix:
         h.update(f"|mix {cfg.mix}".encode())
+    if cfg.crop != "centre":
+        h.update(f"|crop {cfg.crop} from {cfg.crop_source}".encode())
     if cfg.augment or cfg.balance != "none" or cfg.noun_noise:
         h.update(f"|{cfg.augment}|{cfg.balance}|{cfg.noun_noise}".encode())
     return h.hexdigest()[:16]
@@ -171,7 +173,8 @@ def train_model(
             cache=cfg.cache,
             source_fps=o.source_fps,
             augment=AugmentConfig() if cfg.augment else None,
-            flow_spec=cfg.flow_spec if "flow" in cfg.stream_list else None,
+            flow_spec=cfg.flow_spec if "flow" in cfg.stream_list or cfg.crop == "motion" else None,
+            crop=cfg.crop,
         )
         for o, rs in zip(opened, per_source, strict=True)
     ]

@@ -209,3 +209,38 @@ def test_torchrun_two_cpu_processes_on_gloo(dataset, tmp_path):
     assert r.returncode == 0, r.stderr[-3000:]
     state = torch.load(tmp_path / "baseline" / "checkpoint.pt", weights_only=False)
     assert state["epoch"] == 0 and np.isfinite(state["history"][0]["loss"])
+
+
+def test_a_motion_crop_run_reads_clips_the_same_way_in_training_and_prediction(dataset, tmp_path):
+    from predictor.data import ClipDataset, prepare_inputs, read_annotations
+    from predictor.runs import load_checkpoint, run_flow_spec
+    from predictor.video import read_video
+
+    r = _cli("train", "--data", str(dataset), "--out", str(tmp_path), "--epochs", "1",
+             "--nouns", "off", "--crop", "motion", "--crop-source", "40", "--streams", "rgb",
+             *TINY)  # fmt: skip
+    assert r.returncode == 0, r.stderr[-2000:]
+    model = load_checkpoint(tmp_path / "baseline" / "checkpoint.pt")
+    assert model.config["crop"] == "motion" and model.flow["size"] == 40  # flow at the source
+    spec = run_flow_spec(model)
+    records = read_annotations(dataset / "manifest.csv")
+    record = next(r for r in records if r.split == "test" and r.narration == "bounce")  # local
+    cfg = model.config
+    loaded = ClipDataset([record], dataset, cfg["frames"], cfg["size"], cfg["fps"], ("rgb",),
+                         flow_spec=spec, crop="motion")[0]  # fmt: skip
+    frames, fps = read_video(dataset / "videos" / f"{record.video_id}.mp4")
+    given = predictor.load(tmp_path).inputs(frames, fps=fps)
+    assert given["rgb"].shape == (1, 3, 8, 32, 32)
+    assert torch.equal(given["rgb"][0], loaded["rgb"])
+    # A square bouncing near a corner of a textured field: the motion box is that corner.
+    textured = np.repeat(np.random.default_rng(1).integers(0, 255, (1, 40, 40, 3), np.uint8), 12, 0)
+    for t in range(12):
+        y = 4 + int(6 * abs(np.sin(2 * np.pi * 2 * t / 12)))
+        textured[t, y : y + 6, 28:34] = (230, 200, 40)
+    cropped = predictor.load(tmp_path).inputs(textured, fps=6.0)["rgb"][0]
+    motion = prepare_inputs(textured, spec.compute(textured), 8, 32, ("rgb",), crop="motion")
+    centre = prepare_inputs(textured, None, 8, 32, ("rgb",))
+    assert torch.equal(cropped, motion["rgb"]) and not torch.equal(cropped, centre["rgb"])
+    r = _cli("eval", "--data", str(dataset), "--checkpoint", str(tmp_path), "--out",
+             str(tmp_path / "eval"))  # fmt: skip
+    assert r.returncode == 0, r.stderr[-2000:]
