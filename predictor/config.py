@@ -66,7 +66,11 @@ class TrainConfig:
     workers: int = _f(0, "DataLoader worker processes")
     threads: int = _f(0, "torch CPU threads (0 = torch's default)")
     cache: bool = _f(True, "keep decoded clips in memory after the first epoch (~2 MB a clip)")
-    bf16: bool = _f(False, "bf16 autocast and channels_last_3d on CPU (faster where AMX exists)")
+    bf16: bool = _f(
+        False,
+        "bf16 autocast and channels_last_3d on CPU: faster where AMX exists, about 30x slower on "
+        "an AVX2-only CPU (bench/bench_i3d.py)",
+    )
     resume: bool = _f(False, "continue from the run's last checkpoint")
     checkpoint_minutes: float = _f(
         10.0, "also checkpoint within an epoch this often (minutes; 0: after every batch)"
