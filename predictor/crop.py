@@ -53,7 +53,8 @@ def motion_box(flow: np.ndarray, min_fraction: float = MIN_FRACTION) -> tuple[in
     height, width = flow.shape[1:3]
     short = min(height, width)
     residual = flow - np.median(flow.reshape(len(flow), -1, 2), axis=1)[:, None, None, :]
-    mass = np.sqrt((residual**2).sum(-1)).sum(0)
+    residual *= residual
+    mass = np.sqrt(residual[..., 0] + residual[..., 1]).sum(0)
     if mass.mean() < STILL:
         return (height - short) // 2, (width - short) // 2, short
     mass = np.clip(mass - TAIL * mass.max(), 0.0, None)
