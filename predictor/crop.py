@@ -12,6 +12,8 @@ motion keeps the camera's frame of reference.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import cv2
 import numpy as np
 
@@ -34,6 +36,17 @@ stroke sit around the moving pixels, not only on them."""
 MIN_FRACTION = 1.0 / 3.0
 """The smallest box, as a fraction of the frame's short side: at most 3x magnification, so a
 speck of motion is not blown up to fill the model's frame."""
+
+def check_crop(crop: str) -> None:
+    """ValueError naming the allowed crops for one that is not."""
+    if crop not in CROPS:
+        raise ValueError(f"crop must be one of {', '.join(CROPS)}, got {crop!r}")
+
+
+def needs_flow(streams: Sequence[str], crop: str) -> bool:
+    """Whether a model reads flow: a flow stream, or a motion crop (its box comes from flow)."""
+    return "flow" in streams or crop == "motion"
+
 
 STILL = 1e-6
 """Mean motion (flow units per pixel and frame) under which a clip counts as still: the whole

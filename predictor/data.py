@@ -46,7 +46,7 @@ from torch.utils.data import Dataset
 
 from mcenv.taxonomy import COMPONENTS, MotionCode
 from predictor.augment import AugmentConfig, augment_clip
-from predictor.crop import CROPS, crop_to_motion
+from predictor.crop import check_crop, crop_to_motion, needs_flow
 from predictor.flow import FlowCache, FlowSpec, default_method, load_flow, read_flow_frames
 from predictor.nouns import NounEncoder
 from predictor.video import (
@@ -484,8 +484,7 @@ def prepare_inputs(
     [-1, 1] and ``flow`` (2, T, H, W); the one preprocessing path for training and inference
     (the default box is the eval centre crop). ``crop="motion"`` first cuts both to the square
     around the clip's flow (``predictor.crop``), so it needs the flow even for an RGB model."""
-    if crop not in CROPS:
-        raise ValueError(f"crop must be one of {', '.join(CROPS)}, got {crop!r}")
+    check_crop(crop)
     if crop == "motion":
         if flow is None:
             raise ValueError("crop='motion' needs the clip's flow")
@@ -541,8 +540,7 @@ class ClipDataset(Dataset):
         flow_spec: FlowSpec | None = None,
         crop: str = "centre",
     ) -> None:
-        if crop not in CROPS:
-            raise ValueError(f"crop must be one of {', '.join(CROPS)}, got {crop!r}")
+        check_crop(crop)
         unknown = sorted(set(streams) - {"rgb", "flow"})
         if unknown or not streams:
             raise ValueError(f"streams must be a non-empty subset of rgb, flow; got {streams}")
@@ -607,7 +605,7 @@ class ClipDataset(Dataset):
 
     def _load(self, record: ClipRecord) -> tuple[np.ndarray | None, np.ndarray | None]:
         """(RGB uint8 (S, H, W, 3) or None, flow float32 (N, H, W, 2) or None), at ``fps``."""
-        want_flow = "flow" in self.streams or self.crop == "motion"
+        want_flow = needs_flow(self.streams, self.crop)
         if self.layout.video is not None:
             return self._load_video(record, want_flow)
         return self._load_epic(record, want_flow)
@@ -688,7 +686,7 @@ class ClipDataset(Dataset):
 
     def flow_record(self) -> dict | None:
         """How this dataset's flow is made, for the run to record (None without a flow stream)."""
-        if "flow" not in self.streams and self.crop != "motion":
+        if not needs_flow(self.streams, self.crop):
             return None
         if self.layout.video is None and self.layout.flow_frame is not None:
             return {

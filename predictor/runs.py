@@ -9,6 +9,7 @@ from pathlib import Path
 import torch
 
 from predictor.config import source_size
+from predictor.crop import needs_flow
 from predictor.flow import FlowMismatch, FlowSpec, default_method
 from predictor.model import ModelSpec, MotionCodeNet
 from predictor.nouns import NounEncoder, load_word_vectors
@@ -75,8 +76,7 @@ def load_checkpoint(path: Path, encoder_cache: dict | None = None) -> LoadedMode
             )
     name = "nouns" if spec.noun_dim else "baseline"
     config = dict(state["config"])
-    uses_flow = "flow" in spec.streams or config.get("crop", "centre") == "motion"
-    flow = state.get("flow") if uses_flow else None
+    flow = state.get("flow") if needs_flow(spec.streams, config.get("crop", "centre")) else None
     return LoadedModel(name, net, spec, config, encoder, int(state["epoch"]), flow)
 
 
@@ -91,7 +91,7 @@ def run_flow_spec(
     ``predictor train`` computed where opencv-contrib was absent), with a warning.
     """
     cfg = model.config
-    if "flow" not in model.spec.streams and cfg.get("crop", "centre") != "motion":
+    if not needs_flow(model.spec.streams, cfg.get("crop", "centre")):
         return None
     flow = model.flow
     if flow is not None and flow.get("method") == "mixed":

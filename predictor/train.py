@@ -26,6 +26,7 @@ from torch.utils.data import ConcatDataset, DataLoader, DistributedSampler, Subs
 from mcenv.balance import BALANCE_MODES, component_weights
 from predictor.augment import AugmentConfig
 from predictor.config import TrainConfig
+from predictor.crop import needs_flow
 from predictor.data import ClipDataset, replace_nouns
 from predictor.model import ModelSpec, MotionCodeNet, code_loss
 from predictor.nouns import NounEncoder, corrupt_nouns, load_word_vectors
@@ -173,7 +174,7 @@ def train_model(
             cache=cfg.cache,
             source_fps=o.source_fps,
             augment=AugmentConfig() if cfg.augment else None,
-            flow_spec=cfg.flow_spec if "flow" in cfg.stream_list or cfg.crop == "motion" else None,
+            flow_spec=cfg.flow_spec if needs_flow(cfg.stream_list, cfg.crop) else None,
             crop=cfg.crop,
         )
         for o, rs in zip(opened, per_source, strict=True)
