@@ -1,14 +1,17 @@
-"""Throughput of the I3D backbone in clips/s: inference and Adam training steps, fp32 and
-channels_last_3d with bf16 autocast, on the CPU and on CUDA when there is one; prints a table.
+"""Throughput of the I3D backbone in clips/s: inference and Adam training steps in three modes
+(fp32 in the contiguous layout, the baseline; fp32 in channels_last_3d, the backbone's default;
+channels_last_3d with bf16 autocast), on the CPU and on CUDA when there is one; prints a table
+with each mode's ratio to the contiguous baseline measured in the same run.
 
     .venv/bin/python bench/bench_i3d.py                       # full, small, tiny at T16 112x112
-    .venv/bin/python bench/bench_i3d.py --variants tiny --frames 8 --size 64
+    .venv/bin/python bench/bench_i3d.py --variants tiny --frames 32 --size 64
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import platform
 import statistics
 import time
 from collections.abc import Callable
@@ -30,17 +33,32 @@ class Mode:
     """Where and how a model runs."""
 
     device: str
-    fast: bool  # channels_last_3d memory format plus bf16 autocast
+    channels_last: bool  # the backbone's channels_last_3d layout (its default)
+    bf16: bool  # bf16 autocast
 
     @property
     def label(self) -> str:
-        return "channels_last_3d + bf16" if self.fast else "fp32"
+        layout = "channels_last_3d" if self.channels_last else "contiguous"
+        return f"{layout} + bf16" if self.bf16 else f"{layout} fp32"
 
 
 def modes() -> list[Mode]:
-    """CPU modes always; CUDA modes when torch sees a GPU."""
+    """CPU modes always; CUDA modes when torch sees a GPU. The first per device is the baseline."""
     devices = ["cpu"] + (["cuda"] if torch.cuda.is_available() else [])
-    return [Mode(device, fast) for device in devices for fast in (False, True)]
+    layouts = [(False, False), (True, False), (True, True)]
+    return [Mode(device, last, bf16) for device in devices for last, bf16 in layouts]
+
+
+def cpu_model() -> str:
+    """The CPU's model name from /proc/cpuinfo (figures differ between machines)."""
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown CPU"
 
 
 def call_seconds(step: Callable[[], None], repeats: int, device: str) -> list[float]:
@@ -61,25 +79,23 @@ def call_seconds(step: Callable[[], None], repeats: int, device: str) -> list[fl
 def prepare(
     variant: str, mode: Mode, shape: tuple[int, ...]
 ) -> tuple[torch.nn.Module, torch.Tensor]:
-    """A fresh model and a random clip batch, both on the mode's device and memory format."""
-    model = build_i3d(variant, num_classes=NUM_CLASSES).to(mode.device)
-    clip = torch.randn(shape, device=mode.device)
-    if mode.fast:
-        model = model.to(memory_format=torch.channels_last_3d)
-        clip = clip.to(memory_format=torch.channels_last_3d)
-    return model, clip
+    """A fresh model in the mode's layout and a random clip batch, on the mode's device."""
+    model = build_i3d(variant, num_classes=NUM_CLASSES, channels_last=mode.channels_last)
+    return model.to(mode.device), torch.randn(shape, device=mode.device)
 
 
 def autocast(mode: Mode) -> torch.autocast:
-    return torch.autocast(mode.device, dtype=torch.bfloat16, enabled=mode.fast)
+    return torch.autocast(mode.device, dtype=torch.bfloat16, enabled=mode.bf16)
 
 
-def rates(batch: int, times: list[float]) -> str:
-    """Clips/s as 'median / best': the best call is the one least disturbed by other jobs."""
-    return f"{batch / statistics.median(times):.1f} / {batch / min(times):.1f}"
+def rate(batch: int, times: list[float]) -> tuple[float, float]:
+    """Clips/s at the median and at the best call (the one least disturbed by other jobs)."""
+    return batch / statistics.median(times), batch / min(times)
 
 
-def inference_rate(variant: str, mode: Mode, frames: int, size: int, repeats: int) -> str:
+def inference_rate(
+    variant: str, mode: Mode, frames: int, size: int, repeats: int
+) -> tuple[float, float]:
     """Clips/s of eval-mode clip_logits under no_grad at batch INFER_BATCH."""
     model, clip = prepare(variant, mode, (INFER_BATCH, 3, frames, size, size))
     model.eval()
@@ -88,10 +104,12 @@ def inference_rate(variant: str, mode: Mode, frames: int, size: int, repeats: in
         with torch.no_grad(), autocast(mode):
             model.clip_logits(clip)
 
-    return rates(INFER_BATCH, call_seconds(step, repeats, mode.device))
+    return rate(INFER_BATCH, call_seconds(step, repeats, mode.device))
 
 
-def training_rate(variant: str, mode: Mode, frames: int, size: int, repeats: int) -> str:
+def training_rate(
+    variant: str, mode: Mode, frames: int, size: int, repeats: int
+) -> tuple[float, float]:
     """Clips/s of forward, cross-entropy, backward and an Adam step at batch TRAIN_BATCH."""
     model, clip = prepare(variant, mode, (TRAIN_BATCH, 3, frames, size, size))
     model.train()
@@ -105,7 +123,7 @@ def training_rate(variant: str, mode: Mode, frames: int, size: int, repeats: int
         loss.backward()
         optimizer.step()
 
-    return rates(TRAIN_BATCH, call_seconds(step, repeats, mode.device))
+    return rate(TRAIN_BATCH, call_seconds(step, repeats, mode.device))
 
 
 def main() -> None:
@@ -118,24 +136,31 @@ def main() -> None:
     args = parser.parse_args()
     gpu = torch.cuda.get_device_name() if torch.cuda.is_available() else "none"
     print(
-        f"torch {torch.__version__}, {torch.get_num_threads()} CPU threads, GPU: {gpu}; "
-        f"clips (3, {args.frames}, {args.size}, {args.size}), {NUM_CLASSES} classes, "
-        f"clips/s as median / best of {args.repeats} calls; load = 1-minute load average"
-        " after the row (this run alone gives ~2)\n"
+        f"{cpu_model()}; torch {torch.__version__}, {torch.get_num_threads()} CPU threads, "
+        f"GPU: {gpu}; clips (3, {args.frames}, {args.size}, {args.size}), {NUM_CLASSES} classes, "
+        f"clips/s as median / best of {args.repeats} calls, x = median against the contiguous "
+        "fp32 baseline on the same device in this run; load = 1-minute load average after the "
+        "row (this run alone gives ~2)\n"
     )
     print(
-        f"| variant | params | device | precision | infer clips/s (batch {INFER_BATCH}) "
+        f"| variant | params | device | mode | infer clips/s (batch {INFER_BATCH}) "
         f"| train clips/s (batch {TRAIN_BATCH}) | load |"
     )
     print("|---|---|---|---|---|---|---|")
     for variant in args.variants:
         params = sum(p.numel() for p in build_i3d(variant, num_classes=NUM_CLASSES).parameters())
+        baseline: dict[str, tuple[float, float]] = {}
         for mode in modes():
             infer = inference_rate(variant, mode, args.frames, args.size, args.repeats)
             train = training_rate(variant, mode, args.frames, args.size, args.repeats)
+            base = baseline.setdefault(mode.device, (infer[0], train[0]))
+            cells = [
+                f"{median:.1f} / {best:.1f} ({median / ref:.2f}x)"
+                for (median, best), ref in ((infer, base[0]), (train, base[1]))
+            ]
             print(
                 f"| {variant} | {params / 1e6:.2f} M | {mode.device} | {mode.label} "
-                f"| {infer} | {train} | {os.getloadavg()[0]:.1f} |",
+                f"| {cells[0]} | {cells[1]} | {os.getloadavg()[0]:.1f} |",
                 flush=True,
             )
 

@@ -68,8 +68,8 @@ class TrainConfig:
     cache: bool = _f(True, "keep decoded clips in memory after the first epoch (~2 MB a clip)")
     bf16: bool = _f(
         False,
-        "bf16 autocast and channels_last_3d on CPU: faster where AMX exists, about 30x slower on "
-        "an AVX2-only CPU (bench/bench_i3d.py)",
+        "bf16 autocast: faster where the CPU has AMX, about 30x slower on an AVX2-only CPU "
+        "(bench/bench_i3d.py)",
     )
     resume: bool = _f(False, "continue from the run's last checkpoint")
     checkpoint_minutes: float = _f(

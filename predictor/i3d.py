@@ -26,6 +26,7 @@ CHANNEL_MULTIPLE = 8  # scaled widths are rounded to this so convs stay SIMD fri
 MIN_FRAMES = 8  # time is strided by 8 before Mixed_5c: a shorter clip is mostly padding there
 MIN_SIZE = 32  # space is strided by 32 before Mixed_5c: a smaller frame is mostly padding there
 LOGITS_WINDOW = 2  # frames of Mixed_5c each logit averages: the reference's AvgPool3d([2, 7, 7])
+CHANNELS_LAST = torch.channels_last_3d  # oneDNN's fast layout: fp32 fwd+bwd 1.5-1.9x on the CPU
 
 
 class Conv(NamedTuple):
@@ -205,6 +206,9 @@ class InceptionI3d(nn.Module):
       that endpoint's map; "Predictions" builds the same model as "Logits", as in the reference.
     - ``width`` scales every channel count (:func:`scale_width`); 1.0 is the published layout.
       ``name`` is kept for the reference's signature; it names nothing in the state dict.
+    - ``channels_last`` (default) keeps the convolutions' weights and activations in
+      ``torch.channels_last_3d``, the layout oneDNN convolves fastest (``bench/bench_i3d.py``);
+      the state dict's keys, shapes and values are the same, and outputs come back contiguous.
     """
 
     VALID_ENDPOINTS = tuple(name for name, _ in LAYOUT) + HEAD_ENDPOINTS
@@ -218,6 +222,7 @@ class InceptionI3d(nn.Module):
         in_channels: int = 3,
         dropout: float = 0.5,
         width: float = 1.0,
+        channels_last: bool = True,
     ) -> None:
         if final_endpoint not in self.VALID_ENDPOINTS:
             raise ValueError(
@@ -233,6 +238,7 @@ class InceptionI3d(nn.Module):
             raise ValueError(f"width multiplier must be positive, got {width}")
         super().__init__()
         self.name, self.in_channels, self.width = name, in_channels, width
+        self.channels_last = channels_last
         self.spatial_squeeze, self.final_endpoint = spatial_squeeze, final_endpoint
         channels = in_channels
         for endpoint, spec in LAYOUT:
@@ -256,6 +262,8 @@ class InceptionI3d(nn.Module):
         self.num_classes: int | None = None
         if final_endpoint in HEAD_ENDPOINTS:
             self.replace_logits(num_classes)
+        if channels_last:
+            self.to(memory_format=CHANNELS_LAST)
 
     def replace_logits(self, num_classes: int) -> None:
         """Put a fresh (B, C) -> num_classes layer on top, e.g. to fine-tune a Kinetics model."""
@@ -266,7 +274,8 @@ class InceptionI3d(nn.Module):
         ref = next(self.parameters())
         self.num_classes = num_classes
         logits = Unit3D(self.num_features, num_classes, batch_norm=False, activation=False)
-        self.logits = logits.to(device=ref.device, dtype=ref.dtype)
+        layout = CHANNELS_LAST if self.channels_last else torch.contiguous_format
+        self.logits = logits.to(device=ref.device, dtype=ref.dtype, memory_format=layout)
 
     def check_clip(self, x: torch.Tensor) -> None:
         """Raise ClipShapeError unless x is a (B, in_channels, T >= 8, H >= 32, W >= 32) batch."""
@@ -285,23 +294,29 @@ class InceptionI3d(nn.Module):
 
     def feature_map(self, x: torch.Tensor) -> torch.Tensor:
         """The final endpoint's map (B, C, T', H', W'), Mixed_5c for a full model."""
+        return self._mixed_5c(x).contiguous()
+
+    def _mixed_5c(self, x: torch.Tensor) -> torch.Tensor:
+        """The final endpoint's map in the backbone's own memory layout."""
         self.check_clip(x)
+        if self.channels_last:
+            x = x.contiguous(memory_format=CHANNELS_LAST)
         for endpoint in self.endpoints:
             x = self._modules[endpoint](x)
         return x
 
     def extract_features(self, x: torch.Tensor) -> torch.Tensor:
         """Pooled clip features (B, C): the mean over the final endpoint's time and space."""
-        return self.feature_map(x).mean((2, 3, 4))
+        return self._mixed_5c(x).mean((2, 3, 4))
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """Logits (B, num_classes, T'') as the reference gives them (see the class docstring)."""
-        x = self.feature_map(x)
+        x = self._mixed_5c(x)
         if self.logits is None:
-            return x
+            return x.contiguous()
         t, h, w = x.shape[2:]
         x = F.avg_pool3d(x, (min(LOGITS_WINDOW, t), h, w), stride=1)
-        x = self.logits(self.dropout(x))
+        x = self.logits(self.dropout(x)).contiguous()
         return x.squeeze(4).squeeze(3) if self.spatial_squeeze else x
 
     def clip_logits(self, x: torch.Tensor) -> torch.Tensor:
@@ -353,6 +368,7 @@ def build_i3d(
     num_classes: int = 400,
     dropout: float = 0.5,
     final_endpoint: str = "Logits",
+    channels_last: bool = True,
 ) -> InceptionI3d:
     """An InceptionI3d of a named I3D_VARIANTS entry; 3 input channels for RGB, 2 for flow.
 
@@ -366,6 +382,7 @@ def build_i3d(
         in_channels=in_channels,
         dropout=dropout,
         width=I3D_VARIANTS[variant].width,
+        channels_last=channels_last,
     )
 
 

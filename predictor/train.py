@@ -198,8 +198,6 @@ def train_model(
         if path:
             model.load_backbone(stream, path)
     model = model.to(device)
-    if cfg.bf16:
-        model = model.to(memory_format=torch.channels_last_3d)
     optimizer = torch.optim.Adam(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     scheduler = torch.optim.lr_scheduler.StepLR(
         optimizer, step_size=cfg.lr_step, gamma=cfg.lr_decay

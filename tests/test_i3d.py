@@ -326,3 +326,31 @@ def test_channels_last_bf16_autocast_matches_fp32():
             out = fast(x.to(memory_format=torch.channels_last_3d))
     assert out.shape == ref.shape
     torch.testing.assert_close(out.float(), ref, rtol=0.1, atol=0.05)
+
+
+def test_channels_last_layout_computes_what_the_contiguous_layout_does():
+    """Same state dict, same outputs (fp32) and same gradients (float64: in fp32 a max pool whose
+    window holds two values within rounding may route a gradient to either, in both layouts)."""
+    torch.manual_seed(0)
+    fast = build_i3d("tiny", num_classes=5, dropout=0.0)
+    plain = build_i3d("tiny", num_classes=5, dropout=0.0, channels_last=False)
+    randomise_batch_norm(fast)
+    plain.load_state_dict(fast.state_dict())
+    conv = fast.Conv3d_1a_7x7.conv3d.weight
+    assert conv.is_contiguous(memory_format=torch.channels_last_3d) and not conv.is_contiguous()
+    assert plain.Conv3d_1a_7x7.conv3d.weight.is_contiguous()
+    x = clip(frames=16, size=64)
+    with torch.no_grad():
+        fa, fb = fast.eval().forward(x), plain.eval().forward(x)
+    assert fa.is_contiguous() and fa.shape == fb.shape
+    torch.testing.assert_close(fa, fb, rtol=1e-4, atol=1e-4)
+    grads = []
+    for model in (fast.double().train(), plain.double().train()):
+        logits = model.clip_logits(x.double())
+        logits.square().sum().backward()
+        grads.append({n: p.grad for n, p in model.named_parameters() if p.grad is not None})
+        assert model.Conv3d_1a_7x7.conv3d.weight.is_contiguous() == (model is plain)
+    assert grads[0].keys() == grads[1].keys() and len(grads[0]) > 100
+    for name, grad in grads[0].items():
+        assert grad.norm() > 0, name
+        torch.testing.assert_close(grad, grads[1][name], rtol=1e-7, atol=1e-9)
