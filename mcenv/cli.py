@@ -77,6 +77,7 @@ def _cmd_generate(args: argparse.Namespace) -> int:
         holdout_views=args.holdout_views,
         codes=args.codes,
         balance=args.balance,
+        camera_draw=_csv_list(args.camera_draw),
     )
     manifest = generate(cfg, workers=args.workers, backend=args.backend)
     print(f"wrote {manifest}")
@@ -455,6 +456,13 @@ def build_parser() -> argparse.ArgumentParser:
         default="ego",
         help="comma-separated views of each episode: ego, third, top, ego-heldout, or A-B-P "
         "(the pose P%% of the way from view A to view B, e.g. ego-third-50)",
+    )
+    s.add_argument(
+        "--camera-draw",
+        default="",
+        help="comma-separated views to draw one from per episode, uniformly, seeded by the "
+        "episode (e.g. ego,third,top: training sees far views without rendering each episode "
+        "three times); in place of --cameras",
     )
     s.add_argument(
         "--tasks", default="", help="comma-separated task names (default: all; --codes tasks)"

@@ -22,7 +22,7 @@ import hashlib
 import json
 import os
 from collections import Counter, deque
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -34,6 +34,7 @@ from mcenv.taxonomy import COMPONENTS, MotionCode
 GENERATOR_VERSION = "4"
 """Bumped whenever the same arguments would give different bytes (4: sites are no longer drawn
 in the frames; 3: the ego view drawn from ranges, the held-out splits)."""
+CAMERA_DRAW_STREAM = 7  # the episode-seeded stream --camera-draw picks each episode's view from
 
 EPIC_COLUMNS: tuple[str, ...] = (
     "uid", "participant_id", "video_id", "narration", "start_timestamp", "stop_timestamp",
@@ -109,6 +110,8 @@ class GenerateConfig:
     codes: str = "tasks"
     """``CODE_SETS`` or a comma-separated list of codes; anything but ``tasks`` is code-first."""
     balance: str = "none"
+    camera_draw: tuple[str, ...] = ()
+    """Views to draw one from per episode (seeded by the episode), in place of ``cameras``."""
 
     @property
     def code_first(self) -> bool:
@@ -127,6 +130,8 @@ class GenerateConfig:
             d.pop("codes")
         if self.balance == "none":
             d.pop("balance")
+        if not self.camera_draw:
+            d.pop("camera_draw")
         return d
 
     def flow_spec(self):
@@ -431,13 +436,16 @@ def plan_clips(cfg: GenerateConfig, all_tasks: Sequence[str]) -> list[ClipPlan]:
         raise DatasetError(f"--clips must be at least 1, got {cfg.clips}")
     if cfg.size < 16 or cfg.size % 2:
         raise DatasetError(f"--size must be even and at least 16 (mp4 frames), got {cfg.size}")
-    for view in cfg.cameras:
-        try:
-            parse_view(view)
-        except ValueError as err:
-            raise DatasetError(f"--cameras: {err}") from err
-    if cfg.holdout_views and HELDOUT_EGO in cfg.cameras:
-        raise DatasetError(f"--holdout-views: {HELDOUT_EGO} cannot also be a training camera")
+    for option, views in (("--cameras", cfg.cameras), ("--camera-draw", cfg.camera_draw)):
+        for view in views:
+            try:
+                parse_view(view)
+            except ValueError as err:
+                raise DatasetError(f"{option}: {err}") from err
+        if cfg.holdout_views and HELDOUT_EGO in views:
+            raise DatasetError(f"--holdout-views: {HELDOUT_EGO} cannot also be a training camera")
+    if cfg.camera_draw and tuple(cfg.cameras) != ("ego",):
+        raise DatasetError("--camera-draw draws each episode's one view: leave --cameras out")
     held = resolve_holdouts(cfg)
     draws = code_draws(cfg) if cfg.code_first else ()
     plans = []
@@ -459,6 +467,9 @@ def plan_clips(cfg: GenerateConfig, all_tasks: Sequence[str]) -> list[ClipPlan]:
         heldout = cfg.heldout_appearance or split == "heldout_appearance"
         appearance = "heldout" if heldout else "train"
         views = tuple(cfg.cameras)
+        if cfg.camera_draw:
+            draw = np.random.default_rng([ep_seed, CAMERA_DRAW_STREAM])
+            views = (cfg.camera_draw[int(draw.integers(len(cfg.camera_draw)))],)
         if cfg.holdout_views and split == "test":
             views += (HELDOUT_EGO,)
         plans.append(
@@ -591,6 +602,11 @@ def make_clip(cfg: GenerateConfig, plan: ClipPlan) -> list[dict]:
         )
     _atomic_write_text(out / ROWS_DIR / f"{plan.uid}.json", json.dumps(rows, sort_keys=True))
     return rows
+
+
+def _clip_id(row: Mapping) -> str:
+    """The clip (episode) a manifest row belongs to: its video id less the camera."""
+    return row["video_id"][: -len(row["camera"]) - 1]
 
 
 def _done(out: Path, plan: ClipPlan, cfg: GenerateConfig) -> bool:
@@ -915,7 +931,11 @@ def describe_variety(clips: Sequence[dict]) -> dict:
 def _write_card(
     out: Path, cfg: GenerateConfig, plans: Sequence[ClipPlan], rows: list[dict]
 ) -> None:
-    clips = [r for r in rows if r["camera"] == cfg.cameras[0]]  # one row per clip
+    first_rows: dict[str, dict] = {}  # one row per clip: its first view that is not held out
+    for r in rows:
+        if r["split"] != "heldout_views":
+            first_rows.setdefault(_clip_id(r), r)
+    clips = list(first_rows.values())
     views = [r for r in rows if r["split"] == "heldout_views"]  # test clips seen anew
 
     def counts(values: Iterable[str]) -> dict[str, int]:
@@ -1010,7 +1030,7 @@ def validate(out: str | Path) -> list[str]:
                 load_flow(out / "flow" / f"{r['video_id']}.npz")
             except VideoError as err:
                 problems.append(f"{where}: {err}")
-        clip = r["video_id"][: -len(r["camera"]) - 1]
+        clip = _clip_id(r)
         if clip not in checked_traj:
             checked_traj.add(clip)
             problems.extend(
