@@ -483,19 +483,45 @@ def prepare_inputs(
     """Model tensors from frames already sampled at the model's fps: ``rgb`` (3, T, H, W) in
     [-1, 1] and ``flow`` (2, T, H, W); the one preprocessing path for training and inference
     (the default box is the eval centre crop). ``crop="motion"`` first cuts both to the square
-    around the clip's flow (``predictor.crop``), so it needs the flow even for an RGB model."""
+    around the clip's flow (``predictor.crop``), so it needs the flow even for an RGB model.
+    It is :func:`clip_for_model` followed by :func:`model_tensors`."""
+    rgb, flow = clip_for_model(rgb, flow, frames, streams, crop)
+    return model_tensors(rgb, flow, size, box, flip)
+
+
+def clip_for_model(
+    rgb: np.ndarray | None,
+    flow: np.ndarray | None,
+    frames: int,
+    streams: Sequence[str],
+    crop: str = "centre",
+) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """The deterministic half of :func:`prepare_inputs`: the streams' frames cut to the crop's
+    square and fitted to ``frames``, before the spatial box and flip (a dataset may keep it)."""
     check_crop(crop)
     if crop == "motion":
         if flow is None:
             raise ValueError("crop='motion' needs the clip's flow")
         rgb, flow = crop_to_motion(rgb, flow)
+    rgb = rgb[fit_length(len(rgb), frames)] if "rgb" in streams else None
+    flow = flow[fit_length(len(flow), frames)] if "flow" in streams else None
+    return rgb, flow
+
+
+def model_tensors(
+    rgb: np.ndarray | None,
+    flow: np.ndarray | None,
+    size: int,
+    box: tuple[float, float, float] = (1.0, 0.5, 0.5),
+    flip: bool = False,
+) -> dict[str, torch.Tensor]:
+    """The rest of :func:`prepare_inputs`: each stream :func:`clip_for_model` kept, boxed,
+    flipped and resized to ``size``, as (C, T, size, size) tensors."""
     out: dict[str, torch.Tensor] = {}
-    if "rgb" in streams:
-        rgb = rgb[fit_length(len(rgb), frames)]
+    if rgb is not None:
         rgb = to_model_rgb(_spatial(rgb, size, box, flip, flow=False))
         out["rgb"] = torch.from_numpy(np.ascontiguousarray(rgb.transpose(3, 0, 1, 2)))
-    if "flow" in streams:
-        flow = flow[fit_length(len(flow), frames)]
+    if flow is not None:
         flow = _spatial(flow, size, box, flip, flow=True)
         out["flow"] = torch.from_numpy(np.ascontiguousarray(flow.transpose(3, 0, 1, 2)))
     return out
@@ -515,7 +541,9 @@ class ClipDataset(Dataset):
     (default: DIS at ``fps`` and ``size``), through ``flow_cache`` when given; a generated
     dataset's flow file is used only where it was made the same way. ``cache=True`` keeps
     every decoded clip in memory after its first read (about 2 MB per 112 px clip with flow),
-    so later epochs skip decoding (per worker process).
+    so later epochs skip decoding (per worker process); without ``augment`` it keeps the clip
+    already cut to the crop and fitted to ``frames`` (:func:`clip_for_model`), so later epochs
+    skip finding the motion box too.
     ``augment`` (training only) adds ``predictor.augment`` on top: crop, colour, tempo.
     ``crop="motion"`` cuts every clip to the square around its flow first (``predictor.crop``;
     the flow is then loaded even for an RGB-only model, at ``flow_spec``'s short side).
@@ -582,22 +610,23 @@ class ClipDataset(Dataset):
 
     def __getitem__(self, index: int) -> dict[str, torch.Tensor | str]:
         record = self.records[index]
-        if self._memory is None:
-            rgb, flow = self._load(record)
-        else:
-            if index not in self._memory:
-                self._memory[index] = self._load(record)
+        if self._memory is not None and index in self._memory:
             rgb, flow = self._memory[index]
+        else:
+            rgb, flow = self._load(record)
+            if self.augment is None:  # nothing random comes before the cut: do it once
+                rgb, flow = clip_for_model(rgb, flow, self.frames, self.streams, self.crop)
+            if self._memory is not None:
+                self._memory[index] = rgb, flow
         if self.augment is not None:
             aug_rng = np.random.default_rng([self.seed, self.epoch, index, AUGMENT_STREAM])
             rgb, flow = augment_clip(rgb, flow, aug_rng, self.augment)
+            rgb, flow = clip_for_model(rgb, flow, self.frames, self.streams, self.crop)
         rng = np.random.default_rng([self.seed, self.epoch, index]) if self.train else None
         box = _crop_box(rng)
         flip = bool(rng.random() < 0.5) if rng is not None else False
         item: dict[str, torch.Tensor | str] = {"uid": record.uid}
-        item.update(
-            prepare_inputs(rgb, flow, self.frames, self.size, self.streams, box, flip, self.crop)
-        )
+        item.update(model_tensors(rgb, flow, self.size, box, flip))
         if self.noun_vectors is not None:
             item["nouns"] = torch.from_numpy(self.noun_vectors[index])
         item["target"] = torch.tensor(record.target, dtype=torch.int64)

@@ -211,6 +211,28 @@ def test_torchrun_two_cpu_processes_on_gloo(dataset, tmp_path):
     assert state["epoch"] == 0 and np.isfinite(state["history"][0]["loss"])
 
 
+def test_a_cached_dataset_keeps_the_cut_clip_and_gives_the_same_items(dataset):
+    from predictor.data import ClipDataset, read_annotations
+    from predictor.flow import FlowSpec, default_method
+
+    records = read_annotations(dataset / "manifest.csv")[:3]
+    kw = dict(frames=8, size=32, train=True, crop="motion",
+              flow_spec=FlowSpec(default_method(), 6.0, 40))  # fmt: skip
+    cached = ClipDataset(records, dataset, cache=True, **kw)
+    fresh = ClipDataset(records, dataset, cache=False, **kw)
+    for epoch in (0, 1):
+        cached.set_epoch(epoch)
+        fresh.set_epoch(epoch)
+        for i in range(len(records)):
+            a, b = cached[i], fresh[i]
+            assert a.keys() == b.keys()
+            for key in ("rgb", "flow", "target"):
+                assert torch.equal(a[key], b[key]), (epoch, i, key)
+    rgb, flow = cached._memory[0]
+    assert len(rgb) == len(flow) == 8 and rgb.shape[1] == rgb.shape[2] <= 40
+    assert rgb.shape[1:3] == flow.shape[1:3]
+
+
 def test_a_motion_crop_run_reads_clips_the_same_way_in_training_and_prediction(dataset, tmp_path):
     from predictor.data import ClipDataset, prepare_inputs, read_annotations
     from predictor.runs import load_checkpoint, run_flow_spec
