@@ -145,6 +145,12 @@ def plan_export(dataset_dir: str | Path, cameras: Sequence[str] = ()) -> ExportP
     root = Path(dataset_dir)
     rows, params = read_manifest(root)
     episodes = clip_episodes(root)
+    if params.get("camera_draw"):
+        raise LeRobotExportError(
+            f"{root}: each episode was rendered from one view drawn from "
+            f"{','.join(params['camera_draw'])} (--camera-draw); a LeRobot dataset needs the "
+            "same cameras in every episode: generate with --cameras to export"
+        )
     have = tuple(params.get("cameras", ()))
     chosen = tuple(cameras) or have
     missing = [c for c in chosen if c not in have]

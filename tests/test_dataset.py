@@ -11,6 +11,7 @@ import signal
 import subprocess
 import sys
 import time
+from collections import Counter
 from pathlib import Path
 
 import numpy as np
@@ -31,6 +32,7 @@ from mcenv.dataset import (
     usable_cores,
     validate,
 )
+from mcenv.lerobot_export import LeRobotExportError, plan_export
 from mcenv.scene import VIEW_RANGES
 from mcenv.tasks import TASKS, get_task, task_variants
 from mcenv.taxonomy import MotionCode
@@ -324,6 +326,38 @@ def test_bad_views_and_holdout_requests_are_refused():
         plan_clips(
             GenerateConfig(out="", clips=1, cameras=("ego-heldout",), holdout_views=True), TASKS
         )
+
+
+def test_camera_draw_gives_each_episode_one_view_and_changes_nothing_else(tmp_path):
+    draw = ("ego", "third", "top")
+    cfg = GenerateConfig(out="", clips=60, seed=5, codes="all", camera_draw=draw)
+    plans = plan_clips(cfg, TASKS)
+    plain = plan_clips(dataclasses.replace(cfg, camera_draw=()), TASKS)
+    assert plans == plan_clips(cfg, TASKS)
+    assert all(len(p.views) == 1 and p.views[0] in draw for p in plans)
+    counts = Counter(p.views[0] for p in plans)
+    assert set(counts) == set(draw) and min(counts.values()) >= 10  # 20 each expected
+    strip = [dataclasses.replace(p, views=()) for p in plans]
+    assert strip == [dataclasses.replace(p, views=()) for p in plain]
+    held = plan_clips(dataclasses.replace(cfg, holdout_views=True), TASKS)
+    assert all(p.views[1:] == ("ego-heldout",) for p in held if p.split == "test")
+    with pytest.raises(DatasetError, match="--camera-draw: camera must be one of"):
+        plan_clips(dataclasses.replace(cfg, camera_draw=("ego", "side")), TASKS)
+    with pytest.raises(DatasetError, match="leave --cameras out"):
+        plan_clips(dataclasses.replace(cfg, cameras=("third",)), TASKS)
+    out = tmp_path / "drawn"
+    small = dataclasses.replace(cfg, out=str(out), clips=4, size=32, seed=2, codes=CODE_LIST[0])
+    generate(small, show_progress=False)
+    with (out / "manifest.csv").open(newline="") as f:
+        rows = list(csv.DictReader(f))
+    wanted = {p.uid: p.views[0] for p in plan_clips(small, TASKS)}
+    assert {r["uid"][: -len(r["camera"]) - 1]: r["camera"] for r in rows} == wanted
+    card = json.loads((out / "dataset_card.json").read_text())
+    assert card["clips"] == 4 and sum(card["splits"].values()) == 4
+    assert card["parameters"]["camera_draw"] == list(draw)
+    assert validate(out) == []
+    with pytest.raises(LeRobotExportError, match="same cameras in every episode"):
+        plan_export(out)
 
 
 # ----- code-first ---------------------------------------------------------------------------
