@@ -195,6 +195,7 @@ def _cmd_main(args: argparse.Namespace) -> int:
         holdout_views=args.holdout_views,
         augment=args.augment,
         nouns=args.nouns,
+        crop=args.crop,
     )
     run_main(cfg)
     return 0
@@ -428,6 +429,13 @@ def build_parser() -> argparse.ArgumentParser:
         choices=("both", "off", "on"),
         default=d.nouns,
         help="models to train: without nouns (off, the default), with (on) or both",
+    )
+    s.add_argument(
+        "--crop",
+        choices=("motion", "centre"),
+        default=d.crop,
+        help=f"motion: clips generated at {d.source_size} px, each cut to the square around "
+        f"its flow, then {d.size} px (the default); centre: generated and seen at {d.size} px",
     )
     s.set_defaults(func=_cmd_main)
     s = sub.add_parser("explain", help="explain a motion code component by component")

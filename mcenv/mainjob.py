@@ -27,6 +27,14 @@ class MainConfig:
     seed: int = 0
     workers: int = 2
     size: int = 64
+    """The model's frame side."""
+    crop: str = "motion"
+    """``predictor train --crop``: ``motion`` cuts each clip to the square around where its flow
+    moves, from frames generated at ``source_size`` (docs/experiments.md: on the same 1,000
+    episodes, test 24.7 -> 36.4% whole code, held-out codes 17.4 -> 20.7%, the far ``top``
+    camera from chance to 11%); ``centre`` generates at ``size`` and sees the whole frame."""
+    source_size: int = 112
+    """Frame side the clips are generated (and flow made) at for the motion crop."""
     frames: int = 32
     """Frames the model sees per clip, spread over it. Composed clips run 3-26 s at 6 fps (19-156
     frames): 8 frames sampled one every 1-3 s, slower than any repetition, and the recurrence
@@ -60,6 +68,12 @@ class MainConfig:
     headline), ``on`` or ``both``. One model is what fits the 30-minute budget: an epoch of
     ``tiny`` on the default data took 2.5-4 minutes on a loaded 2-core machine, and ``both``
     trains two."""
+
+
+    @property
+    def frame_size(self) -> int:
+        """The side clips are generated at: ``source_size`` for the motion crop, else ``size``."""
+        return self.source_size if self.crop == "motion" else self.size
 
 
 def _stage(name: str, started: float) -> None:
@@ -101,7 +115,7 @@ def run_main(cfg: MainConfig) -> Path:
         out=str(out / "data"),
         clips=cfg.clips,
         seed=cfg.seed,
-        size=cfg.size,
+        size=cfg.frame_size,
         flow=True,
         holdout_codes=cfg.holdout_codes,
         holdout_views=cfg.holdout_views,
@@ -133,6 +147,8 @@ def run_main(cfg: MainConfig) -> Path:
             seed=cfg.seed,
             augment=cfg.augment,
             nouns=cfg.nouns,
+            crop=cfg.crop,
+            crop_source=cfg.source_size if cfg.crop == "motion" else 0,
         )
     )
 
@@ -144,7 +160,7 @@ def run_main(cfg: MainConfig) -> Path:
         out=str(out / "score-data"),
         clips=cfg.score_clips,
         seed=cfg.seed + 1_000_003,
-        size=cfg.size,
+        size=cfg.frame_size,
         flow=True,
         **_trained(gen, held),
     )

@@ -8,6 +8,7 @@ import json
 from pathlib import Path
 
 from mcenv.mainjob import MainConfig, run_main
+from predictor.runs import load_checkpoint
 
 CODES = ("100-0-00-00-0", "101-0-00-00-0", "100-0-01-00-0", "101-0-01-00-0")
 """Taps and carries, still or along one axis: the held-out one's every component value is in
@@ -23,6 +24,7 @@ def test_main_job_runs_every_stage_and_keeps_held_out_codes_out_of_training(tmp_
         epochs=1,
         workers=1,
         size=32,
+        source_size=48,
         codes=",".join(CODES),
         holdout_codes=HELD,
     )
@@ -45,6 +47,10 @@ def test_main_job_runs_every_stage_and_keeps_held_out_codes_out_of_training(tmp_
     assert scored and not scored & set(held), "fresh demos are of the trained codes"
     assert (results / "summary.md").read_text().count("|") > 10
     assert (results / "contact_sheet.png").stat().st_size > 0
+    run = load_checkpoint(Path(cfg.out) / "run" / "baseline" / "checkpoint.pt")
+    assert (run.config["crop"], run.config["crop_source"], run.config["size"]) == ("motion", 48, 32)
+    card = json.loads((Path(cfg.out) / "data" / "dataset_card.json").read_text())
+    assert card["parameters"]["size"] == 48
 
 
 def _rows(path: Path) -> list[dict]:
