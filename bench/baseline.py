@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import os
+import platform
 import subprocess
 import sys
 import tarfile
@@ -18,6 +19,19 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 """This checkout's root (the folder holding ``mcenv`` and ``bench``)."""
+
+
+def cpu_model() -> str:
+    """The CPU's model name from /proc/cpuinfo: absolute figures differ between machines, so
+    every bench prints it beside them."""
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown CPU"
 
 
 def export_revision(rev: str) -> Path:

@@ -246,7 +246,9 @@ def measure(cycles: int) -> dict:
 
 def report(m: dict) -> None:
     """Print one measurement."""
-    print(f"mujoco {m['mujoco']}, MUJOCO_GL={m['MUJOCO_GL']}")
+    from baseline import cpu_model
+
+    print(f"{cpu_model()}; mujoco {m['mujoco']}, MUJOCO_GL={m['MUJOCO_GL']}")
     for quality, fps in m["render fps"].items():
         print(f"render 112x112 rgb_array, quality={quality:<5} {fps:8.1f} fps")
     print(f"env.render (fast)                     {m['render env']:8.1f} fps")

@@ -35,6 +35,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from baseline import cpu_model
+
 import mcenv  # noqa: F401 - sets MUJOCO_GL before mujoco loads
 
 COMPARED = ("manifest.csv", "videos", "flow", "trajectories")
@@ -186,7 +188,7 @@ def measure(clips: int, size: int, fps: float, flow: bool, codes: str = "tasks")
 
 
 def _report(m: dict) -> None:
-    print(f"mujoco {m['mujoco']}")
+    print(f"{cpu_model()}; mujoco {m['mujoco']}")
     for w in ("1 worker", "2 workers"):
         rate, cpu = m["clips/s " + w], m["CPU s per clip " + w]
         print(f"{w}: {rate:.2f} clips/s, {cpu:.3f} CPU s per clip, {rate * cpu:.2f} cores busy")

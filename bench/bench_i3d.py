@@ -11,13 +11,13 @@ from __future__ import annotations
 
 import argparse
 import os
-import platform
 import statistics
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
 import torch
+from baseline import cpu_model
 
 from predictor.i3d import I3D_VARIANTS, build_i3d
 
@@ -47,18 +47,6 @@ def modes() -> list[Mode]:
     devices = ["cpu"] + (["cuda"] if torch.cuda.is_available() else [])
     layouts = [(False, False), (True, False), (True, True)]
     return [Mode(device, last, bf16) for device in devices for last, bf16 in layouts]
-
-
-def cpu_model() -> str:
-    """The CPU's model name from /proc/cpuinfo (figures differ between machines)."""
-    try:
-        with open("/proc/cpuinfo") as f:
-            for line in f:
-                if line.startswith("model name"):
-                    return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown CPU"
 
 
 def call_seconds(step: Callable[[], None], repeats: int, device: str) -> list[float]:
