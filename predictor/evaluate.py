@@ -217,13 +217,14 @@ def _evaluate_open(
     codes = [str(r.motion_code) for r in records]
     per_code: dict[str, dict[str, dict[str, float]]] = {}
     headline: Predictions | None = None
+    headline_name = ""
     if "baseline" in models:
         p = predict_dataset(
             models["baseline"], records, root, batch_size, desc="baseline", **where
         )
         table["Baseline"] = _block(p)
         per_code["Baseline"] = per_code_accuracy(codes, p.by_stream["fused"], p.true)
-        headline = p
+        headline, headline_name = p, "Baseline"
     if "nouns" in models:
         m = models["nouns"]
         p = predict_dataset(m, records, root, batch_size, desc="nouns", **where)
@@ -231,7 +232,7 @@ def _evaluate_open(
         name = f"Nouns (trained with {trained_noise:.0%} noise)" if trained_noise else "Nouns"
         table[name] = _block(p)
         per_code[name] = per_code_accuracy(codes, p.by_stream["fused"], p.true)
-        headline = p
+        headline, headline_name = p, name
         rng = np.random.default_rng(seed)
         noisy_nouns = corrupt_nouns(
             [r.nouns for r in records],
@@ -247,6 +248,10 @@ def _evaluate_open(
             table["Nouns only"] = {"Fused": code_metrics(p.by_stream[NOUNS_ONLY], p.true)}
     fused = headline.by_stream["fused"]
     per_task = per_task_accuracy([r.task or "" for r in records], fused, headline.true)
+    cameras = [r.camera or "" for r in records]
+    per_camera = (
+        per_code_accuracy(cameras, fused, headline.true) if len(set(cameras)) > 1 else {}
+    )
     result = {
         "n_clips": len(records),
         "split": split,
@@ -255,6 +260,7 @@ def _evaluate_open(
         "table": table,
         "per_task": per_task,
         "per_code": per_code,
+        "per_camera": per_camera,
         "top_confusions": [
             {"true": t, "predicted": pr, "count": n}
             for t, pr, n in top_confusions(fused, headline.true)
@@ -271,13 +277,17 @@ def _evaluate_open(
         plot_confusions(confusion_matrices(fused, headline.true), out)
         plot_accuracy(table, out)
         _write_text(out / "per_code.md", per_code_markdown(per_code))
+        if per_camera:
+            text = per_code_markdown({headline_name: per_camera}).replace("| code |", "| camera |")
+            _write_text(out / "per_camera.md", text)
     return result
 
 
 def per_code_accuracy(
     codes: Sequence[str], pred: np.ndarray, true: np.ndarray
 ) -> dict[str, dict[str, float]]:
-    """Per true code: clips and every row of the paper's table (%), for one stream."""
+    """Per true code (or any other label per clip, e.g. the camera): clips and every row of the
+    paper's table (%), for one stream."""
     pred, true = np.asarray(pred), np.asarray(true)
     out: dict[str, dict[str, float]] = {}
     for code in sorted(set(codes)):

@@ -20,6 +20,7 @@ from predictor.video import write_video
 
 CODES = ("101-0-01-00-0", "101-1-01-00-0", "101-0-11-00-0")
 SPLITS = {0: "train", 1: "train", 2: "test", 3: "heldout_codes", 4: "heldout_views"}
+CAMERAS = ("ego", "ego", "top")  # a drawn view per clip (mcenv generate --camera-draw)
 
 
 def _clip(code_index: int, rng: np.random.Generator) -> np.ndarray:
@@ -45,7 +46,7 @@ def data(tmp_path_factory) -> Path:
         rows.append({"uid": vid, "participant_id": "SIMT", "video_id": vid,
                      "start_timestamp": "00:00:00.00", "stop_timestamp": "00:00:01.83",
                      "start_frame": 1, "stop_frame": 12, "noun": "cup", "all_nouns": "['cup']",
-                     "motion_code": CODES[code], "task": f"t{code}", "camera": "ego",
+                     "motion_code": CODES[code], "task": f"t{code}", "camera": CAMERAS[i % 3],
                      "split": split})  # fmt: skip
     with (root / "manifest.csv").open("w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=list(rows[0]))
@@ -85,6 +86,13 @@ def test_eval_writes_a_table_per_split_found_and_a_summary(data, tmp_path):
         whole = sum(m["clips"] * m["Entire code"] for m in per_code.values()) / len(mine)
         assert whole == pytest.approx(result["table"]["Baseline"]["Fused"]["Entire code"])
         assert (folder / "per_code.md").read_text().count("| 10") >= 1
+        per_camera = result["per_camera"]
+        assert {c: int(m["clips"]) for c, m in per_camera.items()} == {
+            c: sum(row["camera"] == c for row in mine) for c in ("ego", "top")
+        }
+        whole = sum(m["clips"] * m["Entire code"] for m in per_camera.values()) / len(mine)
+        assert whole == pytest.approx(result["table"]["Baseline"]["Fused"]["Entire code"])
+        assert "| top | " in (folder / "per_camera.md").read_text()
     summary = (out / "summary.md").read_text()
     assert all(f"| {s} | 6 |" in summary for s in ("test", "heldout_codes", "heldout_views"))
     assert "split heldout_codes" in r.stdout and "code / test" in r.stdout
