@@ -17,12 +17,11 @@ class MainConfig:
     """Sizes of the end-to-end run (budget: 30 minutes on 2 CPU cores; README: the time taken)."""
 
     out: str = "out/main"
-    clips: int = 1500
-    """Clips to generate: 1.5x the clips at half the epochs of the earlier 1,000 x 16, the same
-    training compute. Which of the two binds is not settled at this scale (docs/experiments.md:
-    twice the clips lifted held-out codes 17 -> 29% at 20 epochs, twice the epochs left them at
-    14%, yet 4,000 clips at 8 epochs gave 14% too); more, varied clips are what held-out codes
-    need, so the default leans to clips."""
+    clips: int = 1000
+    """Clips to generate. At 112 px (the motion crop's source) a code-first clip takes about
+    twice the generation time it does at 64 px, so the job has fewer clips than it had without
+    the crop (1,500); docs/experiments.md: 1,000 clips with the crop read fresh demos of the
+    trained codes as well as 2,000 without it (45.8 against 44.9% whole code, 20 epochs)."""
     score_clips: int = 111
     seed: int = 0
     workers: int = 2
@@ -40,9 +39,10 @@ class MainConfig:
     frames): 8 frames sampled one every 1-3 s, slower than any repetition, and the recurrence
     head stayed at chance (48% on test); with 32 it read 83% (the README has both runs)."""
     variant: str = "tiny"
-    epochs: int = 8
-    """An epoch of ``tiny`` at 32x64 px over the ~1,100 train clips takes about 2 minutes on 2
-    cores: 8 fit the 30-minute budget beside generation (about 6 minutes) and evaluation."""
+    epochs: int = 12
+    """An epoch of ``tiny`` at 32x64 px over the ~740 train clips takes about 1.4 minutes on 2
+    cores (the backbone in channels_last_3d): 12 fit the 30-minute budget beside generation
+    (about 7 minutes at 112 px) and evaluation."""
     batch_size: int = 8
     lr: float = 1e-3
     """Higher than the paper's 3e-4: a tiny I3D from scratch in a few epochs (no pretrained
