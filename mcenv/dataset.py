@@ -31,9 +31,10 @@ import numpy as np
 from mcenv.balance import BALANCE_MODES, component_weights
 from mcenv.taxonomy import COMPONENTS, MotionCode
 
-GENERATOR_VERSION = "4"
-"""Bumped whenever the same arguments would give different bytes (4: sites are no longer drawn
-in the frames; 3: the ego view drawn from ranges, the held-out splits)."""
+GENERATOR_VERSION = "5"
+"""Bumped whenever the same arguments would give different bytes (5: ``--cameras ego-heldout``
+without ``--holdout-views`` renders every clip from it, not only the test episodes; 4: sites are
+no longer drawn in the frames; 3: the ego view drawn from ranges, the held-out splits)."""
 CAMERA_DRAW_STREAM = 7  # the episode-seeded stream --camera-draw picks each episode's view from
 
 EPIC_COLUMNS: tuple[str, ...] = (
@@ -563,8 +564,8 @@ def make_clip(cfg: GenerateConfig, plan: ClipPlan) -> list[dict]:
     )
     rows = []
     for camera in plan.views:
-        if camera == HELDOUT_EGO and split != "test":
-            continue  # only in-distribution test episodes are shown from held-out views
+        if cfg.holdout_views and camera == HELDOUT_EGO and split != "test":
+            continue  # the split shows only in-distribution test episodes from held-out views
         frames = demo.frames[camera]
         video_id = f"{plan.uid}_{camera}"
         write_video(out / "videos" / f"{video_id}.mp4", frames, cfg.fps)

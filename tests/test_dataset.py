@@ -328,6 +328,19 @@ def test_bad_views_and_holdout_requests_are_refused():
         )
 
 
+def test_a_held_out_view_asked_for_by_name_shows_every_clip(tmp_path):
+    """``mcenv score --camera ego-heldout`` asks for it alone, without --holdout-views: every
+    fresh demo is rendered from it, not only the test episodes."""
+    out = tmp_path / "far"
+    cfg = GenerateConfig(out=str(out), clips=5, seed=4, size=32, codes=CODE_LIST[0],
+                         cameras=("ego-heldout",))  # fmt: skip
+    generate(cfg, show_progress=False)
+    with (out / "manifest.csv").open(newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == 5 and {r["camera"] for r in rows} == {"ego-heldout"}
+    assert {r["split"] for r in rows} - {"test"}, "clips of other splits are shown too"
+
+
 def test_camera_draw_gives_each_episode_one_view_and_changes_nothing_else(tmp_path):
     draw = ("ego", "third", "top")
     cfg = GenerateConfig(out="", clips=60, seed=5, codes="all", camera_draw=draw)
