@@ -26,7 +26,7 @@ CHANNEL_MULTIPLE = 8  # scaled widths are rounded to this so convs stay SIMD fri
 MIN_FRAMES = 8  # time is strided by 8 before Mixed_5c: a shorter clip is mostly padding there
 MIN_SIZE = 32  # space is strided by 32 before Mixed_5c: a smaller frame is mostly padding there
 LOGITS_WINDOW = 2  # frames of Mixed_5c each logit averages: the reference's AvgPool3d([2, 7, 7])
-CHANNELS_LAST = torch.channels_last_3d  # oneDNN's fast layout: fp32 fwd+bwd 1.5-1.9x on the CPU
+CHANNELS_LAST = torch.channels_last_3d  # oneDNN's fast layout: fp32 fwd+bwd 1.4-2.0x on the CPU
 
 
 class Conv(NamedTuple):
