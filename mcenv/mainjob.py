@@ -39,10 +39,11 @@ class MainConfig:
     frames): 8 frames sampled one every 1-3 s, slower than any repetition, and the recurrence
     head stayed at chance (48% on test); with 32 it read 83% (the README has both runs)."""
     variant: str = "tiny"
-    epochs: int = 12
-    """An epoch of ``tiny`` at 32x64 px over the ~740 train clips takes about 1.4 minutes on 2
-    cores (the backbone in channels_last_3d): 12 fit the 30-minute budget beside generation
-    (about 7 minutes at 112 px) and evaluation."""
+    epochs: int = 18
+    """An epoch of ``tiny`` at 32x64 px over the ~740 train clips takes about a minute on 2
+    cores once the clips are cached (the backbone in channels_last_3d; the first, which decodes
+    them and finds each crop box, about 100 s): 12 epochs took the whole job 1,155 s, so 18 fit
+    the 30-minute budget beside generation (about 5.5 minutes at 112 px) and evaluation."""
     batch_size: int = 8
     lr: float = 1e-3
     """Higher than the paper's 3e-4: a tiny I3D from scratch in a few epochs (no pretrained
