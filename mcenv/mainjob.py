@@ -70,7 +70,6 @@ class MainConfig:
     ``tiny`` on the default data took 2.5-4 minutes on a loaded 2-core machine, and ``both``
     trains two."""
 
-
     @property
     def frame_size(self) -> int:
         """The side clips are generated at: ``source_size`` for the motion crop, else ``size``."""
