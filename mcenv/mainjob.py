@@ -42,8 +42,8 @@ class MainConfig:
     epochs: int = 18
     """An epoch of ``tiny`` at 32x64 px over the ~740 train clips takes about a minute on 2
     cores once the clips are cached (the backbone in channels_last_3d; the first, which decodes
-    them and finds each crop box, about 100 s): 12 epochs took the whole job 1,155 s, so 18 fit
-    the 30-minute budget beside generation (about 5.5 minutes at 112 px) and evaluation."""
+    them and finds each crop box, about 100 s): with 18 the whole job took 1,644 s here
+    (generation 322 s, training 1,250 s), inside the 30-minute budget; 12 took 1,155 s."""
     batch_size: int = 8
     lr: float = 1e-3
     """Higher than the paper's 3e-4: a tiny I3D from scratch in a few epochs (no pretrained
