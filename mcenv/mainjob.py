@@ -148,7 +148,7 @@ def run_main(cfg: MainConfig) -> Path:
             augment=cfg.augment,
             nouns=cfg.nouns,
             crop=cfg.crop,
-            crop_source=cfg.source_size if cfg.crop == "motion" else 0,
+            crop_source=cfg.frame_size,  # read only for the motion crop
         )
     )
 
