@@ -66,9 +66,8 @@ class MainConfig:
     """Train with ``predictor.augment`` (crop, colour, tempo)."""
     nouns: str = "off"
     """Models to train (``predictor train --nouns``): ``off`` (without noun vectors, the
-    headline), ``on`` or ``both``. One model is what fits the 30-minute budget: an epoch of
-    ``tiny`` on the default data took 2.5-4 minutes on a loaded 2-core machine, and ``both``
-    trains two."""
+    headline), ``on`` or ``both``. One model is what fits the 30-minute budget: training one
+    took 1,250 s of the default job's 1,644 s on 2 cores, and ``both`` trains two."""
 
     @property
     def frame_size(self) -> int:
