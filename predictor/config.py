@@ -62,6 +62,11 @@ class TrainConfig:
     )
     balance: str = _f("none", "clip sampling: none, or components (balanced per component)")
     noun_noise: float = _f(0.0, "train the nouns model with this fraction of wrong nouns")
+    aux: float = _f(
+        0.0,
+        "weight of an auxiliary loss: each visual stream also regresses the clip's physics "
+        "(path extents, cycles, contact; generated datasets only; 0: off)",
+    )
     seed: int = _f(0, "seed for weights, sampling and augmentation")
     workers: int = _f(0, "DataLoader worker processes")
     threads: int = _f(0, "torch CPU threads (0 = torch's default)")

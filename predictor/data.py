@@ -547,6 +547,8 @@ class ClipDataset(Dataset):
     ``augment`` (training only) adds ``predictor.augment`` on top: crop, colour, tempo.
     ``crop="motion"`` cuts every clip to the square around its flow first (``predictor.crop``;
     the flow is then loaded even for an RGB-only model, at ``flow_spec``'s short side).
+    ``aux`` (N, A), one row per record, is given back as each item's ``aux`` (float32): the
+    auxiliary targets (``predictor.evidence``) a training run regresses.
     """
 
     def __init__(
@@ -567,6 +569,7 @@ class ClipDataset(Dataset):
         augment: AugmentConfig | None = None,
         flow_spec: FlowSpec | None = None,
         crop: str = "centre",
+        aux: np.ndarray | None = None,
     ) -> None:
         check_crop(crop)
         unknown = sorted(set(streams) - {"rgb", "flow"})
@@ -595,6 +598,9 @@ class ClipDataset(Dataset):
         self.crop = crop
         self.train, self.seed, self.epoch = train, seed, 0
         self.augment = augment if train else None
+        if aux is not None and len(aux) != len(self.records):
+            raise ValueError(f"aux has {len(aux)} rows for {len(self.records)} clips")
+        self.aux = None if aux is None else np.asarray(aux, dtype=np.float32)
         self.noun_vectors = (
             np.stack([noun_encoder.encode(r.nouns) for r in self.records])
             if noun_encoder is not None and self.records
@@ -629,6 +635,8 @@ class ClipDataset(Dataset):
         item.update(model_tensors(rgb, flow, self.size, box, flip))
         if self.noun_vectors is not None:
             item["nouns"] = torch.from_numpy(self.noun_vectors[index])
+        if self.aux is not None:
+            item["aux"] = torch.from_numpy(self.aux[index])
         item["target"] = torch.tensor(record.target, dtype=torch.int64)
         return item
 

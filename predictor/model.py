@@ -27,6 +27,8 @@ class ModelSpec:
     streams: tuple[str, ...] = ("rgb", "flow")
     noun_dim: int = 0
     dropout: float = 0.5
+    aux_dim: int = 0
+    """Auxiliary regression outputs per visual stream (``predictor.evidence``; 0: none)."""
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -38,6 +40,7 @@ class ModelSpec:
             streams=tuple(d["streams"]),
             noun_dim=int(d["noun_dim"]),
             dropout=float(d["dropout"]),
+            aux_dim=int(d.get("aux_dim", 0)),
         )
 
 
@@ -55,24 +58,33 @@ class CodeHeads(nn.Module):
 
 
 class VisualStream(nn.Module):
-    """One I3D backbone and its heads; nouns, when given, are concatenated to the features."""
+    """One I3D backbone and its heads; nouns, when given, are concatenated to the features.
+    With ``aux_dim`` a linear head on the visual features alone also regresses the clip's
+    physics (``predictor.evidence``), a training signal only: prediction never reads it."""
 
-    def __init__(self, variant: str, in_channels: int, noun_dim: int, dropout: float) -> None:
+    def __init__(
+        self, variant: str, in_channels: int, noun_dim: int, dropout: float, aux_dim: int = 0
+    ) -> None:
         super().__init__()
         self.backbone = build_i3d(variant, in_channels=in_channels, num_classes=400)
         self.noun_dim = noun_dim
         self.heads = CodeHeads(self.backbone.num_features + noun_dim, dropout)
+        self.aux = nn.Linear(self.backbone.num_features, aux_dim) if aux_dim else None
         self.backbone_frozen = False
         self.pretrained = False  # set by MotionCodeNet.load_backbone
 
-    def forward(self, clip: torch.Tensor, nouns: torch.Tensor | None = None) -> list[torch.Tensor]:
+    def forward(
+        self, clip: torch.Tensor, nouns: torch.Tensor | None = None
+    ) -> tuple[list[torch.Tensor], torch.Tensor | None]:
+        """(the five heads' logits, the auxiliary regression or None)."""
         with torch.set_grad_enabled(torch.is_grad_enabled() and not self.backbone_frozen):
             feats = self.backbone.extract_features(clip)
+        aux = self.aux(feats) if self.aux is not None else None
         if self.noun_dim:
             if nouns is None:
                 raise ValueError("this model was trained with nouns: pass a noun vector")
             feats = torch.cat([feats, nouns.to(feats.dtype)], dim=1)
-        return self.heads(feats)
+        return self.heads(feats), aux
 
 
 class MotionCodeNet(nn.Module):
@@ -88,7 +100,9 @@ class MotionCodeNet(nn.Module):
         self.spec = spec
         self.streams = nn.ModuleDict(
             {
-                s: VisualStream(spec.variant, IN_CHANNELS[s], spec.noun_dim, spec.dropout)
+                s: VisualStream(
+                    spec.variant, IN_CHANNELS[s], spec.noun_dim, spec.dropout, spec.aux_dim
+                )
                 for s in spec.streams
             }
         )
@@ -127,13 +141,21 @@ class MotionCodeNet(nn.Module):
             if s.backbone_frozen:
                 s.backbone.eval()
 
-    def forward(self, batch: Mapping[str, torch.Tensor]) -> dict[str, list[torch.Tensor]]:
-        """Logits per stream and head: {"rgb": [5 tensors], "flow": [...], "nouns": [...]}."""
+    def forward(
+        self, batch: Mapping[str, torch.Tensor], with_aux: bool = False
+    ) -> dict[str, list[torch.Tensor]] | tuple[dict, dict[str, torch.Tensor]]:
+        """Logits per stream and head: {"rgb": [5 tensors], "flow": [...], "nouns": [...]};
+        ``with_aux`` (training) also returns each visual stream's auxiliary regression,
+        {"rgb": (B, aux_dim), ...}, empty for a model without one."""
         nouns = batch.get("nouns") if self.spec.noun_dim else None
-        out = {s: m(batch[s], nouns) for s, m in self.streams.items()}
+        out, aux = {}, {}
+        for s, m in self.streams.items():
+            out[s], a = m(batch[s], nouns)
+            if a is not None:
+                aux[s] = a
         if self.nouns_only is not None and nouns is not None:
             out[NOUNS_ONLY] = self.nouns_only(nouns)
-        return out
+        return (out, aux) if with_aux else out
 
 
 def code_loss(
@@ -144,6 +166,12 @@ def code_loss(
         w * nn.functional.cross_entropy(lg.float(), target[:, i])
         for i, (lg, w) in enumerate(zip(logits, weights, strict=True))
     )
+
+
+def aux_loss(aux: Mapping[str, torch.Tensor], target: torch.Tensor) -> torch.Tensor:
+    """Mean squared error of every stream's auxiliary regression against ``target`` (B, A),
+    summed over the streams (each stream is taught the physics on its own)."""
+    return sum(nn.functional.mse_loss(a.float(), target) for a in aux.values())
 
 
 def probabilities(logits: Mapping[str, Sequence[torch.Tensor]]) -> dict[str, list[torch.Tensor]]:

@@ -28,7 +28,8 @@ from predictor.augment import AugmentConfig
 from predictor.config import TrainConfig
 from predictor.crop import needs_flow
 from predictor.data import ClipDataset, replace_nouns
-from predictor.model import ModelSpec, MotionCodeNet, code_loss
+from predictor.evidence import AUX_FIELDS, evidence_targets, standardise
+from predictor.model import ModelSpec, MotionCodeNet, aux_loss, code_loss
 from predictor.nouns import NounEncoder, corrupt_nouns, load_word_vectors
 from predictor.runs import CHECKPOINT, merged_flow_record
 from predictor.sources import (
@@ -83,6 +84,8 @@ def fingerprint(records: list, cfg: TrainConfig, names: Sequence[str] = ()) -> s
         h.update(f"|crop {cfg.crop} from {cfg.crop_source}".encode())
     if cfg.augment or cfg.balance != "none" or cfg.noun_noise:
         h.update(f"|{cfg.augment}|{cfg.balance}|{cfg.noun_noise}".encode())
+    if cfg.aux:
+        h.update(f"|aux {cfg.aux}".encode())
     return h.hexdigest()[:16]
 
 
@@ -151,6 +154,8 @@ def train_model(
         raise ValueError(f"noun_noise must be in [0, 1), got {cfg.noun_noise}")
     if cfg.balance != "none" and cfg.mix:
         raise ValueError("give --mix or --balance components, not both (each sets the order)")
+    if cfg.aux < 0:
+        raise ValueError(f"aux must be >= 0, got {cfg.aux}")
     per_source = [training_clips(o, cfg) for o in opened]
     if use_nouns and cfg.noun_noise > 0:
         per_source = [noisy_noun_records(rs, cfg.noun_noise, cfg.seed) for rs in per_source]
@@ -159,6 +164,11 @@ def train_model(
     names = names if len(opened) > 1 else []
     weights = mix_weights(cfg.mix, len(opened))
     encoder = NounEncoder(load_word_vectors(cfg.word_vectors or None)) if use_nouns else None
+    aux = None  # per source: the physics targets, standardised over all training clips
+    if cfg.aux:
+        raw = [evidence_targets(rs, o.root) for o, rs in zip(opened, per_source, strict=True)]
+        z = standardise(np.concatenate(raw))[0]
+        aux = np.split(z, np.cumsum([len(r) for r in raw])[:-1])
     parts = [
         ClipDataset(
             rs,
@@ -176,8 +186,9 @@ def train_model(
             augment=AugmentConfig() if cfg.augment else None,
             flow_spec=cfg.flow_spec if needs_flow(cfg.stream_list, cfg.crop) else None,
             crop=cfg.crop,
+            aux=aux[i] if aux is not None else None,
         )
-        for o, rs in zip(opened, per_source, strict=True)
+        for i, (o, rs) in enumerate(zip(opened, per_source, strict=True))
     ]
     ds = parts[0] if len(parts) == 1 else ConcatDataset(parts)
     flow_record = merged_flow_record([p.flow_record() for p in parts], [o.name for o in opened])
@@ -191,7 +202,10 @@ def train_model(
 
     # Model, optimizer (Adam; weight_decay adds the L2 term's gradient), step schedule.
     spec = ModelSpec(
-        variant=cfg.variant, streams=cfg.stream_list, noun_dim=encoder.dim if encoder else 0
+        variant=cfg.variant,
+        streams=cfg.stream_list,
+        noun_dim=encoder.dim if encoder else 0,
+        aux_dim=len(AUX_FIELDS) if cfg.aux else 0,
     )
     model = MotionCodeNet(spec)
     for stream, path in (("rgb", cfg.rgb_init), ("flow", cfg.flow_init)):
@@ -273,6 +287,7 @@ def train_model(
             order = torch.randperm(len(ds), generator=gen).tolist()
         per_epoch = len(order) // cfg.batch_size if drop_last else -(-len(order) // cfg.batch_size)
         done, losses = (skip, list(skipped_losses)) if epoch == start_epoch else (0, [])
+        aux_losses: list[float] = []  # this process's batches since the epoch (re)started
         loader = DataLoader(
             Subset(ds, order[done * cfg.batch_size :]),
             batch_size=cfg.batch_size,
@@ -291,10 +306,14 @@ def train_model(
         )
         for batch in bar:
             inputs = {k: v.to(device) for k, v in batch.items() if isinstance(v, torch.Tensor)}
-            target = inputs.pop("target")
+            target, aux_target = inputs.pop("target"), inputs.pop("aux", None)
             with torch.autocast(device.type, dtype=torch.bfloat16, enabled=cfg.bf16):
-                logits = net(inputs)
+                logits, aux_out = net(inputs, with_aux=True)
             loss = sum(code_loss(lg, target, cfg.lambda_list) for lg in logits.values())
+            if aux_target is not None:
+                physics = aux_loss(aux_out, aux_target)
+                aux_losses.append(float(physics.detach()))
+                loss = loss + cfg.aux * physics
             optimizer.zero_grad(set_to_none=True)
             loss.backward()
             optimizer.step()
@@ -314,6 +333,7 @@ def train_model(
                 "loss": mean_loss,
                 "lr": optimizer.param_groups[0]["lr"],
                 "frozen": frozen,
+                **({"aux_loss": float(np.mean(aux_losses))} if aux_losses else {}),
             }
         )
         if rank == 0:
