@@ -33,8 +33,7 @@ REV = AUX_FIELDS.index("log_revolute_extent_1")
 
 @pytest.fixture(scope="module")
 def generated(tmp_path_factory) -> Path:
-    """Three scripted clips whose prismatic and revolute DOF differ: a shake in place along one
-    axis, a drawer pulled (one axis, no turn), a knob turned (a turn, no translation)."""
+    """Three scripted clips of different codes: a cup shaken, a drawer pulled, a knob turned."""
     out = tmp_path_factory.mktemp("gen")
     tasks = ("shake_prismatic", "open_drawer", "turn_knob")
     cfg = GenerateConfig(out=str(out), clips=3, seed=3, size=64, tasks=tasks)
