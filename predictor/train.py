@@ -164,11 +164,12 @@ def train_model(
     names = names if len(opened) > 1 else []
     weights = mix_weights(cfg.mix, len(opened))
     encoder = NounEncoder(load_word_vectors(cfg.word_vectors or None)) if use_nouns else None
-    aux = None  # per source: the physics targets, standardised over all training clips
+    aux, aux_scale = None, None  # per source: the physics targets, z-scored over all clips
     if cfg.aux:
         raw = [evidence_targets(rs, o.root) for o, rs in zip(opened, per_source, strict=True)]
-        z = standardise(np.concatenate(raw))[0]
+        z, mean, std = standardise(np.concatenate(raw))
         aux = np.split(z, np.cumsum([len(r) for r in raw])[:-1])
+        aux_scale = {"fields": list(AUX_FIELDS), "mean": mean.tolist(), "std": std.tolist()}
     parts = [
         ClipDataset(
             rs,
@@ -259,6 +260,7 @@ def train_model(
                 "word_vectors": cfg.word_vectors,
                 "data_fingerprint": data_fp,
                 "flow": flow_record,
+                "aux_scale": aux_scale,  # the auxiliary head's outputs are z-scores of these
                 "torch_rng": torch.get_rng_state(),
                 "order_rng": order_rng,
                 "partial": partial,

@@ -101,6 +101,10 @@ def test_a_run_with_aux_records_its_loss_and_predicts(generated, tmp_path):
     assert math.isfinite(history[0]["aux_loss"]) and history[0]["aux_loss"] > 0
     model = load_checkpoint(path)
     assert model.spec.aux_dim == len(AUX_FIELDS)
+    scale = torch.load(path, weights_only=False)["aux_scale"]
+    raw = evidence_targets([r for r in records if r.split == split], generated)
+    assert scale["fields"] == list(AUX_FIELDS)
+    assert np.allclose(scale["mean"], raw.mean(axis=0), atol=1e-5)
     item = ClipDataset(records, generated, frames=8, size=64, streams=("rgb",))[0]
     with torch.no_grad():
         out = model.net({"rgb": item["rgb"][None]})
