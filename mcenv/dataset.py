@@ -605,9 +605,15 @@ def make_clip(cfg: GenerateConfig, plan: ClipPlan) -> list[dict]:
     return rows
 
 
+def episode_id(video_id: str, camera: str) -> str:
+    """The episode (its trajectory's name) a generated video belongs to: the video id,
+    ``<episode>_<camera>``, less the camera."""
+    return video_id[: -len(camera) - 1]
+
+
 def _clip_id(row: Mapping) -> str:
     """The clip (episode) a manifest row belongs to: its video id less the camera."""
-    return row["video_id"][: -len(row["camera"]) - 1]
+    return episode_id(row["video_id"], row["camera"])
 
 
 def _done(out: Path, plan: ClipPlan, cfg: GenerateConfig) -> bool:

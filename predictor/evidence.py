@@ -69,15 +69,17 @@ def evidence_vector(evidence: Mapping) -> np.ndarray:
 
 
 def _episode(record: object) -> str:
-    """A generated clip's episode id (its trajectory's name): the video id less the camera."""
+    """A generated clip's episode id (``mcenv.dataset.episode_id``), or EvidenceError when its
+    video id does not end in its camera (not a generated dataset)."""
+    from mcenv.dataset import episode_id
+
     video, camera = str(record.video_id), str(record.camera or "")
-    suffix = "_" + camera
-    if not camera or not video.endswith(suffix):
+    if not camera or not video.endswith("_" + camera):
         raise EvidenceError(
             f"clip {record.uid}: no camera in its video id {video!r}; auxiliary targets need a "
             "dataset from 'mcenv generate'"
         )
-    return video[: -len(suffix)]
+    return episode_id(video, camera)
 
 
 def evidence_targets(records: Sequence, root: str | os.PathLike) -> np.ndarray:

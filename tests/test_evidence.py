@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 import torch
 
-from mcenv.dataset import GenerateConfig, generate
+from mcenv.dataset import GenerateConfig, episode_id, generate
 from mcenv.labeller import PRISMATIC_MIN_EXTENT, REVOLUTE_MIN_EXTENT
 from predictor.config import TrainConfig
 from predictor.data import ClipDataset, read_annotations
@@ -64,7 +64,7 @@ def test_a_clip_without_its_trajectory_is_named(generated, tmp_path):
     broken = tmp_path / "data"
     shutil.copytree(generated, broken)
     records = read_annotations(broken / "manifest.csv")
-    episode = records[0].video_id[: -len(records[0].camera) - 1]
+    episode = episode_id(records[0].video_id, records[0].camera)
     (broken / "trajectories" / f"{episode}.npz").unlink()
     with pytest.raises(EvidenceError, match=episode):
         evidence_targets(records, broken)
