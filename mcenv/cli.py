@@ -396,6 +396,7 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("codes", help="print the paper's table of motion codes and their motions")
     s.set_defaults(func=_cmd_codes)
     from mcenv.mainjob import MainConfig
+    from predictor.crop import CROPS
 
     d = MainConfig()
     s = sub.add_parser("main", help="the whole loop on a small default: generate, train, score")
@@ -432,7 +433,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     s.add_argument(
         "--crop",
-        choices=("motion", "centre"),
+        choices=CROPS,
         default=d.crop,
         help=f"motion: clips generated at {d.source_size} px, each cut to the square around "
         f"its flow, then {d.size} px (the default); centre: generated and seen at {d.size} px",
