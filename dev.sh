@@ -63,7 +63,8 @@ case "$cmd" in
         ;;
     lint)
         setup
-        exec "$VENV/bin/ruff" check .
+        "$VENV/bin/ruff" check .
+        exec "$VENV/bin/ruff" format --check .
         ;;
     *)
         echo "usage: ./dev.sh main|test|test-lerobot|lint [args]" >&2

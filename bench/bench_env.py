@@ -302,5 +302,6 @@ def main() -> None:
         print(f"MotionCodeKitchen-v0 render 256x256 fast   {ours:8.1f} fps")
         print(f"FrankaKitchen-v1 256x256 rgb_array          {franka_fps()}")
 
+
 if __name__ == "__main__":
     main()

@@ -576,7 +576,10 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--check", action="store_true", help="measure each composed code again")
     s.add_argument("--seeds", type=int, default=3, help="episodes per code with --check")
     s.add_argument(
-        "--random", type=int, default=None, metavar="N",
+        "--random",
+        type=int,
+        default=None,
+        metavar="N",
         help="N composed motions, random codes and parameters, all measured",
     )
     s.add_argument("--seed", type=int, default=0, help="seed of the --random draw")

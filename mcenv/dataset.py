@@ -337,9 +337,7 @@ def _parse_code_list(
     return tuple(sorted(set(codes)))
 
 
-def draw_heldout_pairs(
-    pairs: Iterable[tuple[str, str]], seed: int
-) -> tuple[tuple[str, str], ...]:
+def draw_heldout_pairs(pairs: Iterable[tuple[str, str]], seed: int) -> tuple[tuple[str, str], ...]:
     """Per code done with several object sets, one (objects, code) pair drawn from the seed
     whose active and passive objects both stay in train in other pairs: train sees the code
     and the objects, never the two together."""

@@ -205,9 +205,7 @@ def features(plan: ExportPlan, state_layout: dict[str, slice]) -> dict[str, dict
     return out
 
 
-def frame_samples(
-    recorder: EpisodeRecorder, fps: int
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def frame_samples(recorder: EpisodeRecorder, fps: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(steps, states, actions) at a replayed episode's frames: the control step of each frame,
     the state there, and the mean action until the next frame (zeros after the last step)."""
     from mcenv.demos import frame_steps

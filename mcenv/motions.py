@@ -404,4 +404,3 @@ __all__ = [
     "oscillate",
     "rotate",
 ]
-

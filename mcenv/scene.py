@@ -581,9 +581,7 @@ class CameraPose:
     fovy: float
 
     @classmethod
-    def look_at(
-        cls, pos: np.ndarray, target: np.ndarray, roll: float, fovy: float
-    ) -> CameraPose:
+    def look_at(cls, pos: np.ndarray, target: np.ndarray, roll: float, fovy: float) -> CameraPose:
         """A camera at ``pos`` looking at ``target``, rolled by ``roll`` degrees."""
         x, y = look_at_xyaxes(tuple(pos), tuple(target)).reshape(2, 3)
         c, s = np.cos(np.radians(roll)), np.sin(np.radians(roll))
@@ -653,9 +651,7 @@ def blend_poses(a: CameraPose, b: CameraPose, t: float) -> CameraPose:
         q = (np.sin((1 - t) * angle) * qa + np.sin(t * angle) * qb) / np.sin(angle)
     mat = np.zeros(9)
     mujoco.mju_quat2Mat(mat, q / np.linalg.norm(q))
-    return CameraPose(
-        (1 - t) * a.pos + t * b.pos, mat.reshape(3, 3), (1 - t) * a.fovy + t * b.fovy
-    )
+    return CameraPose((1 - t) * a.pos + t * b.pos, mat.reshape(3, 3), (1 - t) * a.fovy + t * b.fovy)
 
 
 @dataclass(frozen=True)

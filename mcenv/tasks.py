@@ -109,7 +109,16 @@ def _t(
     declared = MotionCode.parse(code)
     paper = MotionCode.parse(table) if table is not None else declared
     return Task(
-        name, verb, tool, passive, nouns, declared, Start(**start), 0, paper, why  # type: ignore[arg-type]
+        name,
+        verb,
+        tool,
+        passive,
+        nouns,
+        declared,
+        Start(**start),
+        0,
+        paper,
+        why,  # type: ignore[arg-type]
     )
 
 

@@ -132,7 +132,11 @@ class Predictor:
         inputs = {
             k: v.unsqueeze(0)
             for k, v in prepare_inputs(
-                rgb, flow, cfg["frames"], cfg["size"], model.spec.streams,
+                rgb,
+                flow,
+                cfg["frames"],
+                cfg["size"],
+                model.spec.streams,
                 crop=cfg.get("crop", "centre"),
             ).items()
         }

@@ -37,6 +37,7 @@ MIN_FRACTION = 1.0 / 3.0
 """The smallest box, as a fraction of the frame's short side: at most 3x magnification, so a
 speck of motion is not blown up to fill the model's frame."""
 
+
 def check_crop(crop: str) -> None:
     """ValueError naming the allowed crops for one that is not."""
     if crop not in CROPS:

@@ -169,9 +169,7 @@ def evaluate_sources(
 ) -> dict[str, dict]:
     """:func:`evaluate` per source (the run's own when ``sources`` is None), by source name;
     with several sources each one's files go under ``out/NAME``."""
-    named = (
-        list(zip(source_names(sources), sources, strict=True)) if sources else run_sources(run)
-    )
+    named = list(zip(source_names(sources), sources, strict=True)) if sources else run_sources(run)
     results = {}
     for name, source in named:
         where = None if out is None else Path(out) / name if len(named) > 1 else Path(out)
@@ -219,9 +217,7 @@ def _evaluate_open(
     headline: Predictions | None = None
     headline_name = ""
     if "baseline" in models:
-        p = predict_dataset(
-            models["baseline"], records, root, batch_size, desc="baseline", **where
-        )
+        p = predict_dataset(models["baseline"], records, root, batch_size, desc="baseline", **where)
         table["Baseline"] = _block(p)
         per_code["Baseline"] = per_code_accuracy(codes, p.by_stream["fused"], p.true)
         headline, headline_name = p, "Baseline"
@@ -249,9 +245,7 @@ def _evaluate_open(
     fused = headline.by_stream["fused"]
     per_task = per_task_accuracy([r.task or "" for r in records], fused, headline.true)
     cameras = [r.camera or "" for r in records]
-    per_camera = (
-        per_code_accuracy(cameras, fused, headline.true) if len(set(cameras)) > 1 else {}
-    )
+    per_camera = per_code_accuracy(cameras, fused, headline.true) if len(set(cameras)) > 1 else {}
     result = {
         "n_clips": len(records),
         "split": split,
@@ -336,9 +330,7 @@ def evaluate_all_splits(
     found (under ``SPLIT/``), with ``summary.md`` (and ``.json``) setting them side by side."""
     import json
 
-    named = (
-        list(zip(source_names(sources), sources, strict=True)) if sources else run_sources(run)
-    )
+    named = list(zip(source_names(sources), sources, strict=True)) if sources else run_sources(run)
     everything: dict[str, dict[str, dict]] = {}
     for name, source in named:
         base = None if out is None else Path(out) / name if len(named) > 1 else Path(out)

@@ -202,8 +202,10 @@ def assign_splits(
             )
         opened.split_by, opened.groups = "column", {}
         return opened
-    groups = dict(recorded) if recorded is not None else split_groups(
-        [_group(r, by) for r in opened.records]
+    groups = (
+        dict(recorded)
+        if recorded is not None
+        else split_groups([_group(r, by) for r in opened.records])
     )
     where = {g: name for name, members in groups.items() for g in members}
     opened.records = [replace(r, split=where.get(_group(r, by))) for r in opened.records]

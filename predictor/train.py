@@ -94,8 +94,7 @@ def open_sources(cfg: TrainConfig, sources: Sequence[DataSource] | None = None) 
     sources = list(sources) if sources else [DataSource(cfg.data)]
     names = source_names(sources)
     return [
-        assign_splits(open_source(s, n), cfg.split_by)
-        for s, n in zip(sources, names, strict=True)
+        assign_splits(open_source(s, n), cfg.split_by) for s, n in zip(sources, names, strict=True)
     ]
 
 

@@ -58,8 +58,12 @@ def test_colour_jitter_changes_rgb_only_and_geometry_can_be_switched_off():
     out_rgb, out_flow = augment_clip(rgb, flow, np.random.default_rng(5), cfg)
     np.testing.assert_array_equal(out_flow, flow[:, :, x : x + H])
     assert out_rgb.shape == (S, H, H, 3) and not np.array_equal(out_rgb, rgb[:, :, x : x + H])
-    still, _ = augment_clip(rgb, flow, np.random.default_rng(5), AugmentConfig(
-        crop_area=(1.0, 1.0), speed=(1.0, 1.0), keep=(1.0, 1.0), **STILL_COLOUR))
+    still, _ = augment_clip(
+        rgb,
+        flow,
+        np.random.default_rng(5),
+        AugmentConfig(crop_area=(1.0, 1.0), speed=(1.0, 1.0), keep=(1.0, 1.0), **STILL_COLOUR),
+    )
     np.testing.assert_array_equal(still, rgb[:, :, x : x + H])
     with pytest.raises(ValueError, match="crop_area"):
         AugmentConfig(crop_area=(0.0, 1.0))

@@ -96,8 +96,19 @@ def train_two_task_run(root: Path) -> Path:
         show_progress=False,
     )
     train(
-        TrainConfig(data=str(data), out=str(run), variant="tiny", frames=8, size=SIZE, epochs=8,
-                    batch_size=4, lr=1e-3, freeze_epochs=0, threads=1, nouns="off")  # fmt: skip
+        TrainConfig(
+            data=str(data),
+            out=str(run),
+            variant="tiny",
+            frames=8,
+            size=SIZE,
+            epochs=8,
+            batch_size=4,
+            lr=1e-3,
+            freeze_epochs=0,
+            threads=1,
+            nouns="off",
+        )  # fmt: skip
     )
     recompute_batchnorm(run, data)
     return run
