@@ -23,6 +23,7 @@ from predictor.video import (
     sample_indices,
     window_spans,
 )
+from predictor.views import ViewsError, parse_views
 
 MIN_FRAMES = 2
 """A clip needs two sampled frames at least: flow is the motion between consecutive frames."""
@@ -110,16 +111,41 @@ class Predictor:
         raise ValueError("this run has only a model trained with nouns: pass nouns=[...]")
 
     def inputs(
-        self, frames: np.ndarray, nouns: Sequence[str] | None = None, fps: float = DEFAULT_FPS
+        self,
+        frames: np.ndarray | Sequence[np.ndarray],
+        nouns: Sequence[str] | None = None,
+        fps: float = DEFAULT_FPS,
     ) -> dict[str, torch.Tensor]:
         """The model's input tensors (batch of one) for uint8 RGB frames (T, H, W, 3) recorded
-        at ``fps``: resampled to the model's rate, flow as the run recorded it, centre crop."""
+        at ``fps``: resampled to the model's rate, flow as the run recorded it, centre crop. A
+        model trained on several views together (``predictor.views``) takes a list of frame
+        arrays, one per view, in the order of its ``views``."""
+        model = self.pick(nouns)
+        views = parse_views(model.config.get("views", ""))
+        if views:
+            if isinstance(frames, np.ndarray) or len(frames) != len(views):
+                raise ViewsError(
+                    f"this model reads the views {', '.join(views)} of an episode together: "
+                    f"pass a list of {len(views)} frame arrays, in that order"
+                )
+            per_view = [self._view_inputs(model, f, fps) for f in frames]
+            inputs = {k: torch.stack([v[k] for v in per_view]) for k in per_view[0]}
+        else:
+            inputs = self._view_inputs(model, frames, fps)
+        inputs = {k: v.unsqueeze(0) for k, v in inputs.items()}
+        if model.encoder is not None:
+            inputs["nouns"] = torch.from_numpy(model.encoder.encode(list(nouns or []))).unsqueeze(0)
+        return inputs
+
+    def _view_inputs(
+        self, model: LoadedModel, frames: np.ndarray, fps: float
+    ) -> dict[str, torch.Tensor]:
+        """One view's stream tensors (no batch axis) for uint8 RGB frames at ``fps``."""
         frames = np.asarray(frames)
         if frames.ndim != 4 or frames.shape[-1] != 3 or frames.dtype != np.uint8:
             raise ValueError(
                 f"frames must be uint8 (T, H, W, 3), got {frames.dtype} {frames.shape}"
             )
-        model = self.pick(nouns)
         cfg = model.config
         rgb = frames[sample_indices(len(frames), fps, cfg["fps"])]
         if len(rgb) < MIN_FRAMES:
@@ -129,26 +155,24 @@ class Predictor:
             )
         spec = run_flow_spec(model, self.flow, new_video=True)
         flow = spec.compute(rgb) if spec is not None else None
-        inputs = {
-            k: v.unsqueeze(0)
-            for k, v in prepare_inputs(
-                rgb,
-                flow,
-                cfg["frames"],
-                cfg["size"],
-                model.spec.streams,
-                crop=cfg.get("crop", "centre"),
-            ).items()
-        }
-        if model.encoder is not None:
-            inputs["nouns"] = torch.from_numpy(model.encoder.encode(list(nouns or []))).unsqueeze(0)
-        return inputs
+        return prepare_inputs(
+            rgb,
+            flow,
+            cfg["frames"],
+            cfg["size"],
+            model.spec.streams,
+            crop=cfg.get("crop", "centre"),
+        )
 
     @torch.no_grad()
     def predict(
-        self, frames: np.ndarray, nouns: Sequence[str] | None = None, fps: float = DEFAULT_FPS
+        self,
+        frames: np.ndarray | Sequence[np.ndarray],
+        nouns: Sequence[str] | None = None,
+        fps: float = DEFAULT_FPS,
     ) -> Prediction:
-        """Code for uint8 RGB frames (T, H, W, 3) recorded at ``fps`` frames per second."""
+        """Code for uint8 RGB frames (T, H, W, 3) recorded at ``fps`` frames per second (a list
+        of them, one per view, for a model trained with ``--views``)."""
         model = self.pick(nouns)
         probs = probabilities(model.net(self.inputs(frames, nouns, fps)))
         stream = "fused" if "fused" in probs else model.spec.streams[0]
@@ -161,7 +185,8 @@ class Predictor:
             for i, comp in enumerate(COMPONENTS)
         }
         motions = [row.label for row in rows_for(code)]
-        return Prediction(code, table, motions, model.name, stream, 0.0, (len(frames) - 1) / fps)
+        length = len(frames) if isinstance(frames, np.ndarray) else len(frames[0])
+        return Prediction(code, table, motions, model.name, stream, 0.0, (length - 1) / fps)
 
     def read(
         self, path: str | Path, nouns: Sequence[str] | None = None, fps: float | None = None

@@ -67,6 +67,11 @@ class TrainConfig:
         "weight of an auxiliary loss: each visual stream also regresses the clip's physics "
         "(path extents, cycles, contact; generated datasets only; 0: off)",
     )
+    views: str = _f(
+        "",
+        "views of each episode read together, e.g. ego,third (a dataset generated with "
+        "--cameras ego,third; '' = every clip on its own)",
+    )
     seed: int = _f(0, "seed for weights, sampling and augmentation")
     workers: int = _f(0, "DataLoader worker processes")
     threads: int = _f(0, "torch CPU threads (0 = torch's default)")

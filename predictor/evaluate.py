@@ -40,6 +40,7 @@ from predictor.sources import (
     read_splits,
     source_names,
 )
+from predictor.views import ViewsDataset, flat_records, group_views, parse_views
 
 STREAM_COLUMNS = {"rgb": "RGB", "flow": "Flow", "fused": "Fused"}
 NOISE_FRACTION = 0.2
@@ -69,10 +70,15 @@ def predict_dataset(
     layout: FrameLayout | None = None,
     source_fps: dict[str, float] | None = None,
 ) -> Predictions:
-    """Run ``model`` over ``records`` (eval mode, no grad) and decode every stream."""
+    """Run ``model`` over ``records`` (eval mode, no grad) and decode every stream. A model that
+    reads several views together (``predictor.views``) gets each episode's clips from them, one
+    prediction per episode (its ``uid`` the episode), in :func:`model_items`'s order."""
     from tqdm import tqdm
 
     cfg = model.config
+    views = parse_views(cfg.get("views", ""))
+    if views:
+        records = flat_records(group_views(records, views))
     ds = ClipDataset(
         list(records),
         root,
@@ -88,7 +94,8 @@ def predict_dataset(
         crop=cfg.get("crop", "centre"),
     )
     check_flow_record(model, ds.flow_record(), f"dataset {root}")
-    loader = DataLoader(ds, batch_size=batch_size, shuffle=False, num_workers=workers)
+    data = ViewsDataset(ds, len(views)) if views else ds
+    loader = DataLoader(data, batch_size=batch_size, shuffle=False, num_workers=workers)
     model.net.eval()
     uids: list[str] = []
     true, preds = [], {}
@@ -101,6 +108,13 @@ def predict_dataset(
         true.append(target.numpy())
         uids.extend(batch["uid"])
     return Predictions(uids, np.concatenate(true), {k: np.concatenate(v) for k, v in preds.items()})
+
+
+def model_items(model: LoadedModel, records: Sequence) -> list:
+    """One record per prediction :func:`predict_dataset` makes: every clip, or for a model that
+    reads views together the first view's clip of each episode that has them all."""
+    views = parse_views(model.config.get("views", ""))
+    return [g[0] for g in group_views(records, views)] if views else list(records)
 
 
 def _block(p: Predictions) -> dict[str, dict[str, float]]:
@@ -212,7 +226,8 @@ def _evaluate_open(
     root = opened.root
     where = {"layout": opened.layout, "source_fps": opened.source_fps}
     table: dict[str, dict[str, dict[str, float]]] = {}
-    codes = [str(r.motion_code) for r in records]
+    items = model_items(next(iter(models.values())), records)  # the run's models share views
+    codes = [str(r.motion_code) for r in items]
     per_code: dict[str, dict[str, dict[str, float]]] = {}
     headline: Predictions | None = None
     headline_name = ""
@@ -243,11 +258,13 @@ def _evaluate_open(
         if NOUNS_ONLY in p.by_stream:
             table["Nouns only"] = {"Fused": code_metrics(p.by_stream[NOUNS_ONLY], p.true)}
     fused = headline.by_stream["fused"]
-    per_task = per_task_accuracy([r.task or "" for r in records], fused, headline.true)
-    cameras = [r.camera or "" for r in records]
+    per_task = per_task_accuracy([r.task or "" for r in items], fused, headline.true)
+    run_views = parse_views(next(iter(models.values())).config.get("views", ""))
+    cameras = ["+".join(run_views)] * len(items) if run_views else [r.camera or "" for r in items]
     per_camera = per_code_accuracy(cameras, fused, headline.true) if len(set(cameras)) > 1 else {}
     result = {
-        "n_clips": len(records),
+        "n_clips": len(items),
+        **({"views": list(run_views)} if run_views else {}),
         "split": split,
         "source": opened.name,
         "videos": sorted({r.video_id for r in records}),

@@ -29,6 +29,9 @@ class ModelSpec:
     dropout: float = 0.5
     aux_dim: int = 0
     """Auxiliary regression outputs per visual stream (``predictor.evidence``; 0: none)."""
+    views: int = 1
+    """Views of one episode read together (``predictor.views``): each stream's input is then
+    (B, V, C, T, H, W), and the features are pooled over the views before the heads."""
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -41,6 +44,7 @@ class ModelSpec:
             noun_dim=int(d["noun_dim"]),
             dropout=float(d["dropout"]),
             aux_dim=int(d.get("aux_dim", 0)),
+            views=int(d.get("views", 1)),
         )
 
 
@@ -76,9 +80,16 @@ class VisualStream(nn.Module):
     def forward(
         self, clip: torch.Tensor, nouns: torch.Tensor | None = None
     ) -> tuple[list[torch.Tensor], torch.Tensor | None]:
-        """(the five heads' logits, the auxiliary regression or None)."""
+        """(the five heads' logits, the auxiliary regression or None). ``clip`` is (B, C, T, H,
+        W), or (B, V, C, T, H, W) for V views of each episode: the backbone runs on every view
+        and each feature keeps its largest value over the views (view pooling)."""
         with torch.set_grad_enabled(torch.is_grad_enabled() and not self.backbone_frozen):
-            feats = self.backbone.extract_features(clip)
+            if clip.dim() == 6:
+                b, v = clip.shape[:2]
+                feats = self.backbone.extract_features(clip.flatten(0, 1))
+                feats = feats.view(b, v, -1).amax(dim=1)
+            else:
+                feats = self.backbone.extract_features(clip)
         aux = self.aux(feats) if self.aux is not None else None
         if self.noun_dim:
             if nouns is None:
@@ -150,6 +161,12 @@ class MotionCodeNet(nn.Module):
         nouns = batch.get("nouns") if self.spec.noun_dim else None
         out, aux = {}, {}
         for s, m in self.streams.items():
+            views = batch[s].shape[1] if batch[s].dim() == 6 else 1
+            if views != self.spec.views:
+                raise ValueError(
+                    f"this model reads {self.spec.views} view(s) of an episode together; "
+                    f"its {s} input has {views}"
+                )
             out[s], a = m(batch[s], nouns)
             if a is not None:
                 aux[s] = a

@@ -44,6 +44,7 @@ from predictor.sources import (
     split_record,
     write_splits,
 )
+from predictor.views import ViewsDataset, flat_records, group_views, parse_views
 
 __all__ = ["dataset_source", "fingerprint", "open_sources", "train", "train_model"]
 
@@ -86,6 +87,8 @@ def fingerprint(records: list, cfg: TrainConfig, names: Sequence[str] = ()) -> s
         h.update(f"|{cfg.augment}|{cfg.balance}|{cfg.noun_noise}".encode())
     if cfg.aux:
         h.update(f"|aux {cfg.aux}".encode())
+    if cfg.views:
+        h.update(f"|views {cfg.views}".encode())
     return h.hexdigest()[:16]
 
 
@@ -156,6 +159,10 @@ def train_model(
     if cfg.aux < 0:
         raise ValueError(f"aux must be >= 0, got {cfg.aux}")
     per_source = [training_clips(o, cfg) for o in opened]
+    views = parse_views(cfg.views)
+    if views:  # each episode's clips from the views, one after another
+        per_source = [flat_records(group_views(rs, views)) for rs in per_source]
+    per_item = max(len(views), 1)  # clips per dataset item
     if use_nouns and cfg.noun_noise > 0:
         per_source = [noisy_noun_records(rs, cfg.noun_noise, cfg.seed) for rs in per_source]
     records = [r for rs in per_source for r in rs]
@@ -170,23 +177,26 @@ def train_model(
         aux = np.split(z, np.cumsum([len(r) for r in raw])[:-1])
         aux_scale = {"fields": list(AUX_FIELDS), "mean": mean.tolist(), "std": std.tolist()}
     parts = [
-        ClipDataset(
-            rs,
-            o.root,
-            frames=cfg.frames,
-            size=cfg.size,
-            fps=cfg.fps,
-            streams=cfg.stream_list,
-            noun_encoder=encoder,
-            train=True,
-            seed=cfg.seed,
-            layout=o.layout,
-            cache=cfg.cache,
-            source_fps=o.source_fps,
-            augment=AugmentConfig() if cfg.augment else None,
-            flow_spec=cfg.flow_spec if needs_flow(cfg.stream_list, cfg.crop) else None,
-            crop=cfg.crop,
-            aux=aux[i] if aux is not None else None,
+        _views_or_clips(
+            views,
+            ClipDataset(
+                rs,
+                o.root,
+                frames=cfg.frames,
+                size=cfg.size,
+                fps=cfg.fps,
+                streams=cfg.stream_list,
+                noun_encoder=encoder,
+                train=True,
+                seed=cfg.seed,
+                layout=o.layout,
+                cache=cfg.cache,
+                source_fps=o.source_fps,
+                augment=AugmentConfig() if cfg.augment else None,
+                flow_spec=cfg.flow_spec if needs_flow(cfg.stream_list, cfg.crop) else None,
+                crop=cfg.crop,
+                aux=aux[i] if aux is not None else None,
+            ),
         )
         for i, (o, rs) in enumerate(zip(opened, per_source, strict=True))
     ]
@@ -206,6 +216,7 @@ def train_model(
         streams=cfg.stream_list,
         noun_dim=encoder.dim if encoder else 0,
         aux_dim=len(AUX_FIELDS) if cfg.aux else 0,
+        views=per_item,
     )
     model = MotionCodeNet(spec)
     for stream, path in (("rgb", cfg.rgb_init), ("flow", cfg.flow_init)):
@@ -276,7 +287,7 @@ def train_model(
             part.set_epoch(epoch)
         epoch_rng = gen.get_state()
         if cfg.balance == "components":
-            order = balanced_order(np.array([r.target for r in records]), gen)
+            order = balanced_order(np.array([r.target for r in records[::per_item]]), gen)
             order = (order + order[: -len(order) % world])[rank::world]  # equal shards
         elif weights is not None:
             order = mixed_order([len(p) for p in parts], weights, gen)
@@ -348,6 +359,11 @@ def train_model(
     if world > 1:
         dist.barrier()
     return ckpt_path
+
+
+def _views_or_clips(views: tuple[str, ...], clips: ClipDataset) -> ClipDataset | ViewsDataset:
+    """The clips as they are, or grouped into episodes of ``views`` (``predictor.views``)."""
+    return ViewsDataset(clips, len(views)) if views else clips
 
 
 def _mean_across(value: float, world: int) -> float:

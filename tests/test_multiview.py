@@ -1,0 +1,104 @@
+"""Several views of one episode read together (predictor.views, --views): grouping the clips,
+the model's view pooling, and a run that trains, evaluates and predicts on them."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+import predictor
+from mcenv.dataset import GenerateConfig, episode_id, generate
+from predictor.config import TrainConfig
+from predictor.data import read_annotations
+from predictor.evaluate import model_items, predict_dataset
+from predictor.model import ModelSpec, MotionCodeNet
+from predictor.runs import load_run
+from predictor.train import train
+from predictor.video import read_video
+from predictor.views import ViewsError, flat_records, group_views, parse_views
+
+
+@pytest.fixture(scope="module")
+def two_views(tmp_path_factory) -> Path:
+    """Three scripted episodes of different codes, each rendered from ego and third."""
+    out = tmp_path_factory.mktemp("views")
+    tasks = ("shake_prismatic", "open_drawer", "turn_knob")
+    cfg = GenerateConfig(
+        out=str(out), clips=3, seed=3, size=64, tasks=tasks, cameras=("ego", "third")
+    )
+    return generate(cfg, show_progress=False).parent
+
+
+def test_views_are_parsed_strictly():
+    assert parse_views("") == ()
+    assert parse_views("ego, third") == ("ego", "third")
+    with pytest.raises(ViewsError, match="twice"):
+        parse_views("ego,ego")
+    with pytest.raises(ViewsError, match="two or more"):
+        parse_views("ego")
+
+
+def test_clips_group_into_episodes_in_the_order_of_the_views(two_views):
+    records = read_annotations(two_views / "manifest.csv")
+    groups = group_views(records, ("third", "ego"))
+    assert len(groups) == 3
+    for third, ego in groups:
+        assert (third.camera, ego.camera) == ("third", "ego")
+        assert episode_id(third.video_id, "third") == episode_id(ego.video_id, "ego")
+        assert third.motion_code == ego.motion_code
+    assert len({g[0].motion_code for g in groups}) > 1
+    assert flat_records(groups)[:2] == list(groups[0])
+    # An episode without one of the views is left out; none with them all is an error.
+    short = [r for r in records if r.uid != groups[0][0].uid]
+    assert len(group_views(short, ("third", "ego"))) == 2
+    with pytest.raises(ViewsError, match="cameras: ego, third"):
+        group_views(records, ("ego", "top"))
+    mixed = [replace(r, motion_code=groups[1][0].motion_code) if r is groups[0][0] else r
+             for r in records]  # fmt: skip
+    with pytest.raises(ViewsError, match="different codes"):
+        group_views(mixed, ("third", "ego"))
+
+
+def test_view_pooling_reads_every_view_in_any_order():
+    torch.manual_seed(0)
+    # Train mode (BatchNorm on the batch's statistics, no dropout): a fresh I3D in eval mode
+    # gives features of about 1e-5, too small to tell the views apart in the logits.
+    net = MotionCodeNet(ModelSpec(variant="tiny", streams=("rgb",), dropout=0.0, views=2))
+    a, b = torch.randn(1, 3, 8, 64, 64), torch.randn(1, 3, 8, 64, 64)
+    with torch.no_grad():
+        ab = net({"rgb": torch.stack([a, b], dim=1)})["rgb"]
+        ba = net({"rgb": torch.stack([b, a], dim=1)})["rgb"]
+        aa = net({"rgb": torch.stack([a, a], dim=1)})["rgb"]
+    assert all(torch.allclose(x, y, atol=1e-5) for x, y in zip(ab, ba, strict=True))
+    assert not all(torch.allclose(x, y, atol=1e-5) for x, y in zip(ab, aa, strict=True))
+    with pytest.raises(ValueError, match="2 view"):
+        net({"rgb": a})
+    assert ModelSpec.from_dict({"variant": "tiny", "streams": ["rgb"], "noun_dim": 0,
+                                "dropout": 0.5}).views == 1  # fmt: skip
+
+
+def test_a_run_with_views_trains_evaluates_and_predicts(two_views, tmp_path):
+    records = read_annotations(two_views / "manifest.csv")
+    split = max({r.split for r in records}, key=[r.split for r in records].count)
+    cfg = TrainConfig(
+        data=str(two_views), out=str(tmp_path / "run"), variant="tiny", streams="rgb",
+        nouns="off", epochs=1, batch_size=2, frames=8, size=64, split=split, views="ego,third",
+    )  # fmt: skip
+    (path,) = train(cfg)
+    model = load_run(tmp_path / "run")["baseline"]
+    assert model.spec.views == 2
+    episodes = model_items(model, records)
+    assert len(episodes) == 3 and {r.camera for r in episodes} == {"ego"}
+    p = predict_dataset(model, records, two_views)
+    assert p.uids == [episode_id(r.video_id, "ego") for r in episodes]
+    assert np.array_equal(p.true, np.array([r.target for r in episodes]))
+    ego, third = (read_video(two_views / "videos" / f"{episodes[0].video_id[:-3]}{c}.mp4")[0]
+                  for c in ("ego", "third"))  # fmt: skip
+    run = predictor.load(tmp_path / "run")
+    assert run.predict([ego, third]).code is not None
+    with pytest.raises(ViewsError, match="ego, third"):
+        run.predict(ego)
