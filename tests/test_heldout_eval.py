@@ -58,18 +58,9 @@ def data(tmp_path_factory) -> Path:
 def test_eval_writes_a_table_per_split_found_and_a_summary(data, tmp_path):
     run = tmp_path / "run"
     cfg = TrainConfig(
-        data=str(data),
-        out=str(run),
-        variant="tiny",
-        streams="rgb",
-        nouns="off",
-        frames=8,
-        size=32,
-        batch_size=4,
-        epochs=1,
-        freeze_epochs=0,
-        threads=1,
-    )
+        data=str(data), out=str(run), variant="tiny", streams="rgb", nouns="off",
+        frames=8, size=32, batch_size=4, epochs=1, freeze_epochs=0, threads=1,
+    )  # fmt: skip
     train(cfg)
     assert splits_found(open_source(DataSource(str(data)))) == [
         "test",
