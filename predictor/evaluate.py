@@ -226,7 +226,9 @@ def _evaluate_open(
     root = opened.root
     where = {"layout": opened.layout, "source_fps": opened.source_fps}
     table: dict[str, dict[str, dict[str, float]]] = {}
-    items = model_items(next(iter(models.values())), records)  # the run's models share views
+    first = next(iter(models.values()))  # the run's models share their views
+    run_views = parse_views(first.config.get("views", ""))
+    items = model_items(first, records)
     codes = [str(r.motion_code) for r in items]
     per_code: dict[str, dict[str, dict[str, float]]] = {}
     headline: Predictions | None = None
@@ -259,7 +261,6 @@ def _evaluate_open(
             table["Nouns only"] = {"Fused": code_metrics(p.by_stream[NOUNS_ONLY], p.true)}
     fused = headline.by_stream["fused"]
     per_task = per_task_accuracy([r.task or "" for r in items], fused, headline.true)
-    run_views = parse_views(next(iter(models.values())).config.get("views", ""))
     cameras = ["+".join(run_views)] * len(items) if run_views else [r.camera or "" for r in items]
     per_camera = per_code_accuracy(cameras, fused, headline.true) if len(set(cameras)) > 1 else {}
     result = {
