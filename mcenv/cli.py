@@ -217,7 +217,7 @@ def _cmd_score(args: argparse.Namespace) -> int:
                 clips=args.clips,
                 seed=args.seed,
                 size=args.size,
-                cameras=(args.camera,),
+                cameras=_csv_list(args.camera),
                 tasks=tasks,
                 flow=True,
                 heldout_appearance=heldout,
@@ -547,7 +547,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument(
         "--camera",
         default="ego",
-        help="view of the fresh demos: ego, ego-heldout, third, top or A-B-P (ego-third-50)",
+        help="view of the fresh demos: ego, ego-heldout, third, top or A-B-P (ego-third-50); "
+        "several, comma-separated, render each demo from each (a model trained with --views "
+        "reads them together, any other model each clip alone)",
     )
     s.add_argument("--size", type=int, default=112, help="frame side of the fresh demos")
     s.add_argument("--workers", type=int, default=2)

@@ -33,6 +33,20 @@ def two_views(tmp_path_factory) -> Path:
     return generate(cfg, show_progress=False).parent
 
 
+@pytest.fixture(scope="module")
+def views_run(two_views, tmp_path_factory) -> Path:
+    """A tiny RGB run trained one epoch on the episodes' ego and third views together."""
+    records = read_annotations(two_views / "manifest.csv")
+    split = max({r.split for r in records}, key=[r.split for r in records].count)
+    out = tmp_path_factory.mktemp("views_run")
+    cfg = TrainConfig(
+        data=str(two_views), out=str(out), variant="tiny", streams="rgb", nouns="off",
+        epochs=1, batch_size=2, frames=8, size=64, split=split, views="ego,third",
+    )  # fmt: skip
+    train(cfg)
+    return out
+
+
 def test_views_are_parsed_strictly():
     assert parse_views("") == ()
     assert parse_views("ego, third") == ("ego", "third")
@@ -81,15 +95,9 @@ def test_view_pooling_reads_every_view_in_any_order():
                                 "dropout": 0.5}).views == 1  # fmt: skip
 
 
-def test_a_run_with_views_trains_evaluates_and_predicts(two_views, tmp_path):
+def test_a_run_with_views_trains_evaluates_and_predicts(two_views, views_run):
     records = read_annotations(two_views / "manifest.csv")
-    split = max({r.split for r in records}, key=[r.split for r in records].count)
-    cfg = TrainConfig(
-        data=str(two_views), out=str(tmp_path / "run"), variant="tiny", streams="rgb",
-        nouns="off", epochs=1, batch_size=2, frames=8, size=64, split=split, views="ego,third",
-    )  # fmt: skip
-    (path,) = train(cfg)
-    model = load_run(tmp_path / "run")["baseline"]
+    model = load_run(views_run)["baseline"]
     assert model.spec.views == 2
     episodes = model_items(model, records)
     assert len(episodes) == 3 and {r.camera for r in episodes} == {"ego"}
@@ -98,7 +106,18 @@ def test_a_run_with_views_trains_evaluates_and_predicts(two_views, tmp_path):
     assert np.array_equal(p.true, np.array([r.target for r in episodes]))
     ego, third = (read_video(two_views / "videos" / f"{episodes[0].video_id[:-3]}{c}.mp4")[0]
                   for c in ("ego", "third"))  # fmt: skip
-    run = predictor.load(tmp_path / "run")
+    run = predictor.load(views_run)
     assert run.predict([ego, third]).code is not None
     with pytest.raises(ViewsError, match="ego, third"):
         run.predict(ego)
+
+
+def test_score_renders_fresh_demos_from_every_view_a_views_run_reads(views_run, tmp_path, capsys):
+    from mcenv.cli import main
+
+    args = ["score", "--checkpoint", str(views_run), "--tasks", "open_drawer,turn_knob",
+            "--clips", "2", "--size", "64", "--workers", "1"]  # fmt: skip
+    assert main([*args, "--camera", "ego,third", "--out", str(tmp_path / "s")]) == 0
+    assert "on 2 test clips" in capsys.readouterr().out  # one prediction per demo, both views
+    assert main([*args, "--camera", "ego", "--out", str(tmp_path / "one")]) == 2
+    assert "every one of the views ego, third" in capsys.readouterr().err
