@@ -15,7 +15,7 @@ from mcenv.dataset import GenerateConfig, episode_id, generate
 from predictor.config import TrainConfig
 from predictor.data import read_annotations
 from predictor.evaluate import model_items, predict_dataset
-from predictor.model import ModelSpec, MotionCodeNet
+from predictor.model import CodeHeads, ModelSpec, MotionCodeNet
 from predictor.runs import load_run
 from predictor.train import train
 from predictor.video import read_video
@@ -77,18 +77,24 @@ def test_clips_group_into_episodes_in_the_order_of_the_views(two_views):
         group_views(mixed, ("third", "ego"))
 
 
-def test_view_pooling_reads_every_view_in_any_order():
+def test_view_pooling_keeps_each_features_largest_value_over_the_views():
     torch.manual_seed(0)
-    # Train mode (BatchNorm on the batch's statistics, no dropout): a fresh I3D in eval mode
-    # gives features of about 1e-5, too small to tell the views apart in the logits.
-    net = MotionCodeNet(ModelSpec(variant="tiny", streams=("rgb",), dropout=0.0, views=2))
-    a, b = torch.randn(1, 3, 8, 64, 64), torch.randn(1, 3, 8, 64, 64)
+    net = MotionCodeNet(ModelSpec(variant="tiny", streams=("rgb",), views=2)).eval()
+    a, b = torch.randn(2, 3, 8, 64, 64), torch.randn(2, 3, 8, 64, 64)
     with torch.no_grad():
-        ab = net({"rgb": torch.stack([a, b], dim=1)})["rgb"]
-        ba = net({"rgb": torch.stack([b, a], dim=1)})["rgb"]
-        aa = net({"rgb": torch.stack([a, a], dim=1)})["rgb"]
-    assert all(torch.allclose(x, y, atol=1e-5) for x, y in zip(ab, ba, strict=True))
-    assert not all(torch.allclose(x, y, atol=1e-5) for x, y in zip(ab, aa, strict=True))
+        logits = net({"rgb": torch.stack([a, b], dim=1)})["rgb"]
+    assert [tuple(lg.shape) for lg in logits] == [(2, 5), (2, 2), (2, 3), (2, 3), (2, 2)]
+    # The pooling itself, on features one can read (each channel's mean) instead of a fresh
+    # I3D's, whose features are all about 1e-5: the heads see max(view a, view b).
+    stream = net.streams["rgb"]
+    stream.backbone.extract_features = lambda x: x.mean((2, 3, 4))
+    stream.heads = CodeHeads(3).eval()
+    with torch.no_grad():
+        ab = stream(torch.stack([a, b], dim=1))[0]
+        ba = stream(torch.stack([b, a], dim=1))[0]
+        want = stream.heads(torch.maximum(a.mean((2, 3, 4)), b.mean((2, 3, 4))))
+    assert all(torch.equal(x, y) for x, y in zip(ab, ba, strict=True))
+    assert all(torch.allclose(x, y) for x, y in zip(ab, want, strict=True))
     with pytest.raises(ValueError, match="2 view"):
         net({"rgb": a})
     assert ModelSpec.from_dict({"variant": "tiny", "streams": ["rgb"], "noun_dim": 0,
