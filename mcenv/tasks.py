@@ -109,17 +109,8 @@ def _t(
     declared = MotionCode.parse(code)
     paper = MotionCode.parse(table) if table is not None else declared
     return Task(
-        name,
-        verb,
-        tool,
-        passive,
-        nouns,
-        declared,
-        Start(**start),
-        0,
-        paper,
-        why,  # type: ignore[arg-type]
-    )
+        name, verb, tool, passive, nouns, declared, Start(**start), 0, paper, why  # type: ignore[arg-type]
+    )  # fmt: skip
 
 
 @dataclass(frozen=True)
