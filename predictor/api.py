@@ -23,7 +23,7 @@ from predictor.video import (
     sample_indices,
     window_spans,
 )
-from predictor.views import ViewsError, parse_views
+from predictor.views import ViewsError, run_views
 
 MIN_FRAMES = 2
 """A clip needs two sampled frames at least: flow is the motion between consecutive frames."""
@@ -121,7 +121,7 @@ class Predictor:
         model trained on several views together (``predictor.views``) takes a list of frame
         arrays, one per view, in the order of its ``views``."""
         model = self.pick(nouns)
-        views = parse_views(model.config.get("views", ""))
+        views = run_views(model.config)
         if views:
             if isinstance(frames, np.ndarray) or len(frames) != len(views):
                 raise ViewsError(

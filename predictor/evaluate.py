@@ -40,7 +40,7 @@ from predictor.sources import (
     read_splits,
     source_names,
 )
-from predictor.views import ViewsDataset, flat_records, group_views, parse_views
+from predictor.views import ViewsDataset, flat_records, group_views, run_views
 
 STREAM_COLUMNS = {"rgb": "RGB", "flow": "Flow", "fused": "Fused"}
 NOISE_FRACTION = 0.2
@@ -76,7 +76,7 @@ def predict_dataset(
     from tqdm import tqdm
 
     cfg = model.config
-    views = parse_views(cfg.get("views", ""))
+    views = run_views(cfg)
     if views:
         records = flat_records(group_views(records, views))
     ds = ClipDataset(
@@ -113,7 +113,7 @@ def predict_dataset(
 def model_items(model: LoadedModel, records: Sequence) -> list:
     """One record per prediction :func:`predict_dataset` makes: every clip, or for a model that
     reads views together the first view's clip of each episode that has them all."""
-    views = parse_views(model.config.get("views", ""))
+    views = run_views(model.config)
     return [g[0] for g in group_views(records, views)] if views else list(records)
 
 
@@ -227,7 +227,7 @@ def _evaluate_open(
     where = {"layout": opened.layout, "source_fps": opened.source_fps}
     table: dict[str, dict[str, dict[str, float]]] = {}
     first = next(iter(models.values()))  # the run's models share their views
-    run_views = parse_views(first.config.get("views", ""))
+    views = run_views(first.config)
     items = model_items(first, records)
     codes = [str(r.motion_code) for r in items]
     per_code: dict[str, dict[str, dict[str, float]]] = {}
@@ -261,11 +261,11 @@ def _evaluate_open(
             table["Nouns only"] = {"Fused": code_metrics(p.by_stream[NOUNS_ONLY], p.true)}
     fused = headline.by_stream["fused"]
     per_task = per_task_accuracy([r.task or "" for r in items], fused, headline.true)
-    cameras = ["+".join(run_views)] * len(items) if run_views else [r.camera or "" for r in items]
+    cameras = ["+".join(views)] * len(items) if views else [r.camera or "" for r in items]
     per_camera = per_code_accuracy(cameras, fused, headline.true) if len(set(cameras)) > 1 else {}
     result = {
         "n_clips": len(items),
-        **({"views": list(run_views)} if run_views else {}),
+        **({"views": list(views)} if views else {}),
         "split": split,
         "source": opened.name,
         "videos": sorted({r.video_id for r in records}),

@@ -11,7 +11,7 @@ multi-view CNNs), so the heads see what any view shows.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 
 import torch
 from torch.utils.data import Dataset
@@ -32,6 +32,11 @@ def parse_views(text: str) -> tuple[str, ...]:
     if len(views) == 1:
         raise ViewsError(f"views {text!r}: name two or more views to read together, or none")
     return views
+
+
+def run_views(config: Mapping) -> tuple[str, ...]:
+    """The views a run's config reads together (its ``views``; () for runs without)."""
+    return parse_views(config.get("views", ""))
 
 
 def group_views(
