@@ -102,13 +102,16 @@ def open_sources(cfg: TrainConfig, sources: Sequence[DataSource] | None = None) 
 
 
 def training_clips(opened: OpenSource, cfg: TrainConfig) -> list:
-    """A source's clips of the training split, at most ``cfg.max_clips`` of them."""
+    """A source's clips the run trains on: the training split, at most ``cfg.max_clips`` of
+    them, and with ``cfg.views`` only episodes that have every view, each episode's clips one
+    after another (``predictor.views``)."""
     records = opened.split(cfg.split)
     if cfg.max_clips:
         records = records[: cfg.max_clips]
     if not records:
         raise ValueError(f"{opened.csv}: no clips in split {cfg.split!r}")
-    return records
+    views = parse_views(cfg.views)
+    return flat_records(group_views(records, views)) if views else records
 
 
 def seed_everything(seed: int) -> None:
@@ -160,8 +163,6 @@ def train_model(
         raise ValueError(f"aux must be >= 0, got {cfg.aux}")
     per_source = [training_clips(o, cfg) for o in opened]
     views = parse_views(cfg.views)
-    if views:  # each episode's clips from the views, one after another
-        per_source = [flat_records(group_views(rs, views)) for rs in per_source]
     per_item = max(len(views), 1)  # clips per dataset item
     if use_nouns and cfg.noun_noise > 0:
         per_source = [noisy_noun_records(rs, cfg.noun_noise, cfg.seed) for rs in per_source]

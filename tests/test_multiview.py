@@ -17,7 +17,8 @@ from predictor.data import read_annotations
 from predictor.evaluate import model_items, predict_dataset
 from predictor.model import CodeHeads, ModelSpec, MotionCodeNet
 from predictor.runs import load_run
-from predictor.train import train
+from predictor.sources import DataSource, open_source
+from predictor.train import train, training_clips
 from predictor.video import read_video
 from predictor.views import ViewsError, flat_records, group_views, parse_views
 
@@ -77,6 +78,19 @@ def test_clips_group_into_episodes_in_the_order_of_the_views(two_views):
         group_views(mixed, ("third", "ego"))
 
 
+def test_a_views_run_trains_on_and_records_only_episodes_with_every_view(two_views):
+    opened = open_source(DataSource(str(two_views)))
+    records = [replace(r, split="train") for r in opened.records]
+    lone = records[0]  # its episode's other view dropped: nothing to pair it with
+    opened.records = [r for r in records
+                      if r is lone or episode_id(r.video_id, r.camera)
+                      != episode_id(lone.video_id, lone.camera)]  # fmt: skip
+    cfg = TrainConfig(data=str(two_views), split="train", views="ego,third")
+    used = training_clips(opened, cfg)
+    assert lone not in used and len(used) == 2 * len(group_views(used, ("ego", "third")))
+    assert lone in training_clips(opened, replace(cfg, views=""))
+
+
 def test_view_pooling_keeps_each_features_largest_value_over_the_views():
     torch.manual_seed(0)
     net = MotionCodeNet(ModelSpec(variant="tiny", streams=("rgb",), views=2)).eval()
@@ -124,6 +138,7 @@ def test_score_renders_fresh_demos_from_every_view_a_views_run_reads(views_run, 
     args = ["score", "--checkpoint", str(views_run), "--tasks", "open_drawer,turn_knob",
             "--clips", "2", "--size", "64", "--workers", "1"]  # fmt: skip
     assert main([*args, "--camera", "ego,third", "--out", str(tmp_path / "s")]) == 0
-    assert "on 2 test clips" in capsys.readouterr().out  # one prediction per demo, both views
+    out = capsys.readouterr().out  # one prediction per demo, both views
+    assert "on 2 episodes, each read from ego and third" in out
     assert main([*args, "--camera", "ego", "--out", str(tmp_path / "one")]) == 2
     assert "every one of the views ego, third" in capsys.readouterr().err
