@@ -237,7 +237,7 @@ def _cmd_score(args: argparse.Namespace) -> int:
         data = args.data
         split = {"all": None, "appearance": "heldout_appearance"}.get(args.split, args.split)
     result = evaluate(args.checkpoint, data, split=split, out=out)
-    print(table_markdown(result["table"], result["n_clips"]))
+    print(table_markdown(result["table"], result["n_clips"], result.get("views", ())))
     print("per task (entire code / within one bit, %):")
     for task, m in result["per_task"].items():
         print(

@@ -188,7 +188,8 @@ def run_main(cfg: MainConfig) -> Path:
         f"wall time {seconds:.0f} s\n"
     )
     (results / "summary.md").write_text(table + "\n" + note)
-    print(table_markdown(splits["test"]["table"], splits["test"]["n_clips"]))
+    test = splits["test"]
+    print(table_markdown(test["table"], test["n_clips"], test.get("views", ())))
     print(table)
     print(note, end="")
     _stage(f"done: results under {results}", t0)

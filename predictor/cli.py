@@ -89,7 +89,7 @@ def _cmd_epic_codes(args: argparse.Namespace) -> int:
 
 def _cmd_eval(args: argparse.Namespace) -> int:
     from predictor.evaluate import evaluate_all_splits, evaluate_sources, summary_markdown
-    from predictor.metrics import table_markdown
+    from predictor.metrics import counted, table_markdown
 
     out = args.out or f"{args.checkpoint.rstrip('/')}/eval-{args.split}"
     if args.split == "auto":
@@ -105,8 +105,9 @@ def _cmd_eval(args: argparse.Namespace) -> int:
             for split, result in splits.items():
                 videos = result["videos"]
                 shown = ", ".join(videos[:8]) + (" ..." if len(videos) > 8 else "")
-                print(f"## {name}: split {split}, {result['n_clips']} clips, videos {shown}")
-                print(table_markdown(result["table"], result["n_clips"]))
+                n = counted(result["n_clips"], result.get("views", ()))
+                print(f"## {name}: split {split}, {n}, videos {shown}")
+                print(table_markdown(result["table"], result["n_clips"], result.get("views", ())))
             print(summary_markdown(splits))
         where = f"{out}/NAME" if len(found) > 1 else out
         print(f"written under {where}: results.* and per_code.md per split, summary.md")
@@ -123,8 +124,9 @@ def _cmd_eval(args: argparse.Namespace) -> int:
     for name, result in results.items():
         videos = result["videos"]
         shown = ", ".join(videos[:8]) + (" ..." if len(videos) > 8 else "")
-        print(f"## {name}: split {args.split}, {result['n_clips']} clips, videos {shown}")
-        print(table_markdown(result["table"], result["n_clips"]))
+        n = counted(result["n_clips"], result.get("views", ()))
+        print(f"## {name}: split {args.split}, {n}, videos {shown}")
+        print(table_markdown(result["table"], result["n_clips"], result.get("views", ())))
         if result["top_confusions"]:
             print("most frequent confusions (true -> predicted, clips):")
             for c in result["top_confusions"][:5]:

@@ -283,7 +283,7 @@ def _evaluate_open(
         write_table(
             table,
             out,
-            len(records),
+            len(items),
             extra={k: v for k, v in result.items() if k not in ("table", "n_clips")},
         )
         plot_confusions(confusion_matrices(fused, headline.true), out)

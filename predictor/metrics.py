@@ -112,11 +112,20 @@ Table = dict[str, dict[str, dict[str, float]]]
 """block -> stream -> row -> accuracy in %."""
 
 
-def table_markdown(table: Table, n_clips: int | None = None) -> str:
-    """The table as markdown in the paper's layout: a block per noun setting, RGB/Flow/Fused."""
+def counted(n: int, views: Sequence[str] = ()) -> str:
+    """What a table counts: clips, or for a model that reads views together (its ``views``)
+    episodes, one prediction each."""
+    if views:
+        return f"{n} episodes, each read from {' and '.join(views)}"
+    return f"{n} clips"
+
+
+def table_markdown(table: Table, n_clips: int | None = None, views: Sequence[str] = ()) -> str:
+    """The table as markdown in the paper's layout: a block per noun setting, RGB/Flow/Fused.
+    ``n_clips`` counts predictions: clips, or episodes for a ``views`` model."""
     lines = []
     if n_clips is not None:
-        lines.append(f"Motion prediction accuracy on {n_clips} test clips (%).")
+        lines.append(f"Motion prediction accuracy on {counted(n_clips, views)} (%).")
         lines.append("")
     lines.append("| Models | RGB | Flow | Fused |")
     lines.append("|---|---|---|---|")
@@ -152,7 +161,7 @@ def write_table(
     out_dir.mkdir(parents=True, exist_ok=True)
     payload = {"n_clips": n_clips, "table": table, **(extra or {})}
     files = {
-        "results.md": table_markdown(table, n_clips),
+        "results.md": table_markdown(table, n_clips, (extra or {}).get("views", ())),
         "results.json": json.dumps(payload, indent=2, sort_keys=False),
         "results.csv": table_csv(table),
     }

@@ -71,6 +71,9 @@ def test_table_files_and_pictures(tmp_path):
     m = code_metrics(comps("101-0-01-01-0", "000-0-01-00-0"), true)
     table = {"Baseline": {"RGB": m, "Flow": m, "Fused": m}, "Nouns only": {"Fused": m}}
     md = table_markdown(table, 2)
+    assert md.startswith("Motion prediction accuracy on 2 clips (%).")
+    two_views = table_markdown(table, 2, ("ego", "third"))
+    assert "on 2 episodes, each read from ego and third" in two_views
     assert "| **Baseline** | | | |" in md and "| Entire code | 50.0 | 50.0 | 50.0 |" in md
     assert "| Entire code |  |  | 50.0 |" in md
     paths = write_table(table, tmp_path, 2)
