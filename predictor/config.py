@@ -72,6 +72,11 @@ class TrainConfig:
         "views of each episode read together, e.g. ego,third (a dataset generated with "
         "--cameras ego,third; '' = every clip on its own)",
     )
+    readout: str = _f(
+        "Mixed_5c",
+        "I3D endpoint the heads read, averaged over time and space (e.g. Mixed_4f: the blocks "
+        "after it unused)",
+    )
     seed: int = _f(0, "seed for weights, sampling and augmentation")
     workers: int = _f(0, "DataLoader worker processes")
     threads: int = _f(0, "torch CPU threads (0 = torch's default)")

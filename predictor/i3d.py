@@ -296,18 +296,37 @@ class InceptionI3d(nn.Module):
         """The final endpoint's map (B, C, T', H', W'), Mixed_5c for a full model."""
         return self._mixed_5c(x).contiguous()
 
-    def _mixed_5c(self, x: torch.Tensor) -> torch.Tensor:
-        """The final endpoint's map in the backbone's own memory layout."""
+    def _mixed_5c(self, x: torch.Tensor, until: str | None = None) -> torch.Tensor:
+        """The final endpoint's map (or ``until``'s, the layers after it not run) in the
+        backbone's own memory layout."""
         self.check_clip(x)
+        if until is not None and until not in self.endpoints:
+            raise ValueError(f"no endpoint {until!r} in this backbone; one of {self.endpoints}")
         if self.channels_last:
             x = x.contiguous(memory_format=CHANNELS_LAST)
         for endpoint in self.endpoints:
             x = self._modules[endpoint](x)
+            if endpoint == until:
+                break
         return x
 
-    def extract_features(self, x: torch.Tensor) -> torch.Tensor:
-        """Pooled clip features (B, C): the mean over the final endpoint's time and space."""
-        return self._mixed_5c(x).mean((2, 3, 4))
+    def extract_features(self, x: torch.Tensor, endpoint: str | None = None) -> torch.Tensor:
+        """Pooled clip features (B, C): the mean over the final endpoint's time and space, or
+        over an earlier ``endpoint``'s (e.g. "Mixed_4f"; the later layers are then not run)."""
+        return self._mixed_5c(x, endpoint).mean((2, 3, 4))
+
+    def endpoint_channels(self, endpoint: str) -> int:
+        """Channels of an endpoint's map (what :meth:`extract_features` gives there)."""
+        channels = self.in_channels
+        for name in self.endpoints:
+            layer = self._modules[name]
+            if isinstance(layer, Unit3D):
+                channels = layer.conv3d.out_channels
+            elif isinstance(layer, InceptionModule):
+                channels = layer.out_channels
+            if name == endpoint:
+                return channels
+        raise ValueError(f"no endpoint {endpoint!r} in this backbone; one of {self.endpoints}")
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """Logits (B, num_classes, T'') as the reference gives them (see the class docstring)."""

@@ -15,6 +15,9 @@ from predictor.i3d import build_i3d, load_i3d_checkpoint
 IN_CHANNELS: dict[str, int] = {"rgb": 3, "flow": 2}
 """Input channels per visual stream: RGB frames, and (u, v) optical flow."""
 
+READOUT = "Mixed_5c"
+"""The endpoint the heads read by default: the backbone's last (the paper's model)."""
+
 NOUNS_ONLY = "nouns"
 """Name of the auxiliary stream that sees only the noun vector (the table's nouns-only row)."""
 
@@ -32,6 +35,9 @@ class ModelSpec:
     views: int = 1
     """Views of one episode read together (``predictor.views``): each stream's input is then
     (B, V, C, T, H, W), and the features are pooled over the views before the heads."""
+    readout: str = READOUT
+    """The backbone endpoint the heads read (its map averaged over time and space); an earlier
+    one than Mixed_5c leaves the later blocks unused (kept, so checkpoints load as before)."""
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -45,6 +51,7 @@ class ModelSpec:
             dropout=float(d["dropout"]),
             aux_dim=int(d.get("aux_dim", 0)),
             views=int(d.get("views", 1)),
+            readout=str(d.get("readout", READOUT)),
         )
 
 
@@ -67,13 +74,21 @@ class VisualStream(nn.Module):
     physics (``predictor.evidence``), a training signal only: prediction never reads it."""
 
     def __init__(
-        self, variant: str, in_channels: int, noun_dim: int, dropout: float, aux_dim: int = 0
+        self,
+        variant: str,
+        in_channels: int,
+        noun_dim: int,
+        dropout: float,
+        aux_dim: int = 0,
+        readout: str = READOUT,
     ) -> None:
         super().__init__()
         self.backbone = build_i3d(variant, in_channels=in_channels, num_classes=400)
+        self.readout = readout
+        features = self.backbone.endpoint_channels(readout)
         self.noun_dim = noun_dim
-        self.heads = CodeHeads(self.backbone.num_features + noun_dim, dropout)
-        self.aux = nn.Linear(self.backbone.num_features, aux_dim) if aux_dim else None
+        self.heads = CodeHeads(features + noun_dim, dropout)
+        self.aux = nn.Linear(features, aux_dim) if aux_dim else None
         self.backbone_frozen = False
         self.pretrained = False  # set by MotionCodeNet.load_backbone
 
@@ -86,10 +101,10 @@ class VisualStream(nn.Module):
         with torch.set_grad_enabled(torch.is_grad_enabled() and not self.backbone_frozen):
             if clip.dim() == 6:
                 b, v = clip.shape[:2]
-                feats = self.backbone.extract_features(clip.flatten(0, 1))
+                feats = self.backbone.extract_features(clip.flatten(0, 1), self.readout)
                 feats = feats.view(b, v, -1).amax(dim=1)
             else:
-                feats = self.backbone.extract_features(clip)
+                feats = self.backbone.extract_features(clip, self.readout)
         aux = self.aux(feats) if self.aux is not None else None
         if self.noun_dim:
             if nouns is None:
@@ -112,7 +127,12 @@ class MotionCodeNet(nn.Module):
         self.streams = nn.ModuleDict(
             {
                 s: VisualStream(
-                    spec.variant, IN_CHANNELS[s], spec.noun_dim, spec.dropout, spec.aux_dim
+                    spec.variant,
+                    IN_CHANNELS[s],
+                    spec.noun_dim,
+                    spec.dropout,
+                    spec.aux_dim,
+                    spec.readout,
                 )
                 for s in spec.streams
             }

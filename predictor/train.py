@@ -29,7 +29,7 @@ from predictor.config import TrainConfig
 from predictor.crop import needs_flow
 from predictor.data import ClipDataset, replace_nouns
 from predictor.evidence import AUX_FIELDS, evidence_targets, standardise
-from predictor.model import ModelSpec, MotionCodeNet, aux_loss, code_loss
+from predictor.model import READOUT, ModelSpec, MotionCodeNet, aux_loss, code_loss
 from predictor.nouns import NounEncoder, corrupt_nouns, load_word_vectors
 from predictor.runs import CHECKPOINT, merged_flow_record
 from predictor.sources import (
@@ -89,6 +89,8 @@ def fingerprint(records: list, cfg: TrainConfig, names: Sequence[str] = ()) -> s
         h.update(f"|aux {cfg.aux}".encode())
     if cfg.views:
         h.update(f"|views {cfg.views}".encode())
+    if cfg.readout != READOUT:
+        h.update(f"|readout {cfg.readout}".encode())
     return h.hexdigest()[:16]
 
 
@@ -218,6 +220,7 @@ def train_model(
         noun_dim=encoder.dim if encoder else 0,
         aux_dim=len(AUX_FIELDS) if cfg.aux else 0,
         views=per_item,
+        readout=cfg.readout,
     )
     model = MotionCodeNet(spec)
     for stream, path in (("rgb", cfg.rgb_init), ("flow", cfg.flow_init)):

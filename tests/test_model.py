@@ -84,3 +84,27 @@ def test_backbone_initialises_from_a_pytorch_i3d_state_dict(tmp_path):
     rgb = MotionCodeNet(ModelSpec(variant="full", streams=("rgb",)))
     with pytest.raises(CheckpointError, match="Conv3d_1a_7x7"):
         rgb.load_backbone("rgb", str(path))
+
+
+def test_heads_can_read_an_earlier_endpoint_whose_later_blocks_then_stay_unused():
+    spec = ModelSpec(variant="tiny", streams=("flow",), readout="Mixed_4f")
+    net = MotionCodeNet(spec)
+    stream = net.streams["flow"]
+    assert stream.heads.heads[0].in_features == 208  # Mixed_4f's 832 channels at width 0.25
+    batch, seen = _batch(), {}
+    stream.backbone.Mixed_4f.register_forward_hook(lambda m, i, o: seen.update(map=o))
+    stream.backbone.Mixed_5b.register_forward_hook(lambda m, i, o: seen.update(later=o))
+    stream.heads.heads[0].register_forward_hook(lambda m, i, o: seen.update(heads=i[0]))
+    with torch.no_grad():
+        net.eval()(batch)
+    assert "later" not in seen  # the blocks after the readout never run
+    torch.testing.assert_close(seen["heads"], seen["map"].mean((2, 3, 4)))
+    net.train()
+    code_loss(net(batch)["flow"], torch.zeros(2, 5, dtype=torch.long)).backward()
+    assert stream.backbone.Mixed_5c.b0.conv3d.weight.grad is None
+    assert stream.backbone.Mixed_4f.b0.conv3d.weight.grad is not None
+    assert ModelSpec.from_dict(spec.to_dict()) == spec
+    old = {k: v for k, v in ModelSpec(variant="tiny").to_dict().items() if k != "readout"}
+    assert ModelSpec.from_dict(old).readout == "Mixed_5c"  # checkpoints from before readout
+    with pytest.raises(ValueError, match="no endpoint 'Mixed_9z'"):
+        MotionCodeNet(ModelSpec(variant="tiny", readout="Mixed_9z"))
