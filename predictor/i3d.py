@@ -292,9 +292,10 @@ class InceptionI3d(nn.Module):
                 f" and H, W >= {MIN_SIZE}"
             )
 
-    def feature_map(self, x: torch.Tensor) -> torch.Tensor:
-        """The final endpoint's map (B, C, T', H', W'), Mixed_5c for a full model."""
-        return self._mixed_5c(x).contiguous()
+    def feature_map(self, x: torch.Tensor, endpoint: str | None = None) -> torch.Tensor:
+        """The final endpoint's map (B, C, T', H', W'), Mixed_5c for a full model, or an
+        earlier ``endpoint``'s (the later layers not run)."""
+        return self._mixed_5c(x, endpoint).contiguous()
 
     def _mixed_5c(self, x: torch.Tensor, until: str | None = None) -> torch.Tensor:
         """The final endpoint's map (or ``until``'s, the layers after it not run) in the
