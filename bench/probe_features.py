@@ -25,7 +25,7 @@ import torch
 from torch.utils.data import DataLoader
 from tqdm import tqdm
 
-from mcenv.taxonomy import NUM_CLASSES
+from mcenv.taxonomy import COMPONENTS, NUM_CLASSES
 from predictor.data import ClipDataset
 from predictor.evaluate import assign_run_splits
 from predictor.model import MotionCodeNet
@@ -34,7 +34,6 @@ from predictor.sources import DataSource, open_source
 
 SPLITS = ("train", "test", "heldout_codes")
 POOLS = ("mean", "std", "max", "time")
-COMPONENTS = ("interaction", "recurrence", "prismatic", "revolute", "passive")
 DEFAULT_PROBES = (
     "flow:Mixed_5c:mean",
     "flow:Mixed_5c:mean+flow:Mixed_5c:std",
