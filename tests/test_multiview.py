@@ -101,7 +101,7 @@ def test_view_pooling_keeps_each_features_largest_value_over_the_views():
     # The pooling itself, on features one can read (each channel's mean) instead of a fresh
     # I3D's, whose features are all about 1e-5: the heads see max(view a, view b).
     stream = net.streams["rgb"]
-    stream.backbone.extract_features = lambda x: x.mean((2, 3, 4))
+    stream.backbone.extract_features = lambda x, endpoint=None: x.mean((2, 3, 4))
     stream.heads = CodeHeads(3).eval()
     with torch.no_grad():
         ab = stream(torch.stack([a, b], dim=1))[0]
