@@ -241,6 +241,7 @@ class InceptionI3d(nn.Module):
         self.channels_last = channels_last
         self.spatial_squeeze, self.final_endpoint = spatial_squeeze, final_endpoint
         channels = in_channels
+        self._channels: dict[str, int] = {}  # each endpoint's map channels, as built
         for endpoint, spec in LAYOUT:
             if isinstance(spec, Conv):
                 layer = Unit3D(
@@ -253,6 +254,7 @@ class InceptionI3d(nn.Module):
                 layer = InceptionModule(channels, Mixed(*(scale_width(c, width) for c in spec)))
                 channels = layer.out_channels
             self.add_module(endpoint, layer)
+            self._channels[endpoint] = channels
             if endpoint == final_endpoint:
                 break
         self.endpoints = tuple(self._modules)
@@ -318,16 +320,9 @@ class InceptionI3d(nn.Module):
 
     def endpoint_channels(self, endpoint: str) -> int:
         """Channels of an endpoint's map (what :meth:`extract_features` gives there)."""
-        channels = self.in_channels
-        for name in self.endpoints:
-            layer = self._modules[name]
-            if isinstance(layer, Unit3D):
-                channels = layer.conv3d.out_channels
-            elif isinstance(layer, InceptionModule):
-                channels = layer.out_channels
-            if name == endpoint:
-                return channels
-        raise ValueError(f"no endpoint {endpoint!r} in this backbone; one of {self.endpoints}")
+        if endpoint not in self._channels:
+            raise ValueError(f"no endpoint {endpoint!r} in this backbone; one of {self.endpoints}")
+        return self._channels[endpoint]
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """Logits (B, num_classes, T'') as the reference gives them (see the class docstring)."""
