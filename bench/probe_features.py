@@ -26,10 +26,9 @@ from torch.utils.data import DataLoader
 from tqdm import tqdm
 
 from mcenv.taxonomy import COMPONENTS, NUM_CLASSES
-from predictor.data import ClipDataset
-from predictor.evaluate import assign_run_splits
+from predictor.evaluate import assign_run_splits, model_dataset
 from predictor.model import MotionCodeNet
-from predictor.runs import load_run, run_flow_spec
+from predictor.runs import load_run
 from predictor.sources import DataSource, open_source
 
 SPLITS = ("train", "test", "heldout_codes")
@@ -79,12 +78,13 @@ def flow_track(flow: torch.Tensor) -> np.ndarray:
     rows = []
     for pos, vel, energy in zip(centroid, velocity, mag.mean((2, 3)), strict=True):
         parts = []
-        for z in (pos, vel, vel.cumsum(0)):
+        path = vel.cumsum(0)
+        for z in (pos, vel, path):
             zc = z - z.mean(0)
             extents = torch.linalg.eigvalsh(zc.T @ zc / t).clamp_min(0).sqrt()
             ratio = (extents[0] / extents[1].clamp_min(1e-6))[None]
             parts += [extents, ratio, z.std(0), z.abs().mean(0)]
-        parts += [energy, (vel.cumsum(0) - vel.cumsum(0).mean(0)).flatten(), vel.flatten()]
+        parts += [energy, (path - path.mean(0)).flatten(), vel.flatten()]
         rows.append(torch.cat(parts).numpy())
     return np.stack(rows)
 
@@ -98,25 +98,12 @@ def extract(run: str, data: str, endpoints: tuple[str, ...]) -> dict[str, dict[s
     model.net.eval()
     opened = open_source(DataSource(data))
     assign_run_splits(run, opened)
-    cfg = model.config
     out = {}
     for split in SPLITS:
         records = opened.split(split)
         if not records:
             raise SystemExit(f"{data}: no clips in split {split!r}; probes need all of {SPLITS}")
-        ds = ClipDataset(
-            records,
-            opened.root,
-            frames=cfg["frames"],
-            size=cfg["size"],
-            fps=cfg["fps"],
-            streams=model.spec.streams,
-            noun_encoder=None,
-            train=False,
-            layout=opened.layout,
-            flow_spec=run_flow_spec(model),
-            crop=cfg.get("crop", "centre"),
-        )
+        ds = model_dataset(model, records, opened.root, opened.layout, opened.source_fps)
         got: dict[str, list[np.ndarray]] = {}
         for batch in tqdm(DataLoader(ds, batch_size=8), desc=split):
             got.setdefault("target", []).append(batch["target"].numpy())

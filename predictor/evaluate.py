@@ -59,6 +59,34 @@ class Predictions:
     by_stream: dict[str, np.ndarray]
 
 
+def model_dataset(
+    model: LoadedModel,
+    records: Sequence,
+    root: Path,
+    layout: FrameLayout | None = None,
+    source_fps: dict[str, float] | None = None,
+) -> ClipDataset:
+    """The clips as ``model`` reads them at evaluation: its frames, size, rate, streams, nouns,
+    flow and crop, unaugmented; flow made another way than the run's is refused."""
+    cfg = model.config
+    ds = ClipDataset(
+        list(records),
+        root,
+        frames=cfg["frames"],
+        size=cfg["size"],
+        fps=cfg["fps"],
+        streams=model.spec.streams,
+        noun_encoder=model.encoder,
+        train=False,
+        layout=layout,
+        source_fps=source_fps,
+        flow_spec=run_flow_spec(model),
+        crop=cfg.get("crop", "centre"),
+    )
+    check_flow_record(model, ds.flow_record(), f"dataset {root}")
+    return ds
+
+
 @torch.no_grad()
 def predict_dataset(
     model: LoadedModel,
@@ -75,25 +103,10 @@ def predict_dataset(
     prediction per episode (its ``uid`` the episode), in :func:`model_items`'s order."""
     from tqdm import tqdm
 
-    cfg = model.config
-    views = run_views(cfg)
+    views = run_views(model.config)
     if views:
         records = flat_records(group_views(records, views))
-    ds = ClipDataset(
-        list(records),
-        root,
-        frames=cfg["frames"],
-        size=cfg["size"],
-        fps=cfg["fps"],
-        streams=model.spec.streams,
-        noun_encoder=model.encoder,
-        train=False,
-        layout=layout,
-        source_fps=source_fps,
-        flow_spec=run_flow_spec(model),
-        crop=cfg.get("crop", "centre"),
-    )
-    check_flow_record(model, ds.flow_record(), f"dataset {root}")
+    ds = model_dataset(model, records, root, layout, source_fps)
     data = ViewsDataset(ds, len(views)) if views else ds
     loader = DataLoader(data, batch_size=batch_size, shuffle=False, num_workers=workers)
     model.net.eval()
