@@ -28,6 +28,7 @@ from tqdm import tqdm
 from mcenv.taxonomy import COMPONENTS, NUM_CLASSES
 from predictor.evaluate import assign_run_splits, model_dataset
 from predictor.model import MotionCodeNet
+from predictor.refit import L2_WEIGHTS, fit_logistic, logistic_probs
 from predictor.runs import load_run
 from predictor.sources import DataSource, open_source
 
@@ -49,7 +50,6 @@ DEFAULT_PROBES = (
     "fresh:flow:Mixed_4f:mean",
     "fresh:rgb:Mixed_5c:mean+fresh:flow:Mixed_5c:mean",
 )
-L2_WEIGHTS = (1e-4, 1e-3, 1e-2, 1e-1)
 
 
 def pooled(fmap: torch.Tensor) -> dict[str, np.ndarray]:
@@ -120,26 +120,8 @@ def extract(run: str, data: str, endpoints: tuple[str, ...]) -> dict[str, dict[s
     return out
 
 
-def fit_component(x: np.ndarray, y: np.ndarray, classes: int, l2: float) -> torch.Tensor:
-    """Weights (D + 1, classes) of a multinomial logistic regression, L-BFGS to convergence."""
-    x = torch.tensor(np.hstack([x, np.ones((len(x), 1))]), dtype=torch.float64)
-    y = torch.tensor(y)
-    w = torch.zeros(x.shape[1], classes, dtype=torch.float64, requires_grad=True)
-    opt = torch.optim.LBFGS([w], max_iter=300, line_search_fn="strong_wolfe")
-
-    def closure() -> torch.Tensor:
-        opt.zero_grad()
-        loss = torch.nn.functional.cross_entropy(x @ w, y) + l2 * (w[:-1] ** 2).sum()
-        loss.backward()
-        return loss
-
-    opt.step(closure)
-    return w.detach()
-
-
 def predict(w: torch.Tensor, x: np.ndarray) -> np.ndarray:
-    x = torch.tensor(np.hstack([x, np.ones((len(x), 1))]), dtype=torch.float64)
-    return (x @ w).argmax(1).numpy()
+    return logistic_probs(w, x).argmax(1)
 
 
 def probe(feats: dict[str, dict[str, np.ndarray]], keys: list[str]) -> dict[str, np.ndarray]:
@@ -149,7 +131,7 @@ def probe(feats: dict[str, dict[str, np.ndarray]], keys: list[str]) -> dict[str,
     x = {s: (v - mu) / sd for s, v in x.items()}
     preds: dict[str, list[np.ndarray]] = {"test": [], "heldout_codes": []}
     for c, classes in enumerate(NUM_CLASSES):
-        fits = [fit_component(x["train"], feats["train"]["target"][:, c], classes, l2)
+        fits = [fit_logistic(x["train"], feats["train"]["target"][:, c], classes, l2)
                 for l2 in L2_WEIGHTS]  # fmt: skip
         scores = [(predict(w, x["test"]) == feats["test"]["target"][:, c]).mean() for w in fits]
         best = fits[int(np.argmax(scores))]

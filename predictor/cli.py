@@ -136,6 +136,26 @@ def _cmd_eval(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_refit(args: argparse.Namespace) -> int:
+    from predictor.refit import refit_run
+
+    try:
+        l2 = tuple(float(v) for v in args.l2.split(","))
+    except ValueError as err:
+        raise UsageError(f"predictor refit: --l2 wants numbers, got {args.l2!r}") from err
+    report = refit_run(args.checkpoint, args.out, _sources(args) or None, l2, args.batch_size)
+    for name, m in report["models"].items():
+        l2s = ", ".join(f"{c} {v:g}" for c, v in m["l2"].items())
+        print(f"{name}: {m['train_items']} train items, L2 {l2s}")
+        for when in ("val_before", "val_after"):
+            acc = m[when]
+            parts = "/".join(f"{v:.1f}" for k, v in acc.items() if k != "whole")
+            what = when.replace("_", " ")
+            print(f"  {what} (fused, {m['val_items']} items): {acc['whole']:.1f}; {parts}")
+    print(f"written: {args.out} (predictor eval --checkpoint {args.out})")
+    return 0
+
+
 def _cmd_predict(args: argparse.Namespace) -> int:
     from predictor.api import load
 
@@ -209,6 +229,22 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--max-clips", type=int, default=0, help="evaluate at most this many clips")
     s.add_argument("--seed", type=int, default=0, help="seed for the 20%% wrong nouns")
     s.set_defaults(func=_cmd_eval)
+
+    s = sub.add_parser(
+        "refit",
+        help="refit a run's heads on its plain training clips (after augmented training)",
+        description="Each stream's five heads refitted as L2 logistic regressions on the fixed "
+        "features of the run's own training clips, read unaugmented; the L2 weight per "
+        "component chosen on the val split. Writes a new run.",
+    )
+    _add_source_args(s, required=False)
+    s.add_argument("--checkpoint", required=True, help="the run folder to refit")
+    s.add_argument("--out", required=True, help="new run folder to write")
+    s.add_argument(
+        "--l2", default="1e-4,1e-3,1e-2,1e-1", help="L2 weights to choose among (comma-separated)"
+    )
+    s.add_argument("--batch-size", type=int, default=8)
+    s.set_defaults(func=_cmd_refit)
 
     s = sub.add_parser(
         "predict",

@@ -87,6 +87,23 @@ def model_dataset(
     return ds
 
 
+def model_inputs(
+    model: LoadedModel,
+    records: Sequence,
+    root: Path,
+    layout: FrameLayout | None = None,
+    source_fps: dict[str, float] | None = None,
+) -> ClipDataset | ViewsDataset:
+    """One item per prediction ``model`` makes (:func:`model_items`): each clip as
+    :func:`model_dataset` reads it, or for a model that reads views together each episode's
+    clips from them."""
+    views = run_views(model.config)
+    if views:
+        records = flat_records(group_views(records, views))
+    ds = model_dataset(model, records, root, layout, source_fps)
+    return ViewsDataset(ds, len(views)) if views else ds
+
+
 @torch.no_grad()
 def predict_dataset(
     model: LoadedModel,
@@ -103,11 +120,7 @@ def predict_dataset(
     prediction per episode (its ``uid`` the episode), in :func:`model_items`'s order."""
     from tqdm import tqdm
 
-    views = run_views(model.config)
-    if views:
-        records = flat_records(group_views(records, views))
-    ds = model_dataset(model, records, root, layout, source_fps)
-    data = ViewsDataset(ds, len(views)) if views else ds
+    data = model_inputs(model, records, root, layout, source_fps)
     loader = DataLoader(data, batch_size=batch_size, shuffle=False, num_workers=workers)
     model.net.eval()
     uids: list[str] = []

@@ -92,25 +92,34 @@ class VisualStream(nn.Module):
         self.backbone_frozen = False
         self.pretrained = False  # set by MotionCodeNet.load_backbone
 
-    def forward(
-        self, clip: torch.Tensor, nouns: torch.Tensor | None = None
-    ) -> tuple[list[torch.Tensor], torch.Tensor | None]:
-        """(the five heads' logits, the auxiliary regression or None). ``clip`` is (B, C, T, H,
-        W), or (B, V, C, T, H, W) for V views of each episode: the backbone runs on every view
-        and each feature keeps its largest value over the views (view pooling)."""
+    def visual_features(self, clip: torch.Tensor) -> torch.Tensor:
+        """(B, features): the readout endpoint's map averaged over time and space. ``clip`` is
+        (B, C, T, H, W), or (B, V, C, T, H, W) for V views of each episode: the backbone runs on
+        every view and each feature keeps its largest value over the views (view pooling)."""
         with torch.set_grad_enabled(torch.is_grad_enabled() and not self.backbone_frozen):
             if clip.dim() == 6:
                 b, v = clip.shape[:2]
                 feats = self.backbone.extract_features(clip.flatten(0, 1), self.readout)
-                feats = feats.view(b, v, -1).amax(dim=1)
-            else:
-                feats = self.backbone.extract_features(clip, self.readout)
+                return feats.view(b, v, -1).amax(dim=1)
+            return self.backbone.extract_features(clip, self.readout)
+
+    def head_input(self, feats: torch.Tensor, nouns: torch.Tensor | None) -> torch.Tensor:
+        """What the heads read: the visual features, with the noun vector after them when the
+        model was trained with nouns."""
+        if not self.noun_dim:
+            return feats
+        if nouns is None:
+            raise ValueError("this model was trained with nouns: pass a noun vector")
+        return torch.cat([feats, nouns.to(feats.dtype)], dim=1)
+
+    def forward(
+        self, clip: torch.Tensor, nouns: torch.Tensor | None = None
+    ) -> tuple[list[torch.Tensor], torch.Tensor | None]:
+        """(the five heads' logits, the auxiliary regression or None) for ``clip`` as
+        :meth:`visual_features` takes it."""
+        feats = self.visual_features(clip)
         aux = self.aux(feats) if self.aux is not None else None
-        if self.noun_dim:
-            if nouns is None:
-                raise ValueError("this model was trained with nouns: pass a noun vector")
-            feats = torch.cat([feats, nouns.to(feats.dtype)], dim=1)
-        return self.heads(feats), aux
+        return self.heads(self.head_input(feats, nouns)), aux
 
 
 class MotionCodeNet(nn.Module):
@@ -193,6 +202,13 @@ class MotionCodeNet(nn.Module):
         if self.nouns_only is not None and nouns is not None:
             out[NOUNS_ONLY] = self.nouns_only(nouns)
         return (out, aux) if with_aux else out
+
+
+def head_inputs(net: MotionCodeNet, batch: Mapping[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+    """Per visual stream, what its heads read for ``batch`` (features and nouns): the fixed
+    inputs a refit of the heads is fitted on (``predictor.refit``)."""
+    nouns = batch.get("nouns") if net.spec.noun_dim else None
+    return {s: m.head_input(m.visual_features(batch[s]), nouns) for s, m in net.streams.items()}
 
 
 def code_loss(

@@ -1,0 +1,211 @@
+"""Refit a trained run's heads on plain clips: the second stage after augmented training.
+
+The heads are linear, so on fixed features refitting them is convex: each visual stream's five
+heads become L2-regularised multinomial logistic regressions on what they read (the backbone's
+pooled features, and the nouns for a nouns model) for the run's own training clips, read
+unaugmented as evaluation reads them. The L2 weight is chosen per component on the validation
+split by the fused accuracy. An augmented run's heads were fitted on augmented clips and are
+scored on plain ones; the refit moves only the heads (backbones, the auxiliary and nouns-only
+heads stay as trained) and writes a new run beside the old.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch.utils.data import DataLoader
+
+from mcenv.taxonomy import COMPONENTS, NUM_CLASSES
+from predictor.evaluate import assign_run_splits, model_inputs, run_sources
+from predictor.model import head_inputs
+from predictor.runs import CHECKPOINT, MODEL_DIRS, LoadedModel, load_run
+from predictor.sources import DataSource, OpenSource, open_source, source_names
+from predictor.train import save_atomic
+
+L2_WEIGHTS: tuple[float, ...] = (1e-4, 1e-3, 1e-2, 1e-1)
+"""L2 weights tried per component (on standardised features); validation picks one."""
+
+RUN_FILES = ("config.json", "splits.json")
+"""The run's records the refit run keeps as they are (what it trained on and how)."""
+
+
+def fit_logistic(x: np.ndarray, y: np.ndarray, classes: int, l2: float) -> torch.Tensor:
+    """Weights (D + 1, classes), the bias last, of a multinomial logistic regression with an
+    L2 penalty on the weights, L-BFGS to convergence (float64: deterministic)."""
+    xb = torch.tensor(np.hstack([x, np.ones((len(x), 1))]), dtype=torch.float64)
+    yt = torch.as_tensor(y, dtype=torch.long)
+    w = torch.zeros(xb.shape[1], classes, dtype=torch.float64, requires_grad=True)
+    opt = torch.optim.LBFGS([w], max_iter=300, line_search_fn="strong_wolfe")
+
+    def closure() -> torch.Tensor:
+        opt.zero_grad()
+        loss = torch.nn.functional.cross_entropy(xb @ w, yt) + l2 * (w[:-1] ** 2).sum()
+        loss.backward()
+        return loss
+
+    opt.step(closure)
+    return w.detach()
+
+
+def logistic_probs(w: torch.Tensor, x: np.ndarray) -> np.ndarray:
+    """(N, classes) class probabilities of :func:`fit_logistic`'s weights on ``x``."""
+    xb = torch.tensor(np.hstack([x, np.ones((len(x), 1))]), dtype=torch.float64)
+    return torch.softmax(xb @ w, dim=1).numpy()
+
+
+@torch.no_grad()
+def head_features(
+    model: LoadedModel,
+    records: Sequence,
+    opened: OpenSource,
+    batch_size: int = 8,
+    desc: str = "features",
+) -> tuple[dict[str, np.ndarray], np.ndarray]:
+    """(per visual stream the heads' inputs (N, D), the targets (N, 5)) for ``records`` of the
+    open source ``opened``, one row per prediction the model makes (views grouped)."""
+    from tqdm import tqdm
+
+    data = model_inputs(model, records, opened.root, opened.layout, opened.source_fps)
+    model.net.eval()
+    feats: dict[str, list[np.ndarray]] = {}
+    targets = []
+    for batch in tqdm(DataLoader(data, batch_size=batch_size), desc=desc, leave=False):
+        inputs = {k: v for k, v in batch.items() if isinstance(v, torch.Tensor)}
+        targets.append(inputs.pop("target").numpy())
+        for stream, x in head_inputs(model.net, inputs).items():
+            feats.setdefault(stream, []).append(x.double().numpy())
+    return {s: np.concatenate(v) for s, v in feats.items()}, np.concatenate(targets)
+
+
+def _own_head_probs(model: LoadedModel, stream: str, x: np.ndarray) -> list[np.ndarray]:
+    """The run's own heads of ``stream`` on features ``x``: per component (N, classes)."""
+    heads = model.net.streams[stream].heads.heads
+    xt = torch.tensor(x, dtype=torch.float32)
+    with torch.no_grad():
+        return [torch.softmax(h(xt), dim=1).double().numpy() for h in heads]
+
+
+def _accuracy(probs: Sequence[np.ndarray], y: np.ndarray) -> dict[str, float]:
+    """Fused accuracy (%) per component and of the whole code from per-component probabilities."""
+    pred = np.stack([p.argmax(1) for p in probs], 1)
+    hit = pred == y
+    out = {c: round(float(hit[:, i].mean() * 100), 2) for i, c in enumerate(COMPONENTS)}
+    out["whole"] = round(float(hit.all(1).mean() * 100), 2)
+    return out
+
+
+def fit_heads(
+    train: dict[str, np.ndarray],
+    y_train: np.ndarray,
+    val: dict[str, np.ndarray],
+    y_val: np.ndarray,
+    l2_weights: Sequence[float] = L2_WEIGHTS,
+) -> tuple[dict[str, list[tuple[np.ndarray, np.ndarray]]], list[float], list[np.ndarray]]:
+    """Per stream and component the refitted head as (weight (classes, D), bias (classes,)) on
+    the raw features; the L2 weight each component took (the best fused validation accuracy,
+    the larger weight on a tie); and the fused validation probabilities per component."""
+    streams = list(train)
+    heads: dict[str, list] = {s: [] for s in streams}
+    chosen, fused_val = [], []
+    for c, classes in enumerate(NUM_CLASSES):
+        best = None
+        for l2 in sorted(l2_weights, reverse=True):
+            fits, probs = {}, []
+            for s in streams:
+                mu, sd = train[s].mean(0), train[s].std(0) + 1e-6
+                w = fit_logistic((train[s] - mu) / sd, y_train[:, c], classes, l2)
+                fits[s] = (w, mu, sd)
+                probs.append(logistic_probs(w, (val[s] - mu) / sd))
+            fused = np.mean(probs, axis=0)
+            acc = float((fused.argmax(1) == y_val[:, c]).mean())
+            if best is None or acc > best[0]:
+                best = (acc, l2, fits, fused)
+        _, l2, fits, fused = best
+        chosen.append(l2)
+        fused_val.append(fused)
+        for s, (w, mu, sd) in fits.items():
+            wn = w.numpy()
+            weight = (wn[:-1] / sd[:, None]).T
+            bias = wn[-1] - (mu / sd) @ wn[:-1]
+            heads[s].append((weight, bias))
+    return heads, chosen, fused_val
+
+
+def refit_run(
+    run: str | Path,
+    out: str | Path,
+    sources: Sequence[DataSource] | None = None,
+    l2_weights: Sequence[float] = L2_WEIGHTS,
+    batch_size: int = 8,
+) -> dict:
+    """Refit every model of ``run`` (baseline and/or nouns) on its own training clips from
+    ``sources`` (the run's when None) and write the new run under ``out``; return what was
+    measured per model (clips, L2 per component, fused validation accuracy before and after)."""
+    run, out = Path(run), Path(out)
+    if out.resolve() == run.resolve():
+        raise ValueError(f"{out}: the refit run needs its own folder (--out), not the run's")
+    if any((out / d / CHECKPOINT).exists() for d in MODEL_DIRS):
+        raise ValueError(f"{out}: already holds a run; give a new --out")
+    if not l2_weights or min(l2_weights) < 0:
+        raise ValueError(f"l2 weights must be >= 0, got {list(l2_weights)}")
+    if run.is_file() or (run / CHECKPOINT).exists():
+        raise ValueError(f"{run}: give the run folder (with splits.json), not one checkpoint")
+    models = load_run(run)
+    named = list(zip(source_names(sources), sources, strict=True)) if sources else run_sources(run)
+    opened = [open_source(s, n) for n, s in named]
+    plan = []
+    for o in opened:
+        entry = assign_run_splits(run, o)
+        if entry is None:
+            raise ValueError(f"{run}: splits.json has no entry for {o.csv}: not a source it saw")
+        trained = set(entry["trained_uids"])
+        plan.append((o, [r for r in o.split("train") if r.uid in trained], o.split("val")))
+    if not any(val for _, _, val in plan):
+        raise ValueError(f"{run}: its sources have no 'val' clips to choose the L2 weight on")
+    report: dict = {"from": str(run), "l2_weights": list(l2_weights), "models": {}}
+    out.mkdir(parents=True, exist_ok=True)
+    for name, model in models.items():
+        parts = {"train": [], "val": []}
+        for o, train_records, val_records in plan:
+            for split, records in (("train", train_records), ("val", val_records)):
+                if records:
+                    parts[split].append(
+                        head_features(model, records, o, batch_size, f"{name} {o.name} {split}")
+                    )
+        x = {
+            split: {s: np.concatenate([f[s] for f, _ in got]) for s in got[0][0]}
+            for split, got in parts.items()
+        }
+        y = {split: np.concatenate([t for _, t in got]) for split, got in parts.items()}
+        before = [
+            np.mean([_own_head_probs(model, s, x["val"][s])[c] for s in x["val"]], axis=0)
+            for c in range(len(NUM_CLASSES))
+        ]
+        heads, chosen, after = fit_heads(x["train"], y["train"], x["val"], y["val"], l2_weights)
+        state = torch.load(run / name / CHECKPOINT, map_location="cpu", weights_only=False)
+        for s, per_component in heads.items():
+            for i, (weight, bias) in enumerate(per_component):
+                key = f"streams.{s}.heads.heads.{i}"
+                state["model"][f"{key}.weight"] = torch.tensor(weight, dtype=torch.float32)
+                state["model"][f"{key}.bias"] = torch.tensor(bias, dtype=torch.float32)
+        entry = {
+            "train_items": int(len(y["train"])),
+            "val_items": int(len(y["val"])),
+            "l2": dict(zip(COMPONENTS, chosen, strict=True)),
+            "val_before": _accuracy(before, y["val"]),
+            "val_after": _accuracy(after, y["val"]),
+        }
+        state["refit"] = {"from": str(run), **entry}
+        (out / name).mkdir(parents=True, exist_ok=True)
+        save_atomic(state, out / name / CHECKPOINT)
+        report["models"][name] = entry
+    for f in RUN_FILES:
+        if (run / f).exists():
+            shutil.copyfile(run / f, out / f)
+    (out / "refit.json").write_text(json.dumps(report, indent=1))
+    return report

@@ -1,0 +1,133 @@
+"""predictor refit: a run's heads refitted on the fixed features of its plain training clips,
+written as a new run whose backbones are the old run's and whose heads give what was fitted."""
+
+from __future__ import annotations
+
+import csv
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from mcenv.taxonomy import NUM_CLASSES
+from predictor.config import TrainConfig
+from predictor.evaluate import predict_dataset
+from predictor.model import CodeHeads
+from predictor.refit import fit_heads, refit_run
+from predictor.runs import load_run
+from predictor.sources import DataSource, open_source
+from predictor.train import train
+from predictor.video import write_video
+
+CODES = ("101-0-01-00-0", "101-1-01-00-0")
+SPLITS = ("train", "train", "train", "val", "test")
+
+
+def _clip(code: int, rng: np.random.Generator) -> np.ndarray:
+    """A bright square sliding right once, or bouncing up and down."""
+    frames = np.full((12, 40, 40, 3), 25, np.uint8)
+    x0, y0 = rng.integers(4, 10, size=2)
+    for t in range(12):
+        x = x0 + (2 * t if code == 0 else 8)
+        y = y0 + (8 if code == 0 else int(8 * abs(np.sin(np.pi * t / 3))))
+        frames[t, y : y + 8, x : x + 8] = (230, 190, 50)
+    return frames
+
+
+@pytest.fixture(scope="module")
+def data(tmp_path_factory) -> Path:
+    root = tmp_path_factory.mktemp("refit_data")
+    rng = np.random.default_rng(0)
+    rows = []
+    for i in range(30):
+        code = i % 2
+        vid = f"r{i:02d}_ego"
+        write_video(root / "videos" / f"{vid}.mp4", _clip(code, rng), 6.0)
+        rows.append({"uid": vid, "participant_id": "SIMT", "video_id": vid,
+                     "start_timestamp": "00:00:00.00", "stop_timestamp": "00:00:01.83",
+                     "start_frame": 1, "stop_frame": 12, "noun": "cup", "all_nouns": "['cup']",
+                     "motion_code": CODES[code], "task": f"t{code}", "camera": "ego",
+                     "split": SPLITS[(i // 2) % 5]})  # fmt: skip
+    with (root / "manifest.csv").open("w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    return root
+
+
+@pytest.fixture(scope="module")
+def run(data, tmp_path_factory) -> Path:
+    """One augmented epoch of the tiny two-stream model: heads fitted on augmented clips."""
+    out = tmp_path_factory.mktemp("refit_run")
+    cfg = TrainConfig(data=str(data), out=str(out), variant="tiny", frames=8, size=32,
+                      epochs=1, batch_size=4, threads=1, nouns="off", augment=True)  # fmt: skip
+    train(cfg)
+    return out
+
+
+def test_fit_heads_on_raw_features_give_the_fitted_probabilities():
+    """The refitted heads, folded back onto unstandardised features, give exactly the fused
+    validation probabilities the fit chose with, and separate separable components."""
+    rng = np.random.default_rng(1)
+    y = np.stack([rng.integers(0, n, 200) for n in NUM_CLASSES], 1)
+    x = rng.normal(size=(200, 10)) * 0.3 + np.repeat(y, 2, axis=1) * 3.0 + 50.0
+    train_x, val_x = {"flow": x[:150]}, {"flow": x[150:]}
+    heads, chosen, fused = fit_heads(train_x, y[:150], val_x, y[150:])
+    assert len(chosen) == len(NUM_CLASSES)
+    module = CodeHeads(10)
+    for head, (weight, bias) in zip(module.heads, heads["flow"], strict=True):
+        head.weight.data = torch.tensor(weight, dtype=torch.float32)
+        head.bias.data = torch.tensor(bias, dtype=torch.float32)
+    with torch.no_grad():
+        got = [
+            torch.softmax(lg.double(), 1).numpy()
+            for lg in module(torch.tensor(val_x["flow"]).float())
+        ]
+    for g, f, c in zip(got, fused, range(len(NUM_CLASSES)), strict=True):
+        np.testing.assert_allclose(g, f, atol=1e-4)
+        assert (g.argmax(1) == y[150:, c]).mean() == 1.0
+
+
+def test_refit_moves_only_the_heads_and_the_new_run_reads_as_reported(run, data, tmp_path):
+    out = tmp_path / "refit"
+    report = refit_run(run, out)
+    entry = report["models"]["baseline"]
+    assert entry["train_items"] == 18 and entry["val_items"] == 6
+    old = torch.load(run / "baseline" / "checkpoint.pt", weights_only=False)["model"]
+    new = torch.load(out / "baseline" / "checkpoint.pt", weights_only=False)["model"]
+    changed = {k for k in old if not torch.equal(old[k], new[k])}
+    assert changed and all(".heads.heads." in k for k in changed)
+    assert json.loads((out / "refit.json").read_text())["models"]["baseline"] == entry
+    assert (out / "splits.json").read_bytes() == (run / "splits.json").read_bytes()
+    model = load_run(out)["baseline"]
+    opened = open_source(DataSource(str(data)))
+    val = opened.split("val")
+    pred = predict_dataset(model, val, opened.root)
+    hit = pred.by_stream["fused"] == pred.true
+    assert round(float(hit.all(1).mean() * 100), 2) == entry["val_after"]["whole"]
+    cli = subprocess.run([sys.executable, "-m", "predictor", "eval", "--checkpoint", str(out),
+                          "--split", "test"],
+                         capture_output=True, text=True, timeout=600)  # fmt: skip
+    assert cli.returncode == 0, cli.stderr[-2000:]
+    assert "Baseline" in cli.stdout and "6 clips" in cli.stdout
+
+
+def test_refit_refuses_its_own_folder_and_a_second_write(run, tmp_path):
+    with pytest.raises(ValueError, match="its own folder"):
+        refit_run(run, run)
+    with pytest.raises(ValueError, match="l2 weights must be >= 0"):
+        refit_run(run, tmp_path / "neg", l2_weights=(-1.0,))
+    taken = tmp_path / "taken"
+    (taken / "baseline").mkdir(parents=True)
+    (taken / "baseline" / "checkpoint.pt").write_bytes(b"a run")
+    with pytest.raises(ValueError, match="already holds a run"):
+        refit_run(run, taken)
+    assert (taken / "baseline" / "checkpoint.pt").read_bytes() == b"a run"
+    cli = subprocess.run([sys.executable, "-m", "predictor", "refit", "--checkpoint", str(run),
+                          "--out", str(tmp_path / "x"), "--l2", "a,b"],
+                         capture_output=True, text=True, timeout=120)  # fmt: skip
+    assert cli.returncode == 2 and "--l2 wants numbers" in cli.stderr
