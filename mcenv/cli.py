@@ -204,7 +204,7 @@ def _cmd_main(args: argparse.Namespace) -> int:
 def _cmd_score(args: argparse.Namespace) -> int:
     from mcenv.dataset import GenerateConfig, generate
     from predictor.evaluate import evaluate
-    from predictor.metrics import table_markdown
+    from predictor.metrics import result_markdown
 
     out = Path(args.out or f"{args.checkpoint.rstrip('/')}/score-seed{args.seed}")
     tasks = _csv_list(args.tasks)
@@ -237,7 +237,14 @@ def _cmd_score(args: argparse.Namespace) -> int:
         data = args.data
         split = {"all": None, "appearance": "heldout_appearance"}.get(args.split, args.split)
     result = evaluate(args.checkpoint, data, split=split, out=out)
-    print(table_markdown(result["table"], result["n_clips"], result.get("views", ())))
+    print(result_markdown(result))
+    if result["per_camera"]:
+        print("per camera, fused (entire code / within one bit, %; the table above counts all):")
+        for camera, m in result["per_camera"].items():
+            print(
+                f"  {camera:<18} {m['clips']:4d} clips  {m['Entire code']:5.1f}  "
+                f"{m['Entire code with 1 bit off']:5.1f}"
+            )
     print("per task (entire code / within one bit, %):")
     for task, m in result["per_task"].items():
         print(

@@ -102,7 +102,7 @@ def run_main(cfg: MainConfig) -> Path:
     from mcenv.pictures import contact_sheet
     from predictor.config import TrainConfig
     from predictor.evaluate import evaluate, evaluate_splits, summary_markdown
-    from predictor.metrics import table_markdown
+    from predictor.metrics import result_markdown
     from predictor.train import train
 
     t0 = time.monotonic()
@@ -189,7 +189,7 @@ def run_main(cfg: MainConfig) -> Path:
     )
     (results / "summary.md").write_text(table + "\n" + note)
     test = splits["test"]
-    print(table_markdown(test["table"], test["n_clips"], test.get("views", ())))
+    print(result_markdown(test))
     print(table)
     print(note, end="")
     _stage(f"done: results under {results}", t0)

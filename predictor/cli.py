@@ -89,7 +89,7 @@ def _cmd_epic_codes(args: argparse.Namespace) -> int:
 
 def _cmd_eval(args: argparse.Namespace) -> int:
     from predictor.evaluate import evaluate_all_splits, evaluate_sources, summary_markdown
-    from predictor.metrics import counted, table_markdown
+    from predictor.metrics import counted, result_markdown
 
     out = args.out or f"{args.checkpoint.rstrip('/')}/eval-{args.split}"
     if args.split == "auto":
@@ -107,7 +107,7 @@ def _cmd_eval(args: argparse.Namespace) -> int:
                 shown = ", ".join(videos[:8]) + (" ..." if len(videos) > 8 else "")
                 n = counted(result["n_clips"], result.get("views", ()))
                 print(f"## {name}: split {split}, {n}, videos {shown}")
-                print(table_markdown(result["table"], result["n_clips"], result.get("views", ())))
+                print(result_markdown(result))
             print(summary_markdown(splits))
         where = f"{out}/NAME" if len(found) > 1 else out
         print(f"written under {where}: results.* and per_code.md per split, summary.md")
@@ -126,7 +126,7 @@ def _cmd_eval(args: argparse.Namespace) -> int:
         shown = ", ".join(videos[:8]) + (" ..." if len(videos) > 8 else "")
         n = counted(result["n_clips"], result.get("views", ()))
         print(f"## {name}: split {args.split}, {n}, videos {shown}")
-        print(table_markdown(result["table"], result["n_clips"], result.get("views", ())))
+        print(result_markdown(result))
         if result["top_confusions"]:
             print("most frequent confusions (true -> predicted, clips):")
             for c in result["top_confusions"][:5]:

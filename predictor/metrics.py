@@ -138,6 +138,11 @@ def table_markdown(table: Table, n_clips: int | None = None, views: Sequence[str
     return "\n".join(lines) + "\n"
 
 
+def result_markdown(result: Mapping) -> str:
+    """:func:`table_markdown` of an evaluation result (its ``table``, ``n_clips``, ``views``)."""
+    return table_markdown(result["table"], result["n_clips"], result.get("views", ()))
+
+
 def table_csv(table: Table) -> str:
     """The table as CSV: block, row, RGB, Flow, Fused."""
     buf = io.StringIO()

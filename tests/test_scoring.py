@@ -164,3 +164,22 @@ def test_score_command_scores_code_first_demos_of_a_trained_run(two_task_run, tm
     per_code = printed.split("per true code")[1]
     assert all(r["motion_code"] in per_code for r in rows)
     assert (out / "per_code.md").exists()
+
+
+def test_score_from_two_cameras_prints_each_cameras_figures(two_task_run, tmp_path, capsys):
+    """A run that reads one clip at a time, scored on demos from two cameras: the headline
+    table counts both views' clips, and each camera's own figures follow it."""
+    from mcenv.cli import main
+
+    out = tmp_path / "two_views"
+    args = ["score", "--checkpoint", str(two_task_run), "--codes", COMPOSED[0],
+            "--clips", "2", "--size", "64", "--workers", "1", "--camera", "ego,third",
+            "--out", str(out)]  # fmt: skip
+    assert main(args) == 0
+    printed = capsys.readouterr().out
+    assert "on 4 clips" in printed
+    per_camera = printed.split("per camera, fused")[1].split("per task")[0]
+    assert [line.split()[:2] for line in per_camera.strip().splitlines()[1:]] == [
+        ["ego", "2"],
+        ["third", "2"],
+    ]
