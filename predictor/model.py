@@ -167,6 +167,10 @@ class MotionCodeNet(nn.Module):
             backbone.replace_logits(own_classes)
         self.streams[stream].pretrained = True
 
+    def heads_of(self, stream: str) -> Sequence[nn.Linear]:
+        """The five linear heads of a visual stream, one per component (what a refit sets)."""
+        return list(self.streams[stream].heads.heads)
+
     def set_backbone_frozen(self, frozen: bool) -> tuple[str, ...]:
         """Freeze the pretrained I3D backbones (no gradients: the recipe's first epochs train
         their heads only); return the frozen streams. A backbone trained from scratch never

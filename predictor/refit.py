@@ -84,10 +84,9 @@ def head_features(
 
 def _own_head_probs(model: LoadedModel, stream: str, x: np.ndarray) -> list[np.ndarray]:
     """The run's own heads of ``stream`` on features ``x``: per component (N, classes)."""
-    heads = model.net.streams[stream].heads.heads
     xt = torch.tensor(x, dtype=torch.float32)
     with torch.no_grad():
-        return [torch.softmax(h(xt), dim=1).double().numpy() for h in heads]
+        return [torch.softmax(h(xt), dim=1).double().numpy() for h in model.net.heads_of(stream)]
 
 
 def _accuracy(probs: Sequence[np.ndarray], y: np.ndarray) -> dict[str, float]:
@@ -187,12 +186,13 @@ def refit_run(
             for c in range(len(NUM_CLASSES))
         ]
         heads, chosen, after = fit_heads(x["train"], y["train"], x["val"], y["val"], l2_weights)
+        with torch.no_grad():
+            for s, per_component in heads.items():
+                for head, (weight, bias) in zip(model.net.heads_of(s), per_component, strict=True):
+                    head.weight.copy_(torch.as_tensor(weight))
+                    head.bias.copy_(torch.as_tensor(bias))
         state = torch.load(run / name / CHECKPOINT, map_location="cpu", weights_only=False)
-        for s, per_component in heads.items():
-            for i, (weight, bias) in enumerate(per_component):
-                key = f"streams.{s}.heads.heads.{i}"
-                state["model"][f"{key}.weight"] = torch.tensor(weight, dtype=torch.float32)
-                state["model"][f"{key}.bias"] = torch.tensor(bias, dtype=torch.float32)
+        state["model"] = model.net.state_dict()
         entry = {
             "train_items": int(len(y["train"])),
             "val_items": int(len(y["val"])),
