@@ -148,10 +148,10 @@ def _cmd_refit(args: argparse.Namespace) -> int:
         l2s = ", ".join(f"{c} {v:g}" for c, v in m["l2"].items())
         print(f"{name}: {m['train_items']} train items, L2 {l2s}")
         for when in ("val_before", "val_after"):
-            acc = m[when]
-            parts = "/".join(f"{v:.1f}" for k, v in acc.items() if k != "whole")
+            whole, one_off, *parts = m[when].values()
+            shown = "/".join(f"{v:.1f}" for v in parts)
             what = when.replace("_", " ")
-            print(f"  {what} (fused, {m['val_items']} items): {acc['whole']:.1f}; {parts}")
+            print(f"  {what} (fused, {m['val_items']} items): {whole:.1f} ({one_off:.1f}); {shown}")
     print(f"written: {args.out} (predictor eval --checkpoint {args.out})")
     return 0
 

@@ -22,7 +22,8 @@ from torch.utils.data import DataLoader
 
 from mcenv.taxonomy import COMPONENTS, NUM_CLASSES
 from predictor.evaluate import assign_run_splits, model_inputs, run_sources
-from predictor.model import head_inputs
+from predictor.metrics import code_metrics
+from predictor.model import head_inputs, probabilities
 from predictor.runs import CHECKPOINT, MODEL_DIRS, LoadedModel, load_run
 from predictor.sources import DataSource, OpenSource, open_source, source_names
 from predictor.train import save_atomic
@@ -82,20 +83,18 @@ def head_features(
     return {s: np.concatenate(v) for s, v in feats.items()}, np.concatenate(targets)
 
 
-def _own_head_probs(model: LoadedModel, stream: str, x: np.ndarray) -> list[np.ndarray]:
-    """The run's own heads of ``stream`` on features ``x``: per component (N, classes)."""
-    xt = torch.tensor(x, dtype=torch.float32)
+def _own_fused_probs(model: LoadedModel, x: dict[str, np.ndarray]) -> list[np.ndarray]:
+    """The run's own heads on the features ``x`` (per stream), fused: per component (N, classes)."""
+    xt = {s: torch.tensor(v, dtype=torch.float32) for s, v in x.items()}
     with torch.no_grad():
-        return [torch.softmax(h(xt), dim=1).double().numpy() for h in model.net.heads_of(stream)]
+        logits = {s: [h(xt[s]) for h in model.net.heads_of(s)] for s in xt}
+    return [p.double().numpy() for p in probabilities(logits)["fused"]]
 
 
 def _accuracy(probs: Sequence[np.ndarray], y: np.ndarray) -> dict[str, float]:
-    """Fused accuracy (%) per component and of the whole code from per-component probabilities."""
+    """The paper's rows (``metrics.code_metrics``, %) of per-component probabilities' argmax."""
     pred = np.stack([p.argmax(1) for p in probs], 1)
-    hit = pred == y
-    out = {c: round(float(hit[:, i].mean() * 100), 2) for i, c in enumerate(COMPONENTS)}
-    out["whole"] = round(float(hit.all(1).mean() * 100), 2)
-    return out
+    return {k: round(v, 2) for k, v in code_metrics(pred, y).items()}
 
 
 def fit_heads(
@@ -181,10 +180,7 @@ def refit_run(
             for split, got in parts.items()
         }
         y = {split: np.concatenate([t for _, t in got]) for split, got in parts.items()}
-        before = [
-            np.mean([_own_head_probs(model, s, x["val"][s])[c] for s in x["val"]], axis=0)
-            for c in range(len(NUM_CLASSES))
-        ]
+        before = _own_fused_probs(model, x["val"])
         heads, chosen, after = fit_heads(x["train"], y["train"], x["val"], y["val"], l2_weights)
         with torch.no_grad():
             for s, per_component in heads.items():

@@ -108,7 +108,7 @@ def test_refit_moves_only_the_heads_and_the_new_run_reads_as_reported(run, data,
     val = opened.split("val")
     pred = predict_dataset(model, val, opened.root)
     hit = pred.by_stream["fused"] == pred.true
-    assert round(float(hit.all(1).mean() * 100), 2) == entry["val_after"]["whole"]
+    assert round(float(hit.all(1).mean() * 100), 2) == entry["val_after"]["Entire code"]
     cli = subprocess.run([sys.executable, "-m", "predictor", "eval", "--checkpoint", str(out),
                           "--split", "test"],
                          capture_output=True, text=True, timeout=600)  # fmt: skip
