@@ -107,26 +107,24 @@ def fit_heads(
     """Per stream and component the refitted head as (weight (classes, D), bias (classes,)) on
     the raw features; the L2 weight each component took (the best fused validation accuracy,
     the larger weight on a tie); and the fused validation probabilities per component."""
-    streams = list(train)
-    heads: dict[str, list] = {s: [] for s in streams}
+    scale = {s: (x.mean(0), x.std(0) + 1e-6) for s, x in train.items()}
+    z_train = {s: (x - scale[s][0]) / scale[s][1] for s, x in train.items()}
+    z_val = {s: (x - scale[s][0]) / scale[s][1] for s, x in val.items()}
+    heads: dict[str, list] = {s: [] for s in train}
     chosen, fused_val = [], []
     for c, classes in enumerate(NUM_CLASSES):
         best = None
         for l2 in sorted(l2_weights, reverse=True):
-            fits, probs = {}, []
-            for s in streams:
-                mu, sd = train[s].mean(0), train[s].std(0) + 1e-6
-                w = fit_logistic((train[s] - mu) / sd, y_train[:, c], classes, l2)
-                fits[s] = (w, mu, sd)
-                probs.append(logistic_probs(w, (val[s] - mu) / sd))
-            fused = np.mean(probs, axis=0)
+            fits = {s: fit_logistic(z, y_train[:, c], classes, l2) for s, z in z_train.items()}
+            fused = np.mean([logistic_probs(w, z_val[s]) for s, w in fits.items()], axis=0)
             acc = float((fused.argmax(1) == y_val[:, c]).mean())
             if best is None or acc > best[0]:
                 best = (acc, l2, fits, fused)
         _, l2, fits, fused = best
         chosen.append(l2)
         fused_val.append(fused)
-        for s, (w, mu, sd) in fits.items():
+        for s, w in fits.items():
+            mu, sd = scale[s]
             wn = w.numpy()
             weight = (wn[:-1] / sd[:, None]).T
             bias = wn[-1] - (mu / sd) @ wn[:-1]
