@@ -194,6 +194,7 @@ def _cmd_main(args: argparse.Namespace) -> int:
         holdout_codes=args.holdout_codes,
         holdout_views=args.holdout_views,
         augment=args.augment,
+        refit=args.refit,
         nouns=args.nouns,
         crop=args.crop,
     )
@@ -431,6 +432,13 @@ def build_parser() -> argparse.ArgumentParser:
         action=argparse.BooleanOptionalAction,
         default=d.augment,
         help="train with crop, colour and tempo augmentation",
+    )
+    s.add_argument(
+        "--refit",
+        action=argparse.BooleanOptionalAction,
+        default=d.refit,
+        help="after training, refit the heads on the plain training clips (predictor refit) "
+        "and evaluate that run",
     )
     s.add_argument(
         "--nouns",

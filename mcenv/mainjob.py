@@ -64,6 +64,10 @@ class MainConfig:
     """Also show the test episodes from the held-out head-camera range (``ego-heldout``)."""
     augment: bool = False
     """Train with ``predictor.augment`` (crop, colour, tempo)."""
+    refit: bool = False
+    """After training, refit the heads on the plain training clips (``predictor refit``: each
+    component's L2 weight chosen on val) and evaluate that run (``run-refit``) instead; the
+    trained heads of an augmented run were fitted to augmented clips."""
     nouns: str = "off"
     """Models to train (``predictor train --nouns``): ``off`` (without noun vectors, the
     headline), ``on`` or ``both``. One model is what fits the 30-minute budget: training one
@@ -75,8 +79,17 @@ class MainConfig:
         return self.source_size if self.crop == "motion" else self.size
 
 
-def _stage(name: str, started: float) -> None:
-    print(f"[{time.monotonic() - started:7.1f} s] {name}", flush=True)
+class _Stages:
+    """Prints each stage as ``[elapsed] k/n name``."""
+
+    def __init__(self, total: int) -> None:
+        self.started, self.total, self.done = time.monotonic(), total, 0
+
+    def __call__(self, name: str, numbered: bool = True) -> None:
+        if numbered:
+            self.done += 1
+            name = f"{self.done}/{self.total} {name}"
+        print(f"[{time.monotonic() - self.started:7.1f} s] {name}", flush=True)
 
 
 def _spread(s: dict) -> str:
@@ -96,6 +109,24 @@ def _trained(gen, held: tuple[str, ...]) -> dict:
     return {"tasks": tuple(t for t in TASKS if t not in skip)} if held else {}
 
 
+def _refit(run: Path, out: Path) -> dict:
+    """``predictor refit`` of ``run`` into ``out``, unless a finished one is there (its report
+    is written last); a refit cut short is redone (it takes a minute or two). The report."""
+    import shutil
+
+    from predictor.refit import REPORT, refit_run
+
+    if (out / REPORT).exists():
+        return json.loads((out / REPORT).read_text())
+    shutil.rmtree(out, ignore_errors=True)
+    report = refit_run(run, out)
+    for name, m in report["models"].items():
+        before, after = m["val_before"], m["val_after"]
+        key = next(iter(before))
+        print(f"  {name}: val {key} {before[key]:.1f} -> {after[key]:.1f} (fused)", flush=True)
+    return report
+
+
 def run_main(cfg: MainConfig) -> Path:
     """Run every stage (each resumes if interrupted); return the results folder."""
     from mcenv.dataset import CARD, GenerateConfig, generate, resolve_holdouts
@@ -105,7 +136,7 @@ def run_main(cfg: MainConfig) -> Path:
     from predictor.metrics import result_markdown
     from predictor.train import train
 
-    t0 = time.monotonic()
+    stage = _Stages(6 if cfg.refit else 5)
     out = Path(cfg.out)
     results = out / "results"
     results.mkdir(parents=True, exist_ok=True)
@@ -123,14 +154,13 @@ def run_main(cfg: MainConfig) -> Path:
     )
     held = resolve_holdouts(gen).codes
     source = "scripted tasks" if cfg.codes == "tasks" else f"codes {cfg.codes} (code-first)"
-    _stage(
-        f"1/5 generating {cfg.clips} clips of {source} with flow under {out / 'data'} "
+    stage(
+        f"generating {cfg.clips} clips of {source} with flow under {out / 'data'} "
         f"(held-out codes: {', '.join(held) or 'none'})",
-        t0,
     )
     generate(gen, workers=cfg.workers)
 
-    _stage(f"2/5 training the {cfg.variant} two-stream predictor for {cfg.epochs} epochs", t0)
+    stage(f"training the {cfg.variant} two-stream predictor for {cfg.epochs} epochs")
     train(
         TrainConfig(
             data=str(out / "data"),
@@ -150,11 +180,15 @@ def run_main(cfg: MainConfig) -> Path:
             crop_source=cfg.frame_size,  # read only for the motion crop
         )
     )
+    run, refit = out / "run", None
+    if cfg.refit:
+        stage("refitting the heads on the plain training clips")
+        run, refit = out / "run-refit", _refit(out / "run", out / "run-refit")
 
-    _stage("3/5 evaluating on the test split and every held-out split", t0)
-    splits = evaluate_splits(out / "run", out / "data", out=results)
+    stage(f"evaluating {run.name} on the test split and every held-out split")
+    splits = evaluate_splits(run, out / "data", out=results)
 
-    _stage(f"4/5 scoring on {cfg.score_clips} fresh demos of the trained codes", t0)
+    stage(f"scoring on {cfg.score_clips} fresh demos of the trained codes")
     fresh = GenerateConfig(
         out=str(out / "score-data"),
         clips=cfg.score_clips,
@@ -164,16 +198,18 @@ def run_main(cfg: MainConfig) -> Path:
         **_trained(gen, held),
     )
     generate(fresh, workers=cfg.workers)
-    scored = evaluate(out / "run", out / "score-data", split=None, out=results / "fresh")
+    scored = evaluate(run, out / "score-data", split=None, out=results / "fresh")
 
-    _stage("5/5 contact sheet", t0)
+    stage("contact sheet")
     contact_sheet(out / "data", results / "contact_sheet.png")
     rows = {**splits, "fresh_demos": scored}
-    seconds = round(time.monotonic() - t0, 1)
+    seconds = round(time.monotonic() - stage.started, 1)
     card = json.loads((out / "data" / CARD).read_text())
     summary = {
         "config": asdict(cfg),
         "seconds": seconds,
+        "run": str(run),
+        "refit": refit,
         "held_out_codes": list(held),
         "variety": card["variety"],
         **rows,
@@ -192,5 +228,5 @@ def run_main(cfg: MainConfig) -> Path:
     print(result_markdown(test))
     print(table)
     print(note, end="")
-    _stage(f"done: results under {results}", t0)
+    stage(f"done: results under {results}", numbered=False)
     return results

@@ -31,6 +31,9 @@ from predictor.train import save_atomic
 L2_WEIGHTS: tuple[float, ...] = (1e-4, 1e-3, 1e-2, 1e-1)
 """L2 weights tried per component (on standardised features); validation picks one."""
 
+REPORT = "refit.json"
+"""What the refit measured, written into the new run last (a run with it is finished)."""
+
 RUN_FILES = ("config.json", "splits.json")
 """The run's records the refit run keeps as they are (what it trained on and how)."""
 
@@ -161,6 +164,10 @@ def refit_run(
             raise ValueError(f"{run}: splits.json has no entry for {o.csv}: not a source it saw")
         trained = set(entry["trained_uids"])
         plan.append((o, [r for r in o.split("train") if r.uid in trained], o.split("val")))
+    if not any(train for _, train, _ in plan):
+        raise ValueError(
+            f"{run}: none of the clips its splits.json says it trained on are in its sources"
+        )
     if not any(val for _, _, val in plan):
         raise ValueError(f"{run}: its sources have no 'val' clips to choose the L2 weight on")
     report: dict = {"from": str(run), "l2_weights": list(l2_weights), "models": {}}
@@ -201,5 +208,5 @@ def refit_run(
     for f in RUN_FILES:
         if (run / f).exists():
             shutil.copyfile(run / f, out / f)
-    (out / "refit.json").write_text(json.dumps(report, indent=1))
+    (out / REPORT).write_text(json.dumps(report, indent=1))
     return report

@@ -5,7 +5,10 @@ from __future__ import annotations
 
 import csv
 import json
+from dataclasses import replace
 from pathlib import Path
+
+import torch
 
 from mcenv.mainjob import MainConfig, run_main
 from predictor.runs import load_checkpoint
@@ -20,6 +23,7 @@ def test_main_job_runs_every_stage_and_keeps_held_out_codes_out_of_training(tmp_
     cfg = MainConfig(
         out=str(tmp_path / "main"),
         clips=12,
+        seed=6,  # its 12 clips have 2 val and 2 test clips of trained codes (the refit needs val)
         score_clips=3,
         epochs=1,
         workers=1,
@@ -51,6 +55,21 @@ def test_main_job_runs_every_stage_and_keeps_held_out_codes_out_of_training(tmp_
     assert (run.config["crop"], run.config["crop_source"], run.config["size"]) == ("motion", 48, 32)
     card = json.loads((Path(cfg.out) / "data" / "dataset_card.json").read_text())
     assert card["parameters"]["size"] == 48
+    assert summary["refit"] is None and Path(summary["run"]).name == "run"
+
+    refit = replace(cfg, refit=True)
+    summary = json.loads((run_main(refit) / "summary.json").read_text())
+    assert Path(summary["run"]).name == "run-refit", "the refitted run is the one evaluated"
+    report = summary["refit"]["models"]["baseline"]
+    assert report["train_items"] == len([r for r in rows if r["split"] == "train"])
+    trained, refitted = (
+        load_checkpoint(Path(cfg.out) / r / "baseline" / "checkpoint.pt").net.state_dict()
+        for r in ("run", "run-refit")
+    )
+    changed = {k for k in trained if not torch.equal(trained[k], refitted[k])}
+    assert changed and all(".heads.heads." in k for k in changed), changed
+    again = json.loads((run_main(refit) / "summary.json").read_text())
+    assert again["refit"] == summary["refit"], "a finished refit is kept, not redone"
 
 
 def _rows(path: Path) -> list[dict]:

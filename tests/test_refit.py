@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import csv
 import json
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -127,6 +128,14 @@ def test_refit_refuses_its_own_folder_and_a_second_write(run, tmp_path):
     with pytest.raises(ValueError, match="already holds a run"):
         refit_run(run, taken)
     assert (taken / "baseline" / "checkpoint.pt").read_bytes() == b"a run"
+    edited = tmp_path / "edited"
+    shutil.copytree(run, edited)
+    record = json.loads((edited / "splits.json").read_text())
+    for entry in record["sources"]:
+        entry["trained_uids"] = ["not-in-the-manifest"]
+    (edited / "splits.json").write_text(json.dumps(record))
+    with pytest.raises(ValueError, match="none of the clips its splits.json says it trained on"):
+        refit_run(edited, tmp_path / "y")
     cli = subprocess.run([sys.executable, "-m", "predictor", "refit", "--checkpoint", str(run),
                           "--out", str(tmp_path / "x"), "--l2", "a,b"],
                          capture_output=True, text=True, timeout=120)  # fmt: skip
