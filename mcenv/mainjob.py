@@ -64,10 +64,12 @@ class MainConfig:
     """Also show the test episodes from the held-out head-camera range (``ego-heldout``)."""
     augment: bool = False
     """Train with ``predictor.augment`` (crop, colour, tempo)."""
-    refit: bool = False
+    refit: bool = True
     """After training, refit the heads on the plain training clips (``predictor refit``: each
-    component's L2 weight chosen on val) and evaluate that run (``run-refit``) instead; the
-    trained heads of an augmented run were fitted to augmented clips."""
+    component's L2 weight chosen on val, about 80 s) and evaluate that run (``run-refit``):
+    18 epochs leave the jointly trained heads short of the features (docs/experiments.md: on
+    the default job, test 28.6 -> 50.6% whole code, held-out codes 13.0 -> 19.6, fresh demos
+    44.1 -> 58.6; with 12 epochs the refit reads 32.5 / 7.6 / 37.8, so the epochs stay)."""
     nouns: str = "off"
     """Models to train (``predictor train --nouns``): ``off`` (without noun vectors, the
     headline), ``on`` or ``both``. One model is what fits the 30-minute budget: training one

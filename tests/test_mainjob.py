@@ -1,5 +1,6 @@
 """The main job end to end at a tiny size: code-first data with held-out codes and views, one
-epoch of training, every split evaluated, fresh demos scored, the summary and pictures written."""
+epoch of training, every split evaluated, fresh demos scored, the summary and pictures written;
+then the same job with its heads refitted (the default), resumed from the first's stages."""
 
 from __future__ import annotations
 
@@ -31,6 +32,7 @@ def test_main_job_runs_every_stage_and_keeps_held_out_codes_out_of_training(tmp_
         source_size=48,
         codes=",".join(CODES),
         holdout_codes=HELD,
+        refit=False,
     )
     results = run_main(cfg)
     summary = json.loads((results / "summary.json").read_text())
