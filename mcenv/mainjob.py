@@ -112,20 +112,28 @@ def _trained(gen, held: tuple[str, ...]) -> dict:
 
 
 def _refit(run: Path, out: Path) -> dict:
-    """``predictor refit`` of ``run`` into ``out``, unless a finished one is there (its report
-    is written last); a refit cut short is redone (it takes a minute or two). The report."""
+    """``predictor refit`` of ``run`` into ``out``, unless a finished refit of the same
+    checkpoints is there (its report is written last); one cut short, or made from checkpoints
+    since retrained, is redone (it takes a minute or two). The report."""
     import shutil
 
-    from predictor.refit import REPORT, refit_run
+    from predictor.refit import REPORT, checkpoint_digests, refit_run
 
     if (out / REPORT).exists():
-        return json.loads((out / REPORT).read_text())
+        report = json.loads((out / REPORT).read_text())
+        if report.get("checkpoints") == checkpoint_digests(run):
+            return report
     shutil.rmtree(out, ignore_errors=True)
     report = refit_run(run, out)
     for name, m in report["models"].items():
-        before, after = m["val_before"], m["val_after"]
-        key = next(iter(before))
-        print(f"  {name}: val {key} {before[key]:.1f} -> {after[key]:.1f} (fused)", flush=True)
+        if "val_before" in m:
+            before, after = m["val_before"], m["val_after"]
+            key = next(iter(before))
+            shown = f"val {key} {before[key]:.1f} -> {after[key]:.1f}"
+        else:
+            key = next(iter(m["cv_after"]))
+            shown = f"no val clips, train cross-validated {key} {m['cv_after'][key]:.1f}"
+        print(f"  {name}: {shown} (fused)", flush=True)
     return report
 
 

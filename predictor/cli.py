@@ -147,11 +147,16 @@ def _cmd_refit(args: argparse.Namespace) -> int:
     for name, m in report["models"].items():
         l2s = ", ".join(f"{c} {v:g}" for c, v in m["l2"].items())
         print(f"{name}: {m['train_items']} train items, L2 {l2s}")
-        for when in ("val_before", "val_after"):
+        if "cv_after" in m:
+            print(f"  no val clips: L2 chosen by {report['l2_chosen_on']}")
+        for when in ("val_before", "val_after", "cv_after"):
+            if when not in m:
+                continue
             whole, one_off, *parts = m[when].values()
             shown = "/".join(f"{v:.1f}" for v in parts)
             what = when.replace("_", " ")
-            print(f"  {what} (fused, {m['val_items']} items): {whole:.1f} ({one_off:.1f}); {shown}")
+            items = m["val_items"] if when != "cv_after" else m["train_items"]
+            print(f"  {what} (fused, {items} items): {whole:.1f} ({one_off:.1f}); {shown}")
     print(f"written: {args.out} (predictor eval --checkpoint {args.out})")
     return 0
 

@@ -4,13 +4,15 @@ The heads are linear, so on fixed features refitting them is convex: each visual
 heads become L2-regularised multinomial logistic regressions on what they read (the backbone's
 pooled features, and the nouns for a nouns model) for the run's own training clips, read
 unaugmented as evaluation reads them. The L2 weight is chosen per component on the validation
-split by the fused accuracy. An augmented run's heads were fitted on augmented clips and are
-scored on plain ones; the refit moves only the heads (backbones, the auxiliary and nouns-only
-heads stay as trained) and writes a new run beside the old.
+split by the fused accuracy (by 3-fold cross-validation on the training clips where a dataset
+has no val clips, as a small one may not). An augmented run's heads were fitted on augmented
+clips and are scored on plain ones; the refit moves only the heads (backbones, the auxiliary and
+nouns-only heads stay as trained) and writes a new run beside the old.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 import shutil
 from collections.abc import Sequence
@@ -33,6 +35,9 @@ L2_WEIGHTS: tuple[float, ...] = (1e-4, 1e-3, 1e-2, 1e-1)
 
 REPORT = "refit.json"
 """What the refit measured, written into the new run last (a run with it is finished)."""
+
+CV_FOLDS = 3
+"""Folds of the cross-validation on train that chooses the L2 weights when there is no val."""
 
 RUN_FILES = ("config.json", "splits.json")
 """The run's records the refit run keeps as they are (what it trained on and how)."""
@@ -100,6 +105,21 @@ def _accuracy(probs: Sequence[np.ndarray], y: np.ndarray) -> dict[str, float]:
     return {k: round(v, 2) for k, v in code_metrics(pred, y).items()}
 
 
+def _fold_of(n: int, folds: int) -> np.ndarray:
+    """Each of ``n`` rows' fold (0..folds-1), a fixed shuffle: the same rows, the same folds."""
+    return np.random.default_rng(0).permutation(n) % folds
+
+
+def _fused_fits(
+    z: dict[str, np.ndarray], y: np.ndarray, classes: int, l2: float, rows: np.ndarray
+) -> dict[str, torch.Tensor]:
+    return {s: fit_logistic(x[rows], y[rows], classes, l2) for s, x in z.items()}
+
+
+def _fused_probs(fits: dict[str, torch.Tensor], z: dict[str, np.ndarray], rows) -> np.ndarray:
+    return np.mean([logistic_probs(w, z[s][rows]) for s, w in fits.items()], axis=0)
+
+
 def fit_heads(
     train: dict[str, np.ndarray],
     y_train: np.ndarray,
@@ -109,7 +129,15 @@ def fit_heads(
 ) -> tuple[dict[str, list[tuple[np.ndarray, np.ndarray]]], list[float], list[np.ndarray]]:
     """Per stream and component the refitted head as (weight (classes, D), bias (classes,)) on
     the raw features; the L2 weight each component took (the best fused validation accuracy,
-    the larger weight on a tie); and the fused validation probabilities per component."""
+    the larger weight on a tie); and the fused validation probabilities per component. With no
+    val rows the weights are chosen by :data:`CV_FOLDS`-fold cross-validation on train, and the
+    probabilities returned are train's out-of-fold ones."""
+    n = len(y_train)
+    cv = len(y_val) == 0
+    if cv and n < 2:
+        raise ValueError(f"choosing the L2 weight needs val rows or 2 or more train rows, got {n}")
+    folds = _fold_of(n, min(CV_FOLDS, n))
+    every = np.arange(n)
     scale = {s: (x.mean(0), x.std(0) + 1e-6) for s, x in train.items()}
     z_train = {s: (x - scale[s][0]) / scale[s][1] for s, x in train.items()}
     z_val = {s: (x - scale[s][0]) / scale[s][1] for s, x in val.items()}
@@ -118,12 +146,21 @@ def fit_heads(
     for c, classes in enumerate(NUM_CLASSES):
         best = None
         for l2 in sorted(l2_weights, reverse=True):
-            fits = {s: fit_logistic(z, y_train[:, c], classes, l2) for s, z in z_train.items()}
-            fused = np.mean([logistic_probs(w, z_val[s]) for s, w in fits.items()], axis=0)
-            acc = float((fused.argmax(1) == y_val[:, c]).mean())
+            if cv:
+                fused = np.zeros((n, classes))
+                for k in np.unique(folds):
+                    fits = _fused_fits(z_train, y_train[:, c], classes, l2, every[folds != k])
+                    fused[folds == k] = _fused_probs(fits, z_train, every[folds == k])
+                acc = float((fused.argmax(1) == y_train[:, c]).mean())
+            else:
+                fits = _fused_fits(z_train, y_train[:, c], classes, l2, every)
+                fused = _fused_probs(fits, z_val, slice(None))
+                acc = float((fused.argmax(1) == y_val[:, c]).mean())
             if best is None or acc > best[0]:
                 best = (acc, l2, fits, fused)
         _, l2, fits, fused = best
+        if cv:
+            fits = _fused_fits(z_train, y_train[:, c], classes, l2, every)
         chosen.append(l2)
         fused_val.append(fused)
         for s, w in fits.items():
@@ -133,6 +170,16 @@ def fit_heads(
             bias = wn[-1] - (mu / sd) @ wn[:-1]
             heads[s].append((weight, bias))
     return heads, chosen, fused_val
+
+
+def checkpoint_digests(run: str | Path) -> dict[str, str]:
+    """Each model's checkpoint in ``run`` as a SHA-256: what a refit was made from."""
+    run = Path(run)
+    return {
+        d: hashlib.sha256((run / d / CHECKPOINT).read_bytes()).hexdigest()
+        for d in MODEL_DIRS
+        if (run / d / CHECKPOINT).exists()
+    }
 
 
 def refit_run(
@@ -168,9 +215,14 @@ def refit_run(
         raise ValueError(
             f"{run}: none of the clips its splits.json says it trained on are in its sources"
         )
-    if not any(val for _, _, val in plan):
-        raise ValueError(f"{run}: its sources have no 'val' clips to choose the L2 weight on")
-    report: dict = {"from": str(run), "l2_weights": list(l2_weights), "models": {}}
+    has_val = any(val for _, _, val in plan)
+    report: dict = {
+        "from": str(run),
+        "checkpoints": checkpoint_digests(run),
+        "l2_weights": list(l2_weights),
+        "l2_chosen_on": "val" if has_val else f"{CV_FOLDS}-fold cross-validation on train",
+        "models": {},
+    }
     out.mkdir(parents=True, exist_ok=True)
     for name, model in models.items():
         parts = {"train": [], "val": []}
@@ -180,12 +232,12 @@ def refit_run(
                     parts[split].append(
                         head_features(model, records, o, batch_size, f"{name} {o.name} {split}")
                     )
-        x = {
-            split: {s: np.concatenate([f[s] for f, _ in got]) for s in got[0][0]}
-            for split, got in parts.items()
-        }
-        y = {split: np.concatenate([t for _, t in got]) for split, got in parts.items()}
-        before = _own_fused_probs(model, x["val"])
+        streams = parts["train"][0][0]
+        none = {s: np.zeros((0, v.shape[1])) for s, v in streams.items()}
+        x = {k: {s: np.concatenate([none[s]] + [f[s] for f, _ in got]) for s in streams}
+             for k, got in parts.items()}  # fmt: skip
+        none_y = np.zeros((0, len(COMPONENTS)), np.int64)
+        y = {k: np.concatenate([none_y] + [t for _, t in got]) for k, got in parts.items()}
         heads, chosen, after = fit_heads(x["train"], y["train"], x["val"], y["val"], l2_weights)
         with torch.no_grad():
             for s, per_component in heads.items():
@@ -198,9 +250,12 @@ def refit_run(
             "train_items": int(len(y["train"])),
             "val_items": int(len(y["val"])),
             "l2": dict(zip(COMPONENTS, chosen, strict=True)),
-            "val_before": _accuracy(before, y["val"]),
-            "val_after": _accuracy(after, y["val"]),
         }
+        if has_val:
+            entry["val_before"] = _accuracy(_own_fused_probs(model, x["val"]), y["val"])
+            entry["val_after"] = _accuracy(after, y["val"])
+        else:
+            entry["cv_after"] = _accuracy(after, y["train"])
         state["refit"] = {"from": str(run), **entry}
         (out / name).mkdir(parents=True, exist_ok=True)
         save_atomic(state, out / name / CHECKPOINT)

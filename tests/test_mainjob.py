@@ -24,7 +24,7 @@ def test_main_job_runs_every_stage_and_keeps_held_out_codes_out_of_training(tmp_
     cfg = MainConfig(
         out=str(tmp_path / "main"),
         clips=12,
-        seed=6,  # its 12 clips have 2 val and 2 test clips of trained codes (the refit needs val)
+        seed=6,  # its 12 clips have 2 val and 2 test clips of trained codes (for the refit's val)
         score_clips=3,
         epochs=1,
         workers=1,
@@ -72,6 +72,12 @@ def test_main_job_runs_every_stage_and_keeps_held_out_codes_out_of_training(tmp_
     assert changed and all(".heads.heads." in k for k in changed), changed
     again = json.loads((run_main(refit) / "summary.json").read_text())
     assert again["refit"] == summary["refit"], "a finished refit is kept, not redone"
+    report_file = Path(cfg.out) / "run-refit" / "refit.json"
+    stale = json.loads(report_file.read_text())
+    stale["checkpoints"] = {"baseline": "0" * 64}  # as if the run was retrained since
+    report_file.write_text(json.dumps(stale))
+    redone = json.loads((run_main(refit) / "summary.json").read_text())
+    assert redone["refit"] == summary["refit"], "a refit of other checkpoints is redone"
 
 
 def _rows(path: Path) -> list[dict]:

@@ -93,6 +93,23 @@ def test_fit_heads_on_raw_features_give_the_fitted_probabilities():
         assert (g.argmax(1) == y[150:, c]).mean() == 1.0
 
 
+def test_fit_heads_without_val_choose_by_cross_validation_on_train():
+    """No val rows (a small dataset): the L2 weights come from train's folds, the probabilities
+    returned are out-of-fold (one row per train row), and the heads still read held-back rows."""
+    rng = np.random.default_rng(2)
+    y = np.stack([rng.integers(0, n, 120) for n in NUM_CLASSES], 1)
+    x = rng.normal(size=(120, 10)) * 0.3 + np.repeat(y, 2, axis=1) * 3.0
+    none_x, none_y = {"flow": np.zeros((0, 10))}, np.zeros((0, len(NUM_CLASSES)), np.int64)
+    heads, chosen, fused = fit_heads({"flow": x[:90]}, y[:90], none_x, none_y)
+    assert len(chosen) == len(NUM_CLASSES)
+    for (weight, bias), f, c in zip(heads["flow"], fused, range(len(NUM_CLASSES)), strict=True):
+        assert f.shape == (90, NUM_CLASSES[c])
+        assert (f.argmax(1) == y[:90, c]).mean() >= 0.95
+        assert ((x[90:] @ weight.T + bias).argmax(1) == y[90:, c]).mean() == 1.0
+    with pytest.raises(ValueError, match="needs val rows or 2 or more train rows"):
+        fit_heads({"flow": x[:1]}, y[:1], none_x, none_y)
+
+
 def test_refit_moves_only_the_heads_and_the_new_run_reads_as_reported(run, data, tmp_path):
     out = tmp_path / "refit"
     report = refit_run(run, out)
@@ -140,3 +157,30 @@ def test_refit_refuses_its_own_folder_and_a_second_write(run, tmp_path):
                           "--out", str(tmp_path / "x"), "--l2", "a,b"],
                          capture_output=True, text=True, timeout=120)  # fmt: skip
     assert cli.returncode == 2 and "--l2 wants numbers" in cli.stderr
+
+
+def test_refit_of_a_dataset_without_val_clips_cross_validates(run, data, tmp_path):
+    """The run's data with its val clips relabelled test: the refit chooses its L2 weights on
+    train's folds, says so, and records which checkpoints it was made from."""
+    from predictor.refit import checkpoint_digests
+
+    nv = tmp_path / "no_val"
+    shutil.copytree(data, nv)
+    manifest = (nv / "manifest.csv").read_text()
+    (nv / "manifest.csv").write_text(manifest.replace(",val\n", ",test\n"))
+    moved = tmp_path / "run_no_val"
+    shutil.copytree(run, moved)
+    record = (moved / "splits.json").read_text().replace(str(data), str(nv))
+    (moved / "splits.json").write_text(record)
+    report = refit_run(moved, tmp_path / "refit")
+    entry = report["models"]["baseline"]
+    assert report["l2_chosen_on"] == "3-fold cross-validation on train"
+    assert entry["val_items"] == 0 and "val_after" not in entry
+    assert entry["train_items"] == 18 and 0 <= entry["cv_after"]["Entire code"] <= 100
+    assert report["checkpoints"] == checkpoint_digests(run) != {}
+    cli = subprocess.run([sys.executable, "-m", "predictor", "refit", "--checkpoint", str(moved),
+                          "--out", str(tmp_path / "cli")],
+                         capture_output=True, text=True, timeout=600)  # fmt: skip
+    assert cli.returncode == 0, cli.stderr[-2000:]
+    assert "L2 chosen by 3-fold cross-validation on train" in cli.stdout
+    assert "cv after (fused, 18 items)" in cli.stdout
