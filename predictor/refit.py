@@ -238,6 +238,7 @@ def refit_run(
              for k, got in parts.items()}  # fmt: skip
         none_y = np.zeros((0, len(COMPONENTS)), np.int64)
         y = {k: np.concatenate([none_y] + [t for _, t in got]) for k, got in parts.items()}
+        before = _own_fused_probs(model, x["val"]) if has_val else None
         heads, chosen, after = fit_heads(x["train"], y["train"], x["val"], y["val"], l2_weights)
         with torch.no_grad():
             for s, per_component in heads.items():
@@ -252,7 +253,7 @@ def refit_run(
             "l2": dict(zip(COMPONENTS, chosen, strict=True)),
         }
         if has_val:
-            entry["val_before"] = _accuracy(_own_fused_probs(model, x["val"]), y["val"])
+            entry["val_before"] = _accuracy(before, y["val"])
             entry["val_after"] = _accuracy(after, y["val"])
         else:
             entry["cv_after"] = _accuracy(after, y["train"])

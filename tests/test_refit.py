@@ -121,12 +121,13 @@ def test_refit_moves_only_the_heads_and_the_new_run_reads_as_reported(run, data,
     assert changed and all(".heads.heads." in k for k in changed)
     assert json.loads((out / "refit.json").read_text())["models"]["baseline"] == entry
     assert (out / "splits.json").read_bytes() == (run / "splits.json").read_bytes()
-    model = load_run(out)["baseline"]
     opened = open_source(DataSource(str(data)))
     val = opened.split("val")
-    pred = predict_dataset(model, val, opened.root)
-    hit = pred.by_stream["fused"] == pred.true
-    assert round(float(hit.all(1).mean() * 100), 2) == entry["val_after"]["Entire code"]
+    for folder, key in ((run, "val_before"), (out, "val_after")):
+        pred = predict_dataset(load_run(folder)["baseline"], val, opened.root)
+        hit = pred.by_stream["fused"] == pred.true
+        assert round(float(hit.all(1).mean() * 100), 2) == entry[key]["Entire code"], key
+        assert round(float(hit.mean(0)[1] * 100), 2) == entry[key]["Recurrence"], key
     cli = subprocess.run([sys.executable, "-m", "predictor", "eval", "--checkpoint", str(out),
                           "--split", "test"],
                          capture_output=True, text=True, timeout=600)  # fmt: skip
