@@ -458,7 +458,11 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("code", help="a code such as 101-0-01-01-0 or 101001010")
     s.set_defaults(func=_cmd_explain)
     s = sub.add_parser("generate", help="write a synthetic labelled clip dataset")
-    s.add_argument("--out", required=True, help="dataset folder (resumes if it exists)")
+    s.add_argument(
+        "--out",
+        required=True,
+        help="dataset folder (resumes if it exists; a larger --clips grows it)",
+    )
     s.add_argument("--clips", type=int, required=True, help="number of clips")
     s.add_argument("--seed", type=int, default=0, help="dataset seed")
     s.add_argument(

@@ -631,11 +631,31 @@ def _clip_files(out: Path, uid: str, cameras: Sequence[str], flow: bool) -> list
     return files
 
 
+def growth_problem(have: GenerateConfig, want: GenerateConfig) -> str:
+    """Why a folder generated with ``have`` cannot grow into ``want`` by making more clips ('' when
+    it can): only ``clips`` may differ, upward, and the clips it holds must keep their plans
+    (task, seed, split, views) and the held-out sets their members, so the grown folder is the
+    one ``want`` makes from scratch."""
+    if have.identity() | {"clips": want.clips} != want.identity():
+        return "arguments other than --clips differ"
+    if want.clips < have.clips:
+        return f"it holds {have.clips} clips, more than --clips {want.clips}"
+    from mcenv.tasks import TASKS
+
+    if resolve_holdouts(have) != resolve_holdouts(want):
+        return "the held-out sets depend on --clips here (--holdout-objects with code-first)"
+    if plan_clips(want, TASKS)[: have.clips] != plan_clips(have, TASKS):
+        return "the first clips' plans would change"
+    return ""
+
+
 def _check_same_request(out: Path, cfg: GenerateConfig) -> None:
     """Refuse to resume into a folder that was started with other arguments or by another
-    generator version (its clips would differ from the ones this version makes)."""
+    generator version (its clips would differ from the ones this version makes); a folder made
+    with fewer clips and otherwise the same arguments grows (``growth_problem``)."""
     req = out / "request.json"
     ident = json.dumps(cfg.identity(), sort_keys=True)
+    request = {**cfg.identity(), "generator_version": GENERATOR_VERSION}
     if req.exists():
         have = json.loads(req.read_text())
         version = str(have.pop("generator_version", "1"))
@@ -644,14 +664,20 @@ def _check_same_request(out: Path, cfg: GenerateConfig) -> None:
                 f"{out} was started by generator version {version}, this is version "
                 f"{GENERATOR_VERSION} (its clips would differ); use a new --out"
             )
-        if json.dumps(have, sort_keys=True) != ident:
+        if json.dumps(have, sort_keys=True) == ident:
+            return
+        if json.dumps({**have, "clips": cfg.clips}, sort_keys=True) != ident:
             raise DatasetError(
                 f"{out} was generated with other arguments ({json.dumps(have, sort_keys=True)}); "
                 "use a new --out or the same arguments to resume"
             )
-    else:
-        request = {**cfg.identity(), "generator_version": GENERATOR_VERSION}
-        _atomic_write_text(req, json.dumps(request, sort_keys=True))
+        problem = growth_problem(dataclasses.replace(cfg, clips=int(have["clips"])), cfg)
+        if problem:
+            raise DatasetError(
+                f"{out} cannot grow from {have['clips']} to {cfg.clips} clips: {problem}; "
+                "use a new --out"
+            )
+    _atomic_write_text(req, json.dumps(request, sort_keys=True))
 
 
 def _make_dirs(out: Path, cfg: GenerateConfig) -> None:

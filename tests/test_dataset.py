@@ -25,6 +25,7 @@ from mcenv.dataset import (
     draw_heldout_codes,
     draw_heldout_pairs,
     generate,
+    growth_problem,
     plan_clips,
     resolve_holdouts,
     resolve_workers,
@@ -206,7 +207,9 @@ def test_validate_re_measures_every_clip_and_names_the_one_whose_physics_changed
 
 def test_other_arguments_into_the_same_folder_are_refused(one_worker):
     with pytest.raises(ValueError, match="other arguments"):
-        generate(_cfg(one_worker, clips=7, flow=True), show_progress=False)
+        generate(_cfg(one_worker, clips=7, flow=True, fps=5.0), show_progress=False)
+    with pytest.raises(ValueError, match="cannot grow from 6 to 5 clips: it holds 6"):
+        generate(_cfg(one_worker, clips=5, flow=True), show_progress=False)
     with pytest.raises(ValueError, match="unknown task"):
         plan_clips(GenerateConfig(out="", clips=1, tasks=("juggle",)), TASKS)
 
@@ -492,6 +495,31 @@ def test_code_first_same_bytes_over_workers_and_after_a_resume(code_first, tmp_p
     assert _files(tmp_path) == _files(code_first)
     with pytest.raises(ValueError, match="other arguments"):
         generate(dataclasses.replace(cfg, balance="components"), show_progress=False)
+
+
+def test_a_folder_grown_to_more_clips_is_the_folder_made_with_them(code_first, tmp_path):
+    cfg = _code_cfg(tmp_path, flow=True, holdout_codes="100-0-00-01-0")
+    generate(dataclasses.replace(cfg, clips=4), show_progress=False)
+    first = _files(tmp_path)
+    assert len(read_annotations(tmp_path / "manifest.csv")) == 4
+    generate(cfg, show_progress=False)
+    grown = _files(tmp_path)
+    assert grown == _files(code_first)
+    assert all(grown[name] == data for name, data in first.items() if name.startswith("videos"))
+    assert json.loads((tmp_path / "request.json").read_text())["clips"] == 6
+
+
+def test_growth_is_refused_where_the_first_clips_or_held_out_sets_would_change():
+    base = GenerateConfig(out="", clips=40, seed=3, codes="all")
+    assert growth_problem(base, dataclasses.replace(base, clips=80)) == ""
+    assert "other than --clips" in growth_problem(base, dataclasses.replace(base, seed=4))
+    assert "more than --clips" in growth_problem(base, dataclasses.replace(base, clips=20))
+    objects = dataclasses.replace(base, holdout_objects=True)
+    more = dataclasses.replace(objects, clips=400)
+    assert resolve_holdouts(objects).pairs != resolve_holdouts(more).pairs
+    assert "held-out sets" in growth_problem(objects, more)
+    tasks = _cfg(Path(""), clips=5, holdout_objects=True)
+    assert growth_problem(tasks, dataclasses.replace(tasks, clips=50)) == ""
 
 
 def test_code_first_heldout_objects_keep_the_code_and_the_objects_in_train():
