@@ -117,7 +117,7 @@ def _refit(run: Path, out: Path) -> dict:
     since retrained, is redone (it takes a minute or two). The report."""
     import shutil
 
-    from predictor.refit import REPORT, checkpoint_digests, refit_run
+    from predictor.refit import REPORT, checkpoint_digests, refit_run, report_lines
 
     if (out / REPORT).exists():
         report = json.loads((out / REPORT).read_text())
@@ -125,15 +125,7 @@ def _refit(run: Path, out: Path) -> dict:
             return report
     shutil.rmtree(out, ignore_errors=True)
     report = refit_run(run, out)
-    for name, m in report["models"].items():
-        if "val_before" in m:
-            before, after = m["val_before"], m["val_after"]
-            key = next(iter(before))
-            shown = f"val {key} {before[key]:.1f} -> {after[key]:.1f}"
-        else:
-            key = next(iter(m["cv_after"]))
-            shown = f"no val clips, train cross-validated {key} {m['cv_after'][key]:.1f}"
-        print(f"  {name}: {shown} (fused)", flush=True)
+    print("\n".join(report_lines(report, brief=True)), flush=True)
     return report
 
 

@@ -137,26 +137,14 @@ def _cmd_eval(args: argparse.Namespace) -> int:
 
 
 def _cmd_refit(args: argparse.Namespace) -> int:
-    from predictor.refit import refit_run
+    from predictor.refit import refit_run, report_lines
 
     try:
         l2 = tuple(float(v) for v in args.l2.split(","))
     except ValueError as err:
         raise UsageError(f"predictor refit: --l2 wants numbers, got {args.l2!r}") from err
     report = refit_run(args.checkpoint, args.out, _sources(args) or None, l2, args.batch_size)
-    for name, m in report["models"].items():
-        l2s = ", ".join(f"{c} {v:g}" for c, v in m["l2"].items())
-        print(f"{name}: {m['train_items']} train items, L2 {l2s}")
-        if "cv_after" in m:
-            print(f"  no val clips: L2 chosen by {report['l2_chosen_on']}")
-        for when in ("val_before", "val_after", "cv_after"):
-            if when not in m:
-                continue
-            whole, one_off, *parts = m[when].values()
-            shown = "/".join(f"{v:.1f}" for v in parts)
-            what = when.replace("_", " ")
-            items = m["val_items"] if when != "cv_after" else m["train_items"]
-            print(f"  {what} (fused, {items} items): {whole:.1f} ({one_off:.1f}); {shown}")
+    print("\n".join(report_lines(report)))
     print(f"written: {args.out} (predictor eval --checkpoint {args.out})")
     return 0
 

@@ -182,6 +182,34 @@ def checkpoint_digests(run: str | Path) -> dict[str, str]:
     }
 
 
+def report_lines(report: dict, brief: bool = False) -> list[str]:
+    """``refit_run``'s report for a person: per model its items, L2 weights and fused accuracy
+    before and after (whole code, within one bit, each component); ``brief`` one line per model
+    with the whole code alone, as the main job prints it."""
+    lines = []
+    for name, m in report["models"].items():
+        rows = [w for w in ("val_before", "val_after", "cv_after") if w in m]
+        if brief:
+            key = next(iter(m[rows[0]]))
+            if "cv_after" in m:
+                shown = f"no val clips, train cross-validated {key} {m['cv_after'][key]:.1f}"
+            else:
+                shown = f"val {key} {m['val_before'][key]:.1f} -> {m['val_after'][key]:.1f}"
+            lines.append(f"  {name}: {shown} (fused)")
+            continue
+        l2s = ", ".join(f"{c} {v:g}" for c, v in m["l2"].items())
+        lines.append(f"{name}: {m['train_items']} train items, L2 {l2s}")
+        if "cv_after" in m:
+            lines.append(f"  no val clips: L2 chosen by {report['l2_chosen_on']}")
+        for when in rows:
+            whole, one_off, *parts = m[when].values()
+            shown = "/".join(f"{v:.1f}" for v in parts)
+            items = m["train_items"] if when == "cv_after" else m["val_items"]
+            what = when.replace("_", " ")
+            lines.append(f"  {what} (fused, {items} items): {whole:.1f} ({one_off:.1f}); {shown}")
+    return lines
+
+
 def refit_run(
     run: str | Path,
     out: str | Path,

@@ -18,7 +18,7 @@ from mcenv.taxonomy import NUM_CLASSES
 from predictor.config import TrainConfig
 from predictor.evaluate import predict_dataset
 from predictor.model import CodeHeads
-from predictor.refit import fit_heads, refit_run
+from predictor.refit import fit_heads, refit_run, report_lines
 from predictor.runs import load_run
 from predictor.sources import DataSource, open_source
 from predictor.train import train
@@ -120,6 +120,13 @@ def test_refit_moves_only_the_heads_and_the_new_run_reads_as_reported(run, data,
     changed = {k for k in old if not torch.equal(old[k], new[k])}
     assert changed and all(".heads.heads." in k for k in changed)
     assert json.loads((out / "refit.json").read_text())["models"]["baseline"] == entry
+    before, after = (entry[k]["Entire code"] for k in ("val_before", "val_after"))
+    lines = report_lines(report)
+    assert lines[0].startswith("baseline: 18 train items, L2 interaction ")
+    assert lines[1].startswith(f"  val before (fused, 6 items): {before:.1f} (")
+    assert lines[2].startswith(f"  val after (fused, 6 items): {after:.1f} (")
+    brief = f"  baseline: val Entire code {before:.1f} -> {after:.1f} (fused)"
+    assert report_lines(report, brief=True) == [brief]
     assert (out / "splits.json").read_bytes() == (run / "splits.json").read_bytes()
     opened = open_source(DataSource(str(data)))
     val = opened.split("val")
@@ -179,6 +186,9 @@ def test_refit_of_a_dataset_without_val_clips_cross_validates(run, data, tmp_pat
     assert entry["val_items"] == 0 and "val_after" not in entry
     assert entry["train_items"] == 18 and 0 <= entry["cv_after"]["Entire code"] <= 100
     assert report["checkpoints"] == checkpoint_digests(run) != {}
+    cv = entry["cv_after"]["Entire code"]
+    brief = f"  baseline: no val clips, train cross-validated Entire code {cv:.1f} (fused)"
+    assert report_lines(report, brief=True) == [brief]
     cli = subprocess.run([sys.executable, "-m", "predictor", "refit", "--checkpoint", str(moved),
                           "--out", str(tmp_path / "cli")],
                          capture_output=True, text=True, timeout=600)  # fmt: skip
