@@ -129,6 +129,22 @@ def _refit(run: Path, out: Path) -> dict:
     return report
 
 
+def _check_no_stale_run(out: Path, clips: int) -> None:
+    """Refuse, before any stage, a ``--clips`` other than the one ``out``'s run was trained on:
+    the data would grow (``mcenv generate``) and training then stop on a run of other data; the
+    run is the user's to move, never removed here."""
+    request = out / "data" / "request.json"
+    if not request.exists() or not (out / "run").exists():
+        return
+    had = json.loads(request.read_text()).get("clips")
+    if had != clips:
+        raise ValueError(
+            f"{out} holds a run trained on its {had} clips; --clips {clips} would retrain it: "
+            f"move {out / 'run'} and {out / 'run-refit'} away (the data then grows to {clips}), "
+            "or give a new --out"
+        )
+
+
 def run_main(cfg: MainConfig) -> Path:
     """Run every stage (each resumes if interrupted); return the results folder."""
     from mcenv.dataset import CARD, GenerateConfig, generate, resolve_holdouts
@@ -154,6 +170,7 @@ def run_main(cfg: MainConfig) -> Path:
         codes=cfg.codes,
         balance=cfg.balance,
     )
+    _check_no_stale_run(out, cfg.clips)
     held = resolve_holdouts(gen).codes
     source = "scripted tasks" if cfg.codes == "tasks" else f"codes {cfg.codes} (code-first)"
     stage(

@@ -9,6 +9,7 @@ import json
 from dataclasses import replace
 from pathlib import Path
 
+import pytest
 import torch
 
 from mcenv.mainjob import MainConfig, run_main
@@ -78,6 +79,10 @@ def test_main_job_runs_every_stage_and_keeps_held_out_codes_out_of_training(tmp_
     report_file.write_text(json.dumps(stale))
     redone = json.loads((run_main(refit) / "summary.json").read_text())
     assert redone["refit"] == summary["refit"], "a refit of other checkpoints is redone"
+    data = sorted((Path(cfg.out) / "data").rglob("*"))
+    with pytest.raises(ValueError, match="holds a run trained on its 12 clips; --clips 14"):
+        run_main(replace(refit, clips=14))
+    assert sorted((Path(cfg.out) / "data").rglob("*")) == data, "refused before generating"
 
 
 def _rows(path: Path) -> list[dict]:
