@@ -7,6 +7,9 @@ import dataclasses
 from dataclasses import dataclass, field
 from typing import Any
 
+READOUT = "Mixed_5c"
+"""The endpoint the heads read by default: the backbone's last (the paper's model)."""
+
 
 def _f(default: Any, help: str) -> Any:
     return field(default=default, metadata={"help": help})
@@ -73,7 +76,7 @@ class TrainConfig:
         "--cameras ego,third; '' = every clip on its own)",
     )
     readout: str = _f(
-        "Mixed_5c",
+        READOUT,
         "I3D endpoint the heads read, averaged over time and space (e.g. Mixed_4f: the blocks "
         "after it unused)",
     )

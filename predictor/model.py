@@ -10,13 +10,11 @@ import torch
 from torch import nn
 
 from mcenv.taxonomy import NUM_CLASSES, MotionCode
+from predictor.config import READOUT
 from predictor.i3d import build_i3d, load_i3d_checkpoint
 
 IN_CHANNELS: dict[str, int] = {"rgb": 3, "flow": 2}
 """Input channels per visual stream: RGB frames, and (u, v) optical flow."""
-
-READOUT = "Mixed_5c"
-"""The endpoint the heads read by default: the backbone's last (the paper's model)."""
 
 NOUNS_ONLY = "nouns"
 """Name of the auxiliary stream that sees only the noun vector (the table's nouns-only row)."""

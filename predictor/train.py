@@ -25,11 +25,11 @@ from torch.utils.data import ConcatDataset, DataLoader, DistributedSampler, Subs
 
 from mcenv.balance import BALANCE_MODES, component_weights
 from predictor.augment import AugmentConfig
-from predictor.config import TrainConfig
+from predictor.config import READOUT, TrainConfig
 from predictor.crop import needs_flow
 from predictor.data import ClipDataset, replace_nouns
 from predictor.evidence import AUX_FIELDS, evidence_targets, standardise
-from predictor.model import READOUT, ModelSpec, MotionCodeNet, aux_loss, code_loss
+from predictor.model import ModelSpec, MotionCodeNet, aux_loss, code_loss
 from predictor.nouns import NounEncoder, corrupt_nouns, load_word_vectors
 from predictor.runs import CHECKPOINT, merged_flow_record
 from predictor.sources import (
