@@ -232,13 +232,15 @@ def refit_run(
     models = load_run(run)
     named = list(zip(source_names(sources), sources, strict=True)) if sources else run_sources(run)
     opened = [open_source(s, n) for n, s in named]
+    split = str(next(iter(models.values())).config.get("split", "train"))  # --split it trained on
     plan = []
     for o in opened:
         entry = assign_run_splits(run, o)
         if entry is None:
             raise ValueError(f"{run}: splits.json has no entry for {o.csv}: not a source it saw")
         trained = set(entry["trained_uids"])
-        plan.append((o, [r for r in o.split("train") if r.uid in trained], o.split("val")))
+        val = o.split("val") if split != "val" else []
+        plan.append((o, [r for r in o.split(split) if r.uid in trained], val))
     if not any(train for _, train, _ in plan):
         raise ValueError(
             f"{run}: none of the clips its splits.json says it trained on are in its sources"

@@ -38,7 +38,7 @@ def two_views(tmp_path_factory) -> Path:
 def views_run(two_views, tmp_path_factory) -> Path:
     """A tiny RGB run trained one epoch on the episodes' ego and third views together."""
     records = read_annotations(two_views / "manifest.csv")
-    split = max({r.split for r in records}, key=[r.split for r in records].count)
+    split = max(sorted({r.split for r in records}), key=[r.split for r in records].count)
     out = tmp_path_factory.mktemp("views_run")
     cfg = TrainConfig(
         data=str(two_views), out=str(out), variant="tiny", streams="rgb", nouns="off",
@@ -142,3 +142,27 @@ def test_score_renders_fresh_demos_from_every_view_a_views_run_reads(views_run, 
     assert "on 2 episodes, each read from ego and third" in out
     assert main([*args, "--camera", "ego", "--out", str(tmp_path / "one")]) == 2
     assert "every one of the views ego, third" in capsys.readouterr().err
+
+
+def test_a_views_run_refits_per_episode_and_the_refitted_run_reads_both_views(
+    two_views, views_run, tmp_path
+):
+    from predictor.refit import refit_run
+
+    records = read_annotations(two_views / "manifest.csv")
+    report = refit_run(views_run, tmp_path / "refit")
+    entry = report["models"]["baseline"]
+    trained = load_run(views_run)["baseline"]
+    episodes = model_items(trained, records)
+    split = trained.config["split"]
+    assert split != "train", "trained on another split than train: the refit reads the run's"
+    assert entry["train_items"] == len([r for r in episodes if r.split == split]) == 1
+    assert entry["val_items"] == len([r for r in episodes if r.split == "val"]) == 1
+    refitted = load_run(tmp_path / "refit")["baseline"]
+    assert refitted.spec.views == 2
+    val = [r for r in records if r.split == "val"]
+    for run, key in ((trained, "val_before"), (refitted, "val_after")):
+        p = predict_dataset(run, val, two_views)
+        assert len(p.uids) == 1, "the episode's two views are one prediction"
+        hit = p.by_stream["fused"] == p.true
+        assert round(float(hit.all(1).mean() * 100), 2) == entry[key]["Entire code"], key
