@@ -1,8 +1,8 @@
 """Main-job outputs side by side: for each ``mcenv main`` folder, the fused whole code (within
 one bit) of every split its ``results/summary.json`` holds, with its clips, seed, epochs and wall
 time; prints a markdown table (components after ``;`` with ``--components``) and draws whole
-code against training clips, one line per split and seed, so a learning curve over recipes run
-with the same command reads at a glance.
+code against training clips (a colour per split, a line style per seed), so a learning curve
+over recipes run with the same command reads at a glance.
 
     .venv/bin/python bench/compare_main.py out/main out/main2000 out/main3000 \\
         [--plot compare.png] [--components]
@@ -73,8 +73,9 @@ def main() -> None:
 
         fig, ax = plt.subplots(figsize=(6, 4))
         seeds = sorted({s["config"]["seed"] for _, s in runs})
-        for split in SPLITS:
-            for seed in seeds:
+        styles = ("-", "--", ":", "-.")
+        for colour, split in enumerate(SPLITS):
+            for k, seed in enumerate(seeds):
                 points = sorted(
                     (s["config"]["clips"], fused(s[split])[ROW_NAMES[0]])
                     for _, s in runs
@@ -82,7 +83,8 @@ def main() -> None:
                 )
                 if points:
                     xs, ys = zip(*points, strict=True)
-                    ax.plot(xs, ys, marker="o", label=f"{split}, seed {seed}")
+                    ax.plot(xs, ys, marker="o", color=f"C{colour}", ls=styles[k % len(styles)],
+                            label=f"{split}, seed {seed}")  # fmt: skip
         ax.set_xlabel("clips generated")
         ax.set_ylabel("whole code, fused (%)")
         ax.set_ylim(0, 100)
