@@ -83,6 +83,9 @@ CODE_FIRST_VERB = "manipulate"
 
 MANIFEST = "manifest.csv"
 CARD = "dataset_card.json"
+REQUEST = "request.json"
+"""The arguments a folder was started with (``GenerateConfig.identity`` and the generator
+version): resuming or growing checks them."""
 ROWS_DIR = "rows"
 
 
@@ -649,11 +652,18 @@ def growth_problem(have: GenerateConfig, want: GenerateConfig) -> str:
     return ""
 
 
+def requested_clips(out: str | Path) -> int | None:
+    """The ``--clips`` the dataset folder ``out`` was last started or grown with; None where no
+    generation was started there."""
+    req = Path(out) / REQUEST
+    return int(json.loads(req.read_text())["clips"]) if req.exists() else None
+
+
 def _check_same_request(out: Path, cfg: GenerateConfig) -> None:
     """Refuse to resume into a folder that was started with other arguments or by another
     generator version (its clips would differ from the ones this version makes); a folder made
     with fewer clips and otherwise the same arguments grows (``growth_problem``)."""
-    req = out / "request.json"
+    req = out / REQUEST
     ident = json.dumps(cfg.identity(), sort_keys=True)
     request = {**cfg.identity(), "generator_version": GENERATOR_VERSION}
     if req.exists():

@@ -133,11 +133,10 @@ def _check_no_stale_run(out: Path, clips: int) -> None:
     """Refuse, before any stage, a ``--clips`` other than the one ``out``'s run was trained on:
     the data would grow (``mcenv generate``) and training then stop on a run of other data; the
     run is the user's to move, never removed here."""
-    request = out / "data" / "request.json"
-    if not request.exists() or not (out / "run").exists():
-        return
-    had = json.loads(request.read_text()).get("clips")
-    if had != clips:
+    from mcenv.dataset import requested_clips
+
+    had = requested_clips(out / "data")
+    if had is not None and had != clips and (out / "run").exists():
         raise ValueError(
             f"{out} holds a run trained on its {had} clips; --clips {clips} would retrain it: "
             f"move {out / 'run'} and {out / 'run-refit'} away (the data then grows to {clips}), "
