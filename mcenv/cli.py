@@ -38,6 +38,18 @@ def _add_code_choice(
     )
 
 
+def _add_contrast(s: argparse.ArgumentParser, default: int = 1) -> None:
+    """``--contrast``, shared by generate and main."""
+    s.add_argument(
+        "--contrast",
+        type=int,
+        default=default,
+        metavar="K",
+        help="code-first: clips per episode context; each group of K shares its scene, objects, "
+        "appearance and camera under codes one component apart (1: a context per clip)",
+    )
+
+
 def _cmd_codes(args: argparse.Namespace) -> int:
     print(f"{'code':<15} motions")
     for row in VERB_TABLE:
@@ -78,6 +90,7 @@ def _cmd_generate(args: argparse.Namespace) -> int:
         codes=args.codes,
         balance=args.balance,
         camera_draw=_csv_list(args.camera_draw),
+        contrast=args.contrast,
     )
     manifest = generate(cfg, workers=args.workers, backend=args.backend)
     print(f"wrote {manifest}")
@@ -191,6 +204,7 @@ def _cmd_main(args: argparse.Namespace) -> int:
         epochs=args.epochs,
         codes=args.codes,
         balance=args.balance,
+        contrast=args.contrast,
         holdout_codes=args.holdout_codes,
         holdout_views=args.holdout_views,
         augment=args.augment,
@@ -415,6 +429,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--workers", type=int, default=d.workers, help="generator worker processes")
     s.add_argument("--seed", type=int, default=d.seed)
     _add_code_choice(s, "clip", d.codes, d.balance)
+    _add_contrast(s, d.contrast)
     s.add_argument(
         "--holdout-codes",
         default=d.holdout_codes,
@@ -496,6 +511,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--tasks", default="", help="comma-separated task names (default: all; --codes tasks)"
     )
     _add_code_choice(s, "clip")
+    _add_contrast(s)
     s.add_argument(
         "--flow",
         nargs="?",

@@ -74,6 +74,9 @@ HOLDOUT_CODE_STREAM = 0x686F6C64
 CODE_STREAM = 0x636F6465
 """Entropy mixed with the dataset seed to order the codes of a code-first dataset's clips."""
 
+CONTRAST_STREAM = 0x636F6E74
+"""Entropy mixed with the dataset seed to draw the partner codes of a ``--contrast`` group."""
+
 CODE_SETS: tuple[str, ...] = ("tasks", "all", "table")
 """``--codes``: the scripted tasks (task-first), every code a composed motion performs
 (``mcenv.reachable_codes()``), or those of them in the paper's Table II; else a list of codes."""
@@ -116,6 +119,10 @@ class GenerateConfig:
     balance: str = "none"
     camera_draw: tuple[str, ...] = ()
     """Views to draw one from per episode (seeded by the episode), in place of ``cameras``."""
+    contrast: int = 1
+    """Clips per episode context, code-first (``contrast_draws``): each group of ``contrast``
+    clips shares one episode seed (scene, objects, appearance, camera) under codes that differ
+    in one component; 1 gives every clip its own context."""
 
     @property
     def code_first(self) -> bool:
@@ -136,6 +143,8 @@ class GenerateConfig:
             d.pop("balance")
         if not self.camera_draw:
             d.pop("camera_draw")
+        if self.contrast == 1:
+            d.pop("contrast")
         return d
 
     def flow_spec(self):
@@ -284,10 +293,70 @@ def episode_seed(seed: int, index: int) -> int:
 
 @functools.lru_cache(maxsize=16)
 def code_draws(cfg: GenerateConfig) -> tuple[tuple[str, int], ...]:
-    """A code-first config's (code, episode seed) per clip."""
+    """A code-first config's (code, episode seed) per clip: clip i's own draw, or with
+    ``contrast`` K, member i % K of group i // K (``contrast_draws``)."""
     codes = chosen_codes(cfg)
-    seq = draw_code_sequence(codes, cfg.clips, cfg.seed, cfg.balance)
-    return tuple((code, episode_seed(cfg.seed, i)) for i, code in enumerate(seq))
+    k = cfg.contrast
+    groups = -(-cfg.clips // k)
+    seq = draw_code_sequence(codes, groups, cfg.seed, cfg.balance)
+    if k == 1:
+        return tuple((code, episode_seed(cfg.seed, i)) for i, code in enumerate(seq))
+    held = set(_heldout_codes(cfg))
+    draws: list[tuple[str, int]] = []
+    for g, anchor in enumerate(seq):
+        draws.extend(contrast_draws(anchor, codes, held, cfg.seed, g, k))
+    return tuple(draws[: cfg.clips])
+
+
+def contrast_partners(code: str, candidates: Sequence[str]) -> list[str]:
+    """The candidates a composed motion performs in ``code``'s context (``mcenv.compose``) that
+    differ from it in exactly one of recurrence, prismatic and revolute: the same scene can
+    perform them, so only that component tells them apart."""
+    return list(_partners(str(MotionCode.parse(code)), tuple(candidates)))
+
+
+@functools.lru_cache(maxsize=4096)
+def _partners(code: str, candidates: tuple[str, ...]) -> tuple[str, ...]:
+    from mcenv.compose import NotComposable, context_for
+
+    target = MotionCode.parse(code)
+    context = context_for(target).context
+    out = []
+    for other in candidates:
+        parsed = MotionCode.parse(other)
+        pairs = zip(target.components, parsed.components, strict=True)
+        diff = [i for i, (a, b) in enumerate(pairs) if a != b]
+        if diff not in ([1], [2], [3]):
+            continue
+        try:
+            same = context_for(parsed).context == context
+        except NotComposable:
+            same = False
+        if same:
+            out.append(str(parsed))
+    return tuple(out)
+
+
+def contrast_draws(
+    anchor: str, codes: Sequence[str], held: set[str], seed: int, group: int, k: int
+) -> list[tuple[str, int]]:
+    """Group ``group``'s ``k`` (code, episode seed): the anchor with the group's seed, then
+    partners with the same seed, each a code one component away from the anchor
+    (``contrast_partners``) not yet in the group, held out exactly when the anchor is (so a
+    held-out code never shares a context with a trained one). Where none is left, the member
+    is the anchor's code in a context of its own (a seed drawn for it)."""
+    shared = episode_seed(seed, group)
+    pool = [c for c in _partners(anchor, tuple(codes)) if (c in held) == (anchor in held)]
+    out = [(anchor, shared)]
+    for member in range(1, k):
+        left = [c for c in pool if c not in {code for code, _ in out}]
+        if left:
+            rng = np.random.default_rng([CONTRAST_STREAM, seed, group, member])
+            out.append((left[int(rng.integers(len(left)))], shared))
+        else:
+            own = np.random.SeedSequence([CONTRAST_STREAM, seed, group, member])
+            out.append((anchor, int(own.generate_state(1)[0])))
+    return out
 
 
 def context_objects(code: str, seed: int) -> tuple[str, str]:
@@ -364,11 +433,9 @@ def draw_heldout_pairs(pairs: Iterable[tuple[str, str]], seed: int) -> tuple[tup
 
 
 @functools.lru_cache(maxsize=16)
-def resolve_holdouts(cfg: GenerateConfig) -> Holdouts:
-    """The codes and object-and-code pairs a config holds out (from its seed): held-out codes
-    come from the chosen codes (code-first) or the chosen tasks' codes; pairs from the object
-    sets each code is done with (the planned clips' scenes, code-first)."""
-    from mcenv.tasks import TASKS, get_task, task_variants
+def _heldout_codes(cfg: GenerateConfig) -> tuple[str, ...]:
+    """The codes a config holds out (``--holdout-codes``), from its seed or its list."""
+    from mcenv.tasks import TASKS, get_task
 
     if cfg.code_first:
         candidates = chosen_codes(cfg)
@@ -379,11 +446,21 @@ def resolve_holdouts(cfg: GenerateConfig) -> Holdouts:
         chosen = "no chosen task declares"
     spec = cfg.holdout_codes.strip()
     if not spec:
-        codes: tuple[str, ...] = ()
-    elif spec.isdigit():
-        codes = draw_heldout_codes(candidates, int(spec), cfg.seed)
-    else:
-        codes = _parse_code_list(spec, candidates, chosen)
+        return ()
+    if spec.isdigit():
+        return draw_heldout_codes(candidates, int(spec), cfg.seed)
+    return _parse_code_list(spec, candidates, chosen)
+
+
+@functools.lru_cache(maxsize=16)
+def resolve_holdouts(cfg: GenerateConfig) -> Holdouts:
+    """The codes and object-and-code pairs a config holds out (from its seed): held-out codes
+    come from the chosen codes (code-first) or the chosen tasks' codes; pairs from the object
+    sets each code is done with (the planned clips' scenes, code-first)."""
+    from mcenv.tasks import TASKS, task_variants
+
+    codes = _heldout_codes(cfg)
+    tasks = [] if cfg.code_first else _chosen_tasks(cfg, TASKS)
     pairs: tuple[tuple[str, str], ...] = ()
     if cfg.holdout_objects and cfg.code_first:
         seen = {(context_objects(c, s)[1], c) for c, s in code_draws(cfg) if c not in codes}
@@ -414,7 +491,13 @@ def _check_balance(balance: str) -> None:
 
 def _check_codes_request(cfg: GenerateConfig) -> None:
     _check_balance(cfg.balance)
+    if cfg.contrast < 1:
+        raise DatasetError(f"--contrast must be at least 1, got {cfg.contrast}")
     if not cfg.code_first:
+        if cfg.contrast != 1:
+            raise DatasetError(
+                "--contrast groups code-first clips: give it with --codes all|table|LIST"
+            )
         if cfg.balance != "none":
             raise DatasetError(
                 "--balance components draws codes: give it with --codes all|table|LIST"
@@ -1010,13 +1093,23 @@ def _write_card(
 def _describe_code_first(cfg: GenerateConfig, plans: Sequence[ClipPlan]) -> dict:
     codes = chosen_codes(cfg)
     drawn = Counter(p.code for p in plans)
-    return {
+    out = {
         "request": cfg.codes,
         "balance": cfg.balance,
         "chosen_codes": len(codes),
         "clips_per_drawn_code_spread": _spread({c: drawn.get(c, 0) for c in codes}),
         "codes_never_drawn": [c for c in codes if not drawn.get(c)],
     }
+    if cfg.contrast > 1:
+        anchors = {p.index: p for p in plans if p.index % cfg.contrast == 0}
+        partners = [p for p in plans if p.index % cfg.contrast]
+        shared = sum(p.seed == anchors[p.index - p.index % cfg.contrast].seed for p in partners)
+        out["contrast"] = {
+            "clips_per_context": cfg.contrast,
+            "partners_one_component_away": shared,
+            "partners_in_a_context_of_their_own": len(partners) - shared,
+        }
+    return out
 
 
 def validate(out: str | Path) -> list[str]:

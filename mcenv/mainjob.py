@@ -55,6 +55,9 @@ class MainConfig:
     """``mcenv generate --balance``: ``none`` draws codes uniformly (every code about equally
     often, so each held-out code has test clips), ``components`` balances each component's
     values instead (some codes then get one clip or none at this size)."""
+    contrast: int = 1
+    """``mcenv generate --contrast``: clips per episode context, each group under codes one
+    component apart (1: every clip its own context)."""
     holdout_codes: str = "12"
     """Codes never trained on (``mcenv generate --holdout-codes``): K drawn from the seed, or a
     comma-separated list. 12 of the composed codes (the issue's minimum; 113 codes when
@@ -168,6 +171,7 @@ def run_main(cfg: MainConfig) -> Path:
         holdout_views=cfg.holdout_views,
         codes=cfg.codes,
         balance=cfg.balance,
+        contrast=cfg.contrast,
     )
     _check_no_stale_run(out, cfg.clips)
     held = resolve_holdouts(gen).codes
