@@ -5,7 +5,10 @@ code against training clips (a colour per split, a line style per seed), so a le
 over recipes run with the same command reads at a glance.
 
     .venv/bin/python bench/compare_main.py out/main out/main2000 out/main3000 \\
-        [--plot compare.png] [--components]
+        [--plot compare.png] [--components] [--trained-heads]
+
+``--trained-heads`` reads the rows of the heads before the refit (``trained_heads`` in the
+summary of a refitted job; a job run with ``--no-refit`` has only those).
 """
 
 from __future__ import annotations
@@ -49,10 +52,16 @@ def main() -> None:
     ap.add_argument("outs", nargs="+", type=Path, help="mcenv main --out folders")
     ap.add_argument("--plot", type=Path, default=None, help="write the curve here (.png)")
     ap.add_argument("--components", action="store_true", help="add the five components")
+    ap.add_argument(
+        "--trained-heads", action="store_true", help="the heads before the refit, where refitted"
+    )
     args = ap.parse_args()
 
     runs = [(out, read_summary(out)) for out in args.outs]
-    head = ["job", "clips", "seed", "epochs", "refit", "wall s", *SPLITS, "views / test"]
+    if args.trained_heads:
+        runs = [(out, {**s, **(s.get("trained_heads") or {})}) for out, s in runs]
+    head = ["job", "clips", "contrast", "seed", "epochs", "heads", "wall s", *SPLITS]
+    head.append("views / test")
     print("| " + " | ".join(head) + " |")
     print("|" + "---|" * len(head))
     for out, s in runs:
@@ -61,8 +70,10 @@ def main() -> None:
         ratio = ""
         if "heldout_views" in whole and whole.get("test"):
             ratio = f"{whole['heldout_views'] / whole['test']:.2f}x"
-        cells = [out.name, str(c["clips"]), str(c["seed"]), str(c["epochs"])]
-        cells += [str(bool(s.get("refit"))), f"{s['seconds']:.0f}"]
+        cells = [out.name, str(c["clips"]), str(c.get("contrast", 1)), str(c["seed"])]
+        cells.append(str(c["epochs"]))
+        heads = "refitted" if s.get("refit") and not args.trained_heads else "trained"
+        cells += [heads, f"{s['seconds']:.0f}"]
         cells += [cell(s.get(split), args.components) for split in SPLITS] + [ratio]
         print("| " + " | ".join(cells) + " |")
     if args.plot:

@@ -132,6 +132,12 @@ def _refit(run: Path, out: Path) -> dict:
     return report
 
 
+TRAINED_HEADS = "trained_heads"
+"""Results folder (and summary key) of the run's own heads, before the refit: the refit lifts the
+trained codes on every run tried but moved the codes never trained on either way (README)."""
+TRAINED_HEADS_TITLE = "The trained heads, before the refit (`--no-refit` evaluates only these):"
+
+
 def _check_no_stale_run(out: Path, clips: int) -> None:
     """Refuse, before any stage, a ``--clips`` other than the one ``out``'s run was trained on:
     the data would grow (``mcenv generate``) and training then stop on a run of other data; the
@@ -209,6 +215,9 @@ def run_main(cfg: MainConfig) -> Path:
 
     stage(f"evaluating {run.name} on the test split and every held-out split")
     splits = evaluate_splits(run, out / "data", out=results)
+    before = None
+    if refit is not None:
+        before = evaluate_splits(out / "run", out / "data", out=results / TRAINED_HEADS)
 
     stage(f"scoring on {cfg.score_clips} fresh demos of the trained codes")
     fresh = GenerateConfig(
@@ -221,6 +230,9 @@ def run_main(cfg: MainConfig) -> Path:
     )
     generate(fresh, workers=cfg.workers)
     scored = evaluate(run, out / "score-data", split=None, out=results / "fresh")
+    if before is not None:
+        fresh_before = results / TRAINED_HEADS / "fresh"
+        before["fresh_demos"] = evaluate(out / "run", out / "score-data", None, out=fresh_before)
 
     stage("contact sheet")
     contact_sheet(out / "data", results / "contact_sheet.png")
@@ -232,6 +244,7 @@ def run_main(cfg: MainConfig) -> Path:
         "seconds": seconds,
         "run": str(run),
         "refit": refit,
+        "trained_heads": before,
         "held_out_codes": list(held),
         "variety": card["variety"],
         **rows,
@@ -245,6 +258,8 @@ def run_main(cfg: MainConfig) -> Path:
         f"codes per object set {_spread(variety['codes_per_object_set_spread'])}; "
         f"wall time {seconds:.0f} s\n"
     )
+    if before is not None:
+        table += f"\n{TRAINED_HEADS_TITLE}\n\n" + summary_markdown(before)
     (results / "summary.md").write_text(table + "\n" + note)
     test = splits["test"]
     print(result_markdown(test))

@@ -59,10 +59,18 @@ def test_main_job_runs_every_stage_and_keeps_held_out_codes_out_of_training(tmp_
     card = json.loads((Path(cfg.out) / "data" / "dataset_card.json").read_text())
     assert card["parameters"]["size"] == 48
     assert summary["refit"] is None and Path(summary["run"]).name == "run"
+    assert summary["trained_heads"] is None
+    unrefitted = summary
 
     refit = replace(cfg, refit=True)
     summary = json.loads((run_main(refit) / "summary.json").read_text())
     assert Path(summary["run"]).name == "run-refit", "the refitted run is the one evaluated"
+    before = summary["trained_heads"]
+    assert set(before) == {"test", "heldout_codes", "heldout_views", "fresh_demos"}
+    for split, row in before.items():  # the same trained run the first job evaluated
+        assert row["table"] == unrefitted[split]["table"], split
+        assert row["n_clips"] == summary[split]["n_clips"], split
+    assert "before the refit" in (results / "summary.md").read_text()
     report = summary["refit"]["models"]["baseline"]
     assert report["train_items"] == len([r for r in rows if r["split"] == "train"])
     trained, refitted = (
