@@ -349,7 +349,8 @@ def contrast_draws(
     pool = [c for c in _partners(anchor, tuple(codes)) if (c in held) == (anchor in held)]
     out = [(anchor, shared)]
     for member in range(1, k):
-        left = [c for c in pool if c not in {code for code, _ in out}]
+        used = {code for code, _ in out}
+        left = [c for c in pool if c not in used]
         if left:
             rng = np.random.default_rng([CONTRAST_STREAM, seed, group, member])
             out.append((left[int(rng.integers(len(left)))], shared))
