@@ -70,6 +70,12 @@ class TrainConfig:
         "weight of an auxiliary loss: each visual stream also regresses the clip's physics "
         "(path extents, cycles, contact; generated datasets only; 0: off)",
     )
+    pairs: float = _f(
+        0.0,
+        "weight of a pair loss: the clips of one episode seed whose codes are one component "
+        "apart (mcenv generate --contrast 2) share a batch, and every other head is taught to "
+        "read the two alike (0: off)",
+    )
     views: str = _f(
         "",
         "views of each episode read together, e.g. ego,third (a dataset generated with "

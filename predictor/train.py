@@ -31,6 +31,7 @@ from predictor.data import ClipDataset, replace_nouns
 from predictor.evidence import AUX_FIELDS, evidence_targets, standardise
 from predictor.model import ModelSpec, MotionCodeNet, aux_loss, code_loss
 from predictor.nouns import NounEncoder, corrupt_nouns, load_word_vectors
+from predictor.pairs import batch_pairs, pair_loss, pair_units
 from predictor.runs import CHECKPOINT, merged_flow_record
 from predictor.sources import (
     DataSource,
@@ -87,6 +88,8 @@ def fingerprint(records: list, cfg: TrainConfig, names: Sequence[str] = ()) -> s
         h.update(f"|{cfg.augment}|{cfg.balance}|{cfg.noun_noise}".encode())
     if cfg.aux:
         h.update(f"|aux {cfg.aux}".encode())
+    if cfg.pairs:
+        h.update(f"|pairs {cfg.pairs}".encode())
     if cfg.views:
         h.update(f"|views {cfg.views}".encode())
     if cfg.readout != READOUT:
@@ -163,6 +166,12 @@ def train_model(
         raise ValueError("give --mix or --balance components, not both (each sets the order)")
     if cfg.aux < 0:
         raise ValueError(f"aux must be >= 0, got {cfg.aux}")
+    if cfg.pairs < 0:
+        raise ValueError(f"pairs must be >= 0, got {cfg.pairs}")
+    if cfg.pairs and (cfg.balance != "none" or cfg.mix or cfg.views):
+        raise ValueError("--pairs sets the clip order: give it without --balance, --mix, --views")
+    if cfg.pairs and cfg.batch_size % 2:
+        raise ValueError(f"--pairs needs an even --batch-size, got {cfg.batch_size}")
     per_source = [training_clips(o, cfg) for o in opened]
     views = parse_views(cfg.views)
     per_item = max(len(views), 1)  # clips per dataset item
@@ -212,6 +221,8 @@ def train_model(
     )
     gen = torch.Generator().manual_seed(cfg.seed)  # the epochs' clip orders, nothing else
     drop_last = len(ds) > cfg.batch_size
+    seeds = [r.seed for r in records]
+    targets = np.array([r.target for r in records]) if cfg.pairs else None
 
     # Model, optimizer (Adam; weight_decay adds the L2 term's gradient), step schedule.
     spec = ModelSpec(
@@ -290,7 +301,11 @@ def train_model(
         for part in parts:
             part.set_epoch(epoch)
         epoch_rng = gen.get_state()
-        if cfg.balance == "components":
+        if cfg.pairs:
+            units = pair_units(seeds, gen)
+            units = (units + units[: -len(units) % world])[rank::world]  # equal shards
+            order = [i for u in units for i in u]
+        elif cfg.balance == "components":
             order = balanced_order(np.array([r.target for r in records[::per_item]]), gen)
             order = (order + order[: -len(order) % world])[rank::world]  # equal shards
         elif weights is not None:
@@ -304,6 +319,7 @@ def train_model(
         per_epoch = len(order) // cfg.batch_size if drop_last else -(-len(order) // cfg.batch_size)
         done, losses = (skip, list(skipped_losses)) if epoch == start_epoch else (0, [])
         aux_losses: list[float] = []  # this process's batches since the epoch (re)started
+        pair_losses: list[float] = []
         loader = DataLoader(
             Subset(ds, order[done * cfg.batch_size :]),
             batch_size=cfg.batch_size,
@@ -330,6 +346,12 @@ def train_model(
                 physics = aux_loss(aux_out, aux_target)
                 aux_losses.append(float(physics.detach()))
                 loss = loss + cfg.aux * physics
+            if cfg.pairs:
+                first = done * cfg.batch_size
+                positions = order[first : first + len(target)]
+                alike = pair_loss(logits, batch_pairs(positions, seeds, targets))
+                pair_losses.append(float(alike.detach()))
+                loss = loss + cfg.pairs * alike
             optimizer.zero_grad(set_to_none=True)
             loss.backward()
             optimizer.step()
@@ -350,6 +372,7 @@ def train_model(
                 "lr": optimizer.param_groups[0]["lr"],
                 "frozen": frozen,
                 **({"aux_loss": float(np.mean(aux_losses))} if aux_losses else {}),
+                **({"pair_loss": float(np.mean(pair_losses))} if pair_losses else {}),
             }
         )
         if rank == 0:
