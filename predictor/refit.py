@@ -43,17 +43,29 @@ RUN_FILES = ("config.json", "splits.json")
 """The run's records the refit run keeps as they are (what it trained on and how)."""
 
 
-def fit_logistic(x: np.ndarray, y: np.ndarray, classes: int, l2: float) -> torch.Tensor:
+def fit_logistic(
+    x: np.ndarray,
+    y: np.ndarray,
+    classes: int,
+    l2: float,
+    alike: np.ndarray | None = None,
+    mu: float = 0.0,
+) -> torch.Tensor:
     """Weights (D + 1, classes), the bias last, of a multinomial logistic regression with an
-    L2 penalty on the weights, L-BFGS to convergence (float64: deterministic)."""
+    L2 penalty on the weights, L-BFGS to convergence (float64: deterministic). ``alike`` (P, D)
+    adds ``mu`` times the mean squared logit change along each of its rows: differences of
+    features the head should read alike (``bench/pair_readout.py``)."""
     xb = torch.tensor(np.hstack([x, np.ones((len(x), 1))]), dtype=torch.float64)
     yt = torch.as_tensor(y, dtype=torch.long)
+    d = torch.tensor(alike, dtype=torch.float64) if alike is not None and mu else None
     w = torch.zeros(xb.shape[1], classes, dtype=torch.float64, requires_grad=True)
     opt = torch.optim.LBFGS([w], max_iter=300, line_search_fn="strong_wolfe")
 
     def closure() -> torch.Tensor:
         opt.zero_grad()
         loss = torch.nn.functional.cross_entropy(xb @ w, yt) + l2 * (w[:-1] ** 2).sum()
+        if d is not None and len(d):
+            loss = loss + mu * ((d @ w[:-1]) ** 2).sum(1).mean()
         loss.backward()
         return loss
 

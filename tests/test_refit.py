@@ -18,7 +18,7 @@ from mcenv.taxonomy import NUM_CLASSES
 from predictor.config import TrainConfig
 from predictor.evaluate import predict_dataset
 from predictor.model import CodeHeads
-from predictor.refit import fit_heads, refit_run, report_lines
+from predictor.refit import fit_heads, fit_logistic, refit_run, report_lines
 from predictor.runs import load_run
 from predictor.sources import DataSource, open_source
 from predictor.train import train
@@ -91,6 +91,22 @@ def test_fit_heads_on_raw_features_give_the_fitted_probabilities():
     for g, f, c in zip(got, fused, range(len(NUM_CLASSES)), strict=True):
         np.testing.assert_allclose(g, f, atol=1e-4)
         assert (g.argmax(1) == y[150:, c]).mean() == 1.0
+
+
+def test_a_pair_penalty_turns_the_head_away_from_what_the_pairs_change():
+    rng = np.random.default_rng(0)
+    y = rng.integers(0, 2, 200)
+    x = np.stack([y + 0.3 * rng.normal(size=200), y + 0.3 * rng.normal(size=200)], 1)
+    alike = np.stack([rng.normal(size=50), np.zeros(50)], 1)  # pairs differ in feature 0 alone
+    free = fit_logistic(x, y, 2, 1e-3)
+    tied = fit_logistic(x, y, 2, 1e-3, alike, mu=100.0)
+
+    def spread(w: torch.Tensor) -> tuple[float, float]:  # each feature's class-logit difference
+        return abs(float(w[0, 1] - w[0, 0])), abs(float(w[1, 1] - w[1, 0]))
+
+    assert min(spread(free)) > 1.0  # both features read the class
+    assert spread(tied)[0] < 0.05 * spread(free)[0] and spread(tied)[1] > spread(free)[1]
+    assert torch.equal(fit_logistic(x, y, 2, 1e-3, alike, mu=0.0), free)
 
 
 def test_fit_heads_without_val_choose_by_cross_validation_on_train():
