@@ -18,11 +18,12 @@ import argparse
 from pathlib import Path
 
 import numpy as np
+import torch
 
 from mcenv.taxonomy import COMPONENTS, NUM_CLASSES
 from predictor.evaluate import assign_run_splits, run_sources
 from predictor.metrics import code_metrics
-from predictor.refit import L2_WEIGHTS, fit_logistic, head_features, logistic_probs
+from predictor.refit import fit_heads, head_features
 from predictor.runs import load_run
 from predictor.sources import DataSource, open_source
 
@@ -62,35 +63,28 @@ def read(run: str, data: str) -> dict[str, dict]:
 
 
 def refit(feats: dict[str, dict], pairs: np.ndarray, mu: float) -> tuple[dict, list]:
-    """Each split's predictions (N, 5) of heads refitted with pair penalty ``mu``; the L2 weight
-    and val accuracy each component took."""
-    train = feats["train"]
-    scale = {s: (v.mean(0), v.std(0) + 1e-6) for s, v in train["x"].items()}
-    z = {
-        k: {s: (v - scale[s][0]) / scale[s][1] for s, v in f["x"].items()} for k, f in feats.items()
-    }
-    preds = {k: [] for k in feats}
-    chosen = []
-    for c, classes in enumerate(NUM_CLASSES):
-        others = pairs[pairs[:, 2] != c]
-        best = None
-        for l2 in sorted(L2_WEIGHTS, reverse=True):
-            fits = {
-                s: fit_logistic(
-                    v, train["y"][:, c], classes, l2, v[others[:, 0]] - v[others[:, 1]], mu
-                )
-                for s, v in z["train"].items()
-            }
-            val = np.mean([logistic_probs(w, z["val"][s]) for s, w in fits.items()], 0)
-            acc = float((val.argmax(1) == feats["val"]["y"][:, c]).mean())
-            if best is None or acc > best[0]:
-                best = (acc, l2, fits)
-        acc, l2, fits = best
-        chosen.append((l2, acc))
-        for k in feats:
-            p = np.mean([logistic_probs(w, z[k][s]) for s, w in fits.items()], 0)
-            preds[k].append(p.argmax(1))
-    return {k: np.stack(v, 1) for k, v in preds.items()}, chosen
+    """Each split's predictions (N, 5) of heads refitted (``predictor.refit.fit_heads``) with
+    pair penalty ``mu``; the L2 weight and val accuracy each component took."""
+    train, val = feats["train"], feats["val"]
+    heads, l2s, fused_val = fit_heads(
+        train["x"], train["y"], val["x"], val["y"], pairs=pairs, mu=mu
+    )
+    chosen = [
+        (l2, float((p.argmax(1) == val["y"][:, c]).mean()))
+        for c, (l2, p) in enumerate(zip(l2s, fused_val, strict=True))
+    ]
+    preds = {}
+    for k, f in feats.items():
+        per_component = []
+        for c in range(len(NUM_CLASSES)):
+            probs = []
+            for s, x in f["x"].items():
+                weight, bias = heads[s][c]
+                logits = torch.as_tensor(x @ weight.T + bias)
+                probs.append(torch.softmax(logits, 1).numpy())
+            per_component.append(np.mean(probs, 0).argmax(1))
+        preds[k] = np.stack(per_component, 1)
+    return preds, chosen
 
 
 def cell(pred: np.ndarray, y: np.ndarray) -> str:

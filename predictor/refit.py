@@ -123,9 +123,18 @@ def _fold_of(n: int, folds: int) -> np.ndarray:
 
 
 def _fused_fits(
-    z: dict[str, np.ndarray], y: np.ndarray, classes: int, l2: float, rows: np.ndarray
+    z: dict[str, np.ndarray],
+    y: np.ndarray,
+    classes: int,
+    l2: float,
+    rows: np.ndarray,
+    alike: dict[str, np.ndarray] | None = None,
+    mu: float = 0.0,
 ) -> dict[str, torch.Tensor]:
-    return {s: fit_logistic(x[rows], y[rows], classes, l2) for s, x in z.items()}
+    return {
+        s: fit_logistic(x[rows], y[rows], classes, l2, alike[s] if alike else None, mu)
+        for s, x in z.items()
+    }
 
 
 def _fused_probs(fits: dict[str, torch.Tensor], z: dict[str, np.ndarray], rows) -> np.ndarray:
@@ -138,12 +147,16 @@ def fit_heads(
     val: dict[str, np.ndarray],
     y_val: np.ndarray,
     l2_weights: Sequence[float] = L2_WEIGHTS,
+    pairs: np.ndarray | None = None,
+    mu: float = 0.0,
 ) -> tuple[dict[str, list[tuple[np.ndarray, np.ndarray]]], list[float], list[np.ndarray]]:
     """Per stream and component the refitted head as (weight (classes, D), bias (classes,)) on
     the raw features; the L2 weight each component took (the best fused validation accuracy,
     the larger weight on a tie); and the fused validation probabilities per component. With no
     val rows the weights are chosen by :data:`CV_FOLDS`-fold cross-validation on train, and the
-    probabilities returned are train's out-of-fold ones."""
+    probabilities returned are train's out-of-fold ones. ``pairs`` (P, 3) rows (a, b, changed
+    component) of train add ``mu`` times a penalty on each other head's logit change from a to
+    b (``fit_logistic``'s ``alike``; ``bench/pair_readout.py``)."""
     n = len(y_train)
     cv = len(y_val) == 0
     if cv and n < 2:
@@ -156,30 +169,36 @@ def fit_heads(
     heads: dict[str, list] = {s: [] for s in train}
     chosen, fused_val = [], []
     for c, classes in enumerate(NUM_CLASSES):
+        alike = None
+        if pairs is not None and mu:
+            others = pairs[pairs[:, 2] != c]
+            alike = {s: x[others[:, 0]] - x[others[:, 1]] for s, x in z_train.items()}
         best = None
         for l2 in sorted(l2_weights, reverse=True):
             if cv:
                 fused = np.zeros((n, classes))
                 for k in np.unique(folds):
-                    fits = _fused_fits(z_train, y_train[:, c], classes, l2, every[folds != k])
+                    fits = _fused_fits(
+                        z_train, y_train[:, c], classes, l2, every[folds != k], alike, mu
+                    )
                     fused[folds == k] = _fused_probs(fits, z_train, every[folds == k])
                 acc = float((fused.argmax(1) == y_train[:, c]).mean())
             else:
-                fits = _fused_fits(z_train, y_train[:, c], classes, l2, every)
+                fits = _fused_fits(z_train, y_train[:, c], classes, l2, every, alike, mu)
                 fused = _fused_probs(fits, z_val, slice(None))
                 acc = float((fused.argmax(1) == y_val[:, c]).mean())
             if best is None or acc > best[0]:
                 best = (acc, l2, fits, fused)
         _, l2, fits, fused = best
         if cv:
-            fits = _fused_fits(z_train, y_train[:, c], classes, l2, every)
+            fits = _fused_fits(z_train, y_train[:, c], classes, l2, every, alike, mu)
         chosen.append(l2)
         fused_val.append(fused)
         for s, w in fits.items():
-            mu, sd = scale[s]
+            mean, sd = scale[s]
             wn = w.numpy()
             weight = (wn[:-1] / sd[:, None]).T
-            bias = wn[-1] - (mu / sd) @ wn[:-1]
+            bias = wn[-1] - (mean / sd) @ wn[:-1]
             heads[s].append((weight, bias))
     return heads, chosen, fused_val
 
