@@ -211,6 +211,8 @@ def _cmd_main(args: argparse.Namespace) -> int:
         refit=args.refit,
         nouns=args.nouns,
         crop=args.crop,
+        variant=args.variant,
+        bf16=args.bf16,
     )
     run_main(cfg)
     return 0
@@ -467,6 +469,18 @@ def build_parser() -> argparse.ArgumentParser:
         default=d.crop,
         help=f"motion: clips generated at {d.source_size} px, each cut to the square around "
         f"its flow, then {d.size} px (the default); centre: generated and seen at {d.size} px",
+    )
+    s.add_argument(
+        "--variant",
+        choices=("tiny", "small"),
+        default=d.variant,
+        help="the I3D backbone of both streams: tiny (0.8 M parameters) or small (3.1 M)",
+    )
+    s.add_argument(
+        "--bf16",
+        action=argparse.BooleanOptionalAction,
+        default=d.bf16,
+        help="train in bf16 autocast (fast on CPUs with AVX-512 BF16 or AMX, slow elsewhere)",
     )
     s.set_defaults(func=_cmd_main)
     s = sub.add_parser("explain", help="explain a motion code component by component")

@@ -39,6 +39,10 @@ class MainConfig:
     frames): 8 frames sampled one every 1-3 s, slower than any repetition, and the recurrence
     head stayed at chance (48% on test); with 32 it read 83% (the README has both runs)."""
     variant: str = "tiny"
+    """``predictor train --variant``: ``tiny`` (0.8 M parameters) or ``small`` (3.1 M)."""
+    bf16: bool = False
+    """``predictor train --bf16``: bf16 autocast, for CPUs with AVX-512 BF16 or AMX
+    (``bench/bench_i3d.py`` measures it; far slower where the CPU has neither)."""
     epochs: int = 18
     """An epoch of ``tiny`` at 32x64 px over the ~740 train clips takes about a minute on 2
     cores once the clips are cached (the backbone in channels_last_3d; the first, which decodes
@@ -206,6 +210,7 @@ def run_main(cfg: MainConfig) -> Path:
             nouns=cfg.nouns,
             crop=cfg.crop,
             crop_source=cfg.frame_size,  # read only for the motion crop
+            bf16=cfg.bf16,
         )
     )
     run, refit = out / "run", None

@@ -27,6 +27,11 @@ MIN_FRAMES = 8  # time is strided by 8 before Mixed_5c: a shorter clip is mostly
 MIN_SIZE = 32  # space is strided by 32 before Mixed_5c: a smaller frame is mostly padding there
 LOGITS_WINDOW = 2  # frames of Mixed_5c each logit averages: the reference's AvgPool3d([2, 7, 7])
 CHANNELS_LAST = torch.channels_last_3d  # oneDNN's fast layout: fp32 fwd+bwd 1.4-2.0x on the CPU
+BF16_UNSAFE_FRAMES = 2
+"""Input frames at which a conv with a temporal kernel runs in fp32 under CPU bf16 autocast:
+oneDNN's bf16 backward of a 3-frame kernel over 2 frames gives non-finite gradients for about
+a fifth of random inputs (torch 2.13; any other frame count tried, 1-8, gives none). Mixed_5
+sees 2 frames at the paper's 16 (tests/test_i3d.py)."""
 
 
 class Conv(NamedTuple):
@@ -109,6 +114,11 @@ def _symmetric(pads: tuple[tuple[int, int], ...]) -> tuple[int, ...] | None:
     return None
 
 
+def _cpu_bf16(x: torch.Tensor) -> bool:
+    """Whether ``x``'s convolutions run in CPU bf16 autocast."""
+    return x.device.type == "cpu" and torch.is_autocast_enabled("cpu")
+
+
 class Unit3D(nn.Module):
     """Conv3d with "SAME" padding computed from each input, then BatchNorm and ReLU if enabled.
 
@@ -130,6 +140,12 @@ class Unit3D(nn.Module):
         self.bn = nn.BatchNorm3d(out_channels, BN_EPS, BN_MOMENTUM) if batch_norm else None
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
+        if self.kernel[0] > 1 and x.shape[2] == BF16_UNSAFE_FRAMES and _cpu_bf16(x):
+            with torch.autocast("cpu", enabled=False):
+                return self._forward(x.float())
+        return self._forward(x)
+
+    def _forward(self, x: torch.Tensor) -> torch.Tensor:
         pads = same_padding(x.shape[2:], self.kernel, self.stride)
         padding = _symmetric(pads)
         if padding is not None:
@@ -153,6 +169,12 @@ class MaxPool3dSame(nn.Module):
         self.kernel, self.stride = kernel, stride
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
+        if self.kernel[0] > 1 and x.shape[2] == BF16_UNSAFE_FRAMES and _cpu_bf16(x):
+            with torch.autocast("cpu", enabled=False):
+                return self._forward(x.float())
+        return self._forward(x)
+
+    def _forward(self, x: torch.Tensor) -> torch.Tensor:
         pads = same_padding(x.shape[2:], self.kernel, self.stride)
         padding = _symmetric(pads)
         if padding is not None:

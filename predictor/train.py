@@ -15,6 +15,7 @@ import json
 import os
 import random
 import time
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -54,6 +55,22 @@ MODEL_NAMES = {False: "baseline", True: "nouns"}
 
 NOUN_NOISE_STREAM = 0x6E6F6973
 """Entropy mixed with the run's seed to draw which training clips get wrong nouns."""
+
+
+FAST_BF16_FLAGS = ("avx512_bf16", "amx_bf16")
+"""CPU flags (``/proc/cpuinfo``) of bf16 arithmetic in hardware: bf16 autocast is fast with one."""
+
+
+def cpu_bf16_support(cpuinfo: str | None = None) -> bool | None:
+    """Whether the CPU does bf16 arithmetic in hardware (AVX-512 BF16 or AMX), read from
+    ``/proc/cpuinfo``'s flags (or ``cpuinfo``'s text); None where there is no such file."""
+    if cpuinfo is None:
+        try:
+            cpuinfo = Path("/proc/cpuinfo").read_text()
+        except OSError:
+            return None
+    flags = {f for line in cpuinfo.splitlines() if line.startswith("flags") for f in line.split()}
+    return any(f in flags for f in FAST_BF16_FLAGS)
 
 
 def balanced_order(targets: np.ndarray, gen: torch.Generator) -> list[int]:
@@ -151,6 +168,12 @@ def train_model(
     if cfg.threads:
         torch.set_num_threads(cfg.threads)
     torch.set_flush_denormal(True)  # denormal fp32 gradients made CPU steps ~100x slower
+    if cfg.bf16 and device.type == "cpu" and cpu_bf16_support() is False:
+        warnings.warn(
+            "--bf16 on a CPU without AVX-512 BF16 or AMX: autocast emulates bf16 there and "
+            "trains far slower than fp32 (bench/bench_i3d.py measures it); drop --bf16",
+            stacklevel=2,
+        )
     seed_everything(cfg.seed)
     out_dir = Path(cfg.out) / MODEL_NAMES[use_nouns]
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -352,6 +375,12 @@ def train_model(
                 alike = pair_loss(logits, batch_pairs(positions, seeds, targets))
                 pair_losses.append(float(alike.detach()))
                 loss = loss + cfg.pairs * alike
+            if not torch.isfinite(loss):
+                raise FloatingPointError(
+                    f"training loss is {loss.item()} at epoch {epoch + 1}, batch {done + 1}: "
+                    f"stopped before the step; {ckpt_path} holds the last checkpoint written "
+                    "(--resume continues from it; a lower --lr, or without --bf16)"
+                )
             optimizer.zero_grad(set_to_none=True)
             loss.backward()
             optimizer.step()

@@ -52,3 +52,17 @@ def test_bad_input_is_one_line_and_status_2(args, needle):
     assert r.stderr.count("\n") == 1, r.stderr
     assert needle in r.stderr
     assert "Traceback" not in r.stderr
+
+
+def test_main_passes_the_backbone_choices_to_the_job(monkeypatch):
+    import mcenv.mainjob
+    from mcenv.cli import main
+
+    seen = []
+    monkeypatch.setattr(mcenv.mainjob, "run_main", seen.append)
+    assert main(["main", "--variant", "small", "--bf16", "--out", "x"]) == 0
+    assert (seen[0].variant, seen[0].bf16, seen[0].out) == ("small", True, "x")
+    main(["main"])
+    assert (seen[1].variant, seen[1].bf16) == ("tiny", False)
+    r = run("mcenv", "main", "--variant", "huge")
+    assert r.returncode == 2 and "huge" in r.stderr

@@ -328,6 +328,22 @@ def test_channels_last_bf16_autocast_matches_fp32():
     torch.testing.assert_close(out.float(), ref, rtol=0.1, atol=0.05)
 
 
+def test_bf16_autocast_training_gradients_stay_finite_where_the_map_has_two_frames():
+    """16 frames leave Mixed_5 two frames (8 frames at 32 px leave Mixed_4 two), where oneDNN's
+    bf16 backward of a 3-frame kernel gave non-finite gradients for some inputs: those convs run
+    in fp32, so every gradient of a training step is finite."""
+    for frames, size in ((8, 32), (16, 64)):
+        for seed in range(4):
+            torch.manual_seed(seed)
+            model = build_i3d("tiny", num_classes=5).train()
+            x = clip(frames=frames, size=size).contiguous(memory_format=torch.channels_last_3d)
+            with torch.autocast("cpu", dtype=torch.bfloat16):
+                loss = model(x).float().square().mean()
+            loss.backward()
+            bad = [n for n, p in model.named_parameters() if not torch.isfinite(p.grad).all()]
+            assert not bad, (frames, size, seed, bad)
+
+
 def test_channels_last_layout_computes_what_the_contiguous_layout_does():
     """Same state dict, same outputs (fp32) and same gradients (float64: in fp32 a max pool whose
     window holds two values within rounding may route a gradient to either, in both layouts)."""

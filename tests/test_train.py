@@ -141,6 +141,53 @@ def test_a_run_killed_mid_epoch_resumes_to_the_same_weights(dataset, tmp_path, m
         assert torch.equal(value, b["model"][name]), name
 
 
+def test_bf16_training_keeps_fp32_weights_and_steps_near_the_fp32_run(dataset, tmp_path):
+    """bf16 autocast is a speed option: the weights stay fp32 and one epoch moves them about as
+    fp32 does (bf16 keeps 8 bits of mantissa, so not to the bit)."""
+    from predictor import train as trainer
+    from predictor.config import TrainConfig
+
+    recipe = dict(data=str(dataset), variant="tiny", frames=8, size=32, batch_size=4, threads=1,
+                  freeze_epochs=0, epochs=1, nouns="off", seed=3)  # fmt: skip
+    (fp32,) = trainer.train(TrainConfig(out=str(tmp_path / "fp32"), **recipe))
+    (bf16,) = trainer.train(TrainConfig(out=str(tmp_path / "bf16"), bf16=True, **recipe))
+    a, b = (torch.load(p, weights_only=False) for p in (fp32, bf16))
+    assert b["config"]["bf16"] and not a["config"]["bf16"]
+    assert all(v.dtype == a["model"][k].dtype for k, v in b["model"].items())
+    assert np.isfinite(b["history"][0]["loss"])
+    assert abs(a["history"][0]["loss"] - b["history"][0]["loss"]) < 0.05 * a["history"][0]["loss"]
+    assert any(not torch.equal(v, a["model"][k]) for k, v in b["model"].items())
+
+
+def test_a_non_finite_loss_stops_training_before_the_step(dataset, tmp_path, monkeypatch):
+    from predictor import train as trainer
+    from predictor.config import TrainConfig
+
+    recipe = dict(data=str(dataset), variant="tiny", frames=8, size=32, batch_size=4, threads=1,
+                  freeze_epochs=0, nouns="off", out=str(tmp_path))  # fmt: skip
+    (ckpt,) = trainer.train(TrainConfig(**recipe, epochs=1))
+    good = torch.load(ckpt, weights_only=False)
+    real = trainer.code_loss
+    monkeypatch.setattr(trainer, "code_loss", lambda *a: real(*a) * float("nan"))
+    with pytest.raises(FloatingPointError, match="epoch 2, batch 1"):
+        trainer.train(TrainConfig(**recipe, epochs=2, resume=True))
+    kept = torch.load(ckpt, weights_only=False)
+    assert kept["epoch"] == 0
+    assert all(torch.equal(v, good["model"][k]) for k, v in kept["model"].items())
+
+
+def test_cpu_bf16_support_reads_the_cpu_flags():
+    from predictor.train import cpu_bf16_support
+
+    zen4 = "processor\t: 0\nflags\t\t: fpu sse avx2 avx512f avx512_bf16 avx512_vnni\n"
+    avx2 = "processor\t: 0\nflags\t\t: fpu sse avx2 fma\n"
+    assert cpu_bf16_support(zen4) is True
+    assert cpu_bf16_support("flags : fpu amx_bf16 amx_tile") is True
+    assert cpu_bf16_support(avx2) is False
+    assert cpu_bf16_support("") is False
+    assert cpu_bf16_support() in (True, False, None)
+
+
 def test_eval_writes_the_papers_table(run, dataset, tmp_path):
     r = _cli("eval", "--data", str(dataset), "--checkpoint", str(run), "--out", str(tmp_path))
     assert r.returncode == 0, r.stderr[-2000:]
