@@ -50,6 +50,11 @@ def _add_contrast(s: argparse.ArgumentParser, default: int = 1) -> None:
     )
 
 
+def _switch(s: argparse.ArgumentParser, flag: str, default: bool, help: str) -> None:
+    """An on/off option (``--x`` / ``--no-x``)."""
+    s.add_argument(flag, action=argparse.BooleanOptionalAction, default=default, help=help)
+
+
 def _cmd_codes(args: argparse.Namespace) -> int:
     print(f"{'code':<15} motions")
     for row in VERB_TABLE:
@@ -438,23 +443,18 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="LIST|K",
         help="codes never trained on: K drawn from the seed or a comma-separated list",
     )
-    s.add_argument(
+    _switch(
+        s,
         "--holdout-views",
-        action=argparse.BooleanOptionalAction,
-        default=d.holdout_views,
-        help="also evaluate the test episodes from the held-out head-camera range",
+        d.holdout_views,
+        "also evaluate the test episodes from the held-out head-camera range",
     )
-    s.add_argument(
-        "--augment",
-        action=argparse.BooleanOptionalAction,
-        default=d.augment,
-        help="train with crop, colour and tempo augmentation",
-    )
-    s.add_argument(
+    _switch(s, "--augment", d.augment, "train with crop, colour and tempo augmentation")
+    _switch(
+        s,
         "--refit",
-        action=argparse.BooleanOptionalAction,
-        default=d.refit,
-        help="after training, refit the heads on the plain training clips (predictor refit) "
+        d.refit,
+        "after training, refit the heads on the plain training clips (predictor refit) "
         "and evaluate that run",
     )
     s.add_argument(
@@ -476,11 +476,11 @@ def build_parser() -> argparse.ArgumentParser:
         default=d.variant,
         help="the I3D backbone of both streams: tiny (0.8 M parameters) or small (3.1 M)",
     )
-    s.add_argument(
+    _switch(
+        s,
         "--bf16",
-        action=argparse.BooleanOptionalAction,
-        default=d.bf16,
-        help="train in bf16 autocast (fast on CPUs with AVX-512 BF16 or AMX, slow elsewhere)",
+        d.bf16,
+        "train in bf16 autocast (fast on CPUs with AVX-512 BF16 or AMX, slow elsewhere)",
     )
     s.set_defaults(func=_cmd_main)
     s = sub.add_parser("explain", help="explain a motion code component by component")
