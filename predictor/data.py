@@ -38,6 +38,7 @@ import re
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import NamedTuple
 
 import cv2
 import numpy as np
@@ -436,38 +437,98 @@ def record_fps(record: ClipRecord, default: float = EPIC_FPS) -> float:
     return default
 
 
+def _box_scale(train: bool) -> float:
+    """The crop box's scale over the crop: fixed per dataset, so a resized clip can be kept."""
+    return TRAIN_SCALE if train else 1.0
+
+
 def _crop_box(rng: np.random.Generator | None) -> tuple[float, float, float]:
     """(scale over the crop, top, left as fractions of the slack): random with ``rng``, else
     the centre of a frame whose short side is the crop."""
     if rng is None:
-        return 1.0, 0.5, 0.5
-    return TRAIN_SCALE, float(rng.random()), float(rng.random())
+        return _box_scale(False), 0.5, 0.5
+    return _box_scale(True), float(rng.random()), float(rng.random())
+
+
+def _resize(frames: np.ndarray, size: int, scale: float) -> np.ndarray:
+    """(T, H, W, C) frames resized so the short side is ``scale * size`` (at least ``size``)."""
+    height, width = frames.shape[1:3]
+    factor = size * scale / min(height, width)
+    new_h, new_w = max(size, round(height * factor)), max(size, round(width * factor))
+    interpolation = cv2.INTER_AREA if factor < 1 else cv2.INTER_LINEAR
+    out = np.empty((len(frames), new_h, new_w, frames.shape[3]), frames.dtype)
+    for i, frame in enumerate(frames):
+        out[i] = cv2.resize(frame, (new_w, new_h), interpolation=interpolation).reshape(
+            new_h, new_w, -1
+        )
+    return out
+
+
+def _cut(
+    resized: np.ndarray, size: int, at: tuple[float, float], flip: bool, gain: np.ndarray | None
+) -> np.ndarray:
+    """Crop size x size from resized frames at (top, left) fractions of the slack, maybe mirror.
+    ``gain`` (flow only, the resize's (x, y) factors): flow values are displacements, so they
+    scale with the resize, and u changes sign on a mirror."""
+    new_h, new_w = resized.shape[1:3]
+    top, left = round(at[0] * (new_h - size)), round(at[1] * (new_w - size))
+    out = resized[:, top : top + size, left : left + size]
+    if flip:
+        out = out[:, :, ::-1]
+    if gain is not None:
+        out = np.clip(out * gain, -1.0, 1.0).astype(np.float32)
+        if flip:
+            out[..., 0] *= -1
+    return np.ascontiguousarray(out)
+
+
+def _flow_gain(before: np.ndarray, after: np.ndarray) -> np.ndarray:
+    """The (x, y) factors a resize from ``before`` to ``after`` (T, H, W, C) scaled space by."""
+    return np.array(
+        [after.shape[2] / before.shape[2], after.shape[1] / before.shape[1]], np.float32
+    )
 
 
 def _spatial(
     frames: np.ndarray, size: int, box: tuple[float, float, float], flip: bool, flow: bool
 ) -> np.ndarray:
     """Resize (T, H, W, C) frames so the short side is ``scale * size``, crop size x size at
-    the box, maybe mirror. Flow values are displacements: they scale with the resize, and u
-    changes sign on a mirror."""
-    scale, top_frac, left_frac = box
-    height, width = frames.shape[1:3]
-    factor = size * scale / min(height, width)
-    new_h, new_w = max(size, round(height * factor)), max(size, round(width * factor))
-    interpolation = cv2.INTER_AREA if factor < 1 else cv2.INTER_LINEAR
-    top, left = round(top_frac * (new_h - size)), round(left_frac * (new_w - size))
-    out = np.empty((len(frames), size, size, frames.shape[3]), frames.dtype)
-    for i, frame in enumerate(frames):
-        resized = cv2.resize(frame, (new_w, new_h), interpolation=interpolation)
-        out[i] = resized.reshape(new_h, new_w, -1)[top : top + size, left : left + size]
-    if flip:
-        out = out[:, :, ::-1]
-    if flow:
-        gain = np.array([new_w / width, new_h / height], np.float32)
-        out = np.clip(out * gain, -1.0, 1.0).astype(np.float32)
-        if flip:
-            out[..., 0] *= -1
-    return np.ascontiguousarray(out)
+    the box, maybe mirror (:func:`_resize`, then :func:`_cut`)."""
+    resized = _resize(frames, size, box[0])
+    return _cut(resized, size, box[1:], flip, _flow_gain(frames, resized) if flow else None)
+
+
+class ScaledClip(NamedTuple):
+    """A clip cut to its crop, fitted to the model's frames and resized to the box's scale:
+    what a dataset without augmentation keeps, so an epoch only cuts and mirrors it."""
+
+    rgb: np.ndarray | None
+    flow: np.ndarray | None
+    flow_gain: np.ndarray | None
+
+
+def scale_clip(
+    rgb: np.ndarray | None, flow: np.ndarray | None, size: int, scale: float
+) -> ScaledClip:
+    """:func:`clip_for_model`'s output resized once for boxes of ``scale``."""
+    rgb_r = _resize(rgb, size, scale) if rgb is not None else None
+    flow_r = _resize(flow, size, scale) if flow is not None else None
+    return ScaledClip(rgb_r, flow_r, _flow_gain(flow, flow_r) if flow is not None else None)
+
+
+def scaled_tensors(
+    clip: ScaledClip, size: int, at: tuple[float, float], flip: bool
+) -> dict[str, torch.Tensor]:
+    """The model tensors of a :class:`ScaledClip` cut at ``at``: what :func:`model_tensors`
+    gives for the same clip and a box of the clip's scale, to the bit."""
+    out: dict[str, torch.Tensor] = {}
+    if clip.rgb is not None:
+        rgb = to_model_rgb(_cut(clip.rgb, size, at, flip, None))
+        out["rgb"] = torch.from_numpy(np.ascontiguousarray(rgb.transpose(3, 0, 1, 2)))
+    if clip.flow is not None:
+        flow = _cut(clip.flow, size, at, flip, clip.flow_gain)
+        out["flow"] = torch.from_numpy(np.ascontiguousarray(flow.transpose(3, 0, 1, 2)))
+    return out
 
 
 def prepare_inputs(
@@ -542,8 +603,9 @@ class ClipDataset(Dataset):
     dataset's flow file is used only where it was made the same way. ``cache=True`` keeps
     every decoded clip in memory after its first read (about 2 MB per 112 px clip with flow),
     so later epochs skip decoding (per worker process); without ``augment`` it keeps the clip
-    already cut to the crop and fitted to ``frames`` (:func:`clip_for_model`), so later epochs
-    skip finding the motion box too.
+    already cut to the crop, fitted to ``frames`` (:func:`clip_for_model`) and resized to the
+    box's scale (:class:`ScaledClip`), so later epochs skip finding the motion box and resizing
+    too, and only cut and mirror it.
     ``augment`` (training only) adds ``predictor.augment`` on top: crop, colour, tempo.
     ``crop="motion"`` cuts every clip to the square around its flow first (``predictor.crop``;
     the flow is then loaded even for an RGB-only model, at ``flow_spec``'s short side).
@@ -616,23 +678,25 @@ class ClipDataset(Dataset):
 
     def __getitem__(self, index: int) -> dict[str, torch.Tensor | str]:
         record = self.records[index]
-        if self._memory is not None and index in self._memory:
-            rgb, flow = self._memory[index]
-        else:
-            rgb, flow = self._load(record)
-            if self.augment is None:  # nothing random comes before the cut: do it once
-                rgb, flow = clip_for_model(rgb, flow, self.frames, self.streams, self.crop)
+        kept = self._memory.get(index) if self._memory is not None else None
+        if kept is None:
+            kept = self._load(record)
+            if self.augment is None:  # nothing random comes before the box: do it once
+                cut = clip_for_model(*kept, self.frames, self.streams, self.crop)
+                kept = scale_clip(*cut, self.size, _box_scale(self.train))
             if self._memory is not None:
-                self._memory[index] = rgb, flow
-        if self.augment is not None:
-            aug_rng = np.random.default_rng([self.seed, self.epoch, index, AUGMENT_STREAM])
-            rgb, flow = augment_clip(rgb, flow, aug_rng, self.augment)
-            rgb, flow = clip_for_model(rgb, flow, self.frames, self.streams, self.crop)
+                self._memory[index] = kept
         rng = np.random.default_rng([self.seed, self.epoch, index]) if self.train else None
         box = _crop_box(rng)
         flip = bool(rng.random() < 0.5) if rng is not None else False
         item: dict[str, torch.Tensor | str] = {"uid": record.uid}
-        item.update(model_tensors(rgb, flow, self.size, box, flip))
+        if self.augment is not None:
+            aug_rng = np.random.default_rng([self.seed, self.epoch, index, AUGMENT_STREAM])
+            rgb, flow = augment_clip(*kept, aug_rng, self.augment)
+            rgb, flow = clip_for_model(rgb, flow, self.frames, self.streams, self.crop)
+            item.update(model_tensors(rgb, flow, self.size, box, flip))
+        else:
+            item.update(scaled_tensors(kept, self.size, box[1:], flip))
         if self.noun_vectors is not None:
             item["nouns"] = torch.from_numpy(self.noun_vectors[index])
         if self.aux is not None:

@@ -275,9 +275,40 @@ def test_a_cached_dataset_keeps_the_cut_clip_and_gives_the_same_items(dataset):
             assert a.keys() == b.keys()
             for key in ("rgb", "flow", "target"):
                 assert torch.equal(a[key], b[key]), (epoch, i, key)
-    rgb, flow = cached._memory[0]
-    assert len(rgb) == len(flow) == 8 and rgb.shape[1] == rgb.shape[2] <= 40
-    assert rgb.shape[1:3] == flow.shape[1:3]
+    rgb, flow, gain = cached._memory[0]
+    assert len(rgb) == len(flow) == 8 and rgb.shape[1] == rgb.shape[2] == round(32 * 1.15)
+    assert rgb.shape[1:3] == flow.shape[1:3] and gain.shape == (2,)
+
+
+def test_a_clip_resized_once_cuts_to_the_tensors_the_whole_path_gives():
+    """What a dataset keeps between epochs (``scale_clip``) and cuts per epoch
+    (``scaled_tensors``) gives, to the bit, what resizing and cutting in one go does
+    (``model_tensors``, the prediction path), for any box position and mirror."""
+    from predictor.data import TRAIN_SCALE, model_tensors, scale_clip, scaled_tensors
+
+    rng = np.random.default_rng(0)
+    for h, w, size in ((40, 40, 32), (37, 52, 32), (90, 70, 64)):
+        rgb = rng.integers(0, 256, (6, h, w, 3), dtype=np.uint8)
+        flow = rng.normal(0.0, 0.4, (6, h, w, 2)).astype(np.float32)
+        for scale in (1.0, TRAIN_SCALE):
+            kept = scale_clip(rgb, flow, size, scale)
+            for at, flip in (((0.5, 0.5), False), ((0.0, 1.0), True), (tuple(rng.random(2)), True)):
+                whole = model_tensors(rgb, flow, size, (scale, *at), flip)
+                cut = scaled_tensors(kept, size, at, flip)
+                assert whole.keys() == cut.keys() == {"rgb", "flow"}
+                for key in whole:
+                    assert cut[key].shape == (3 if key == "rgb" else 2, 6, size, size)
+                    assert torch.equal(whole[key], cut[key]), (h, w, scale, at, flip, key)
+            assert kept.rgb.shape[1:3] == model_shape(h, w, size, scale)
+    only_flow = scale_clip(None, flow, 64, 1.0)
+    assert only_flow.rgb is None and set(scaled_tensors(only_flow, 64, (0.5, 0.5), False)) == {
+        "flow"
+    }
+
+
+def model_shape(h: int, w: int, size: int, scale: float) -> tuple[int, int]:
+    factor = size * scale / min(h, w)
+    return max(size, round(h * factor)), max(size, round(w * factor))
 
 
 def test_a_motion_crop_run_reads_clips_the_same_way_in_training_and_prediction(dataset, tmp_path):
