@@ -521,12 +521,19 @@ def scaled_tensors(
 ) -> dict[str, torch.Tensor]:
     """The model tensors of a :class:`ScaledClip` cut at ``at``: what :func:`model_tensors`
     gives for the same clip and a box of the clip's scale, to the bit."""
+    return _as_tensors(
+        _cut(clip.rgb, size, at, flip, None) if clip.rgb is not None else None,
+        _cut(clip.flow, size, at, flip, clip.flow_gain) if clip.flow is not None else None,
+    )
+
+
+def _as_tensors(rgb: np.ndarray | None, flow: np.ndarray | None) -> dict[str, torch.Tensor]:
+    """Cut (T, size, size, C) frames as the model's (C, T, size, size) tensors, RGB scaled to
+    [-1, 1]; a stream that is None is left out."""
     out: dict[str, torch.Tensor] = {}
-    if clip.rgb is not None:
-        rgb = to_model_rgb(_cut(clip.rgb, size, at, flip, None))
-        out["rgb"] = torch.from_numpy(np.ascontiguousarray(rgb.transpose(3, 0, 1, 2)))
-    if clip.flow is not None:
-        flow = _cut(clip.flow, size, at, flip, clip.flow_gain)
+    if rgb is not None:
+        out["rgb"] = torch.from_numpy(np.ascontiguousarray(to_model_rgb(rgb).transpose(3, 0, 1, 2)))
+    if flow is not None:
         out["flow"] = torch.from_numpy(np.ascontiguousarray(flow.transpose(3, 0, 1, 2)))
     return out
 
@@ -578,14 +585,10 @@ def model_tensors(
 ) -> dict[str, torch.Tensor]:
     """The rest of :func:`prepare_inputs`: each stream :func:`clip_for_model` kept, boxed,
     flipped and resized to ``size``, as (C, T, size, size) tensors."""
-    out: dict[str, torch.Tensor] = {}
-    if rgb is not None:
-        rgb = to_model_rgb(_spatial(rgb, size, box, flip, flow=False))
-        out["rgb"] = torch.from_numpy(np.ascontiguousarray(rgb.transpose(3, 0, 1, 2)))
-    if flow is not None:
-        flow = _spatial(flow, size, box, flip, flow=True)
-        out["flow"] = torch.from_numpy(np.ascontiguousarray(flow.transpose(3, 0, 1, 2)))
-    return out
+    return _as_tensors(
+        _spatial(rgb, size, box, flip, flow=False) if rgb is not None else None,
+        _spatial(flow, size, box, flip, flow=True) if flow is not None else None,
+    )
 
 
 class ClipDataset(Dataset):

@@ -169,12 +169,6 @@ class MaxPool3dSame(nn.Module):
         self.kernel, self.stride = kernel, stride
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        if self.kernel[0] > 1 and x.shape[2] == BF16_UNSAFE_FRAMES and _cpu_bf16(x):
-            with torch.autocast("cpu", enabled=False):
-                return self._forward(x.float())
-        return self._forward(x)
-
-    def _forward(self, x: torch.Tensor) -> torch.Tensor:
         pads = same_padding(x.shape[2:], self.kernel, self.stride)
         padding = _symmetric(pads)
         if padding is not None:
