@@ -40,7 +40,13 @@ from predictor.sources import (
     read_splits,
     source_names,
 )
-from predictor.views import ViewsDataset, flat_records, group_views, run_views
+from predictor.views import (
+    ViewsDataset,
+    flat_records,
+    group_views,
+    run_views,
+    with_partner_views,
+)
 
 STREAM_COLUMNS = {"rgb": "RGB", "flow": "Flow", "fused": "Fused"}
 NOISE_FRACTION = 0.2
@@ -249,11 +255,13 @@ def _evaluate_open(
         records = records[:max_clips]
     if not records:
         raise ValueError(f"{opened.csv}: no clips in split {split!r}")
+    first = next(iter(models.values()))  # the run's models share their views
+    views = run_views(first.config)
+    if views and split == "heldout_views":  # its episodes' other views are in test
+        records = with_partner_views(records, eval_clips(run, opened, "test"), views)
     root = opened.root
     where = {"layout": opened.layout, "source_fps": opened.source_fps}
     table: dict[str, dict[str, dict[str, float]]] = {}
-    first = next(iter(models.values()))  # the run's models share their views
-    views = run_views(first.config)
     items = model_items(first, records)
     codes = [str(r.motion_code) for r in items]
     per_code: dict[str, dict[str, dict[str, float]]] = {}

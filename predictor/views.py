@@ -19,6 +19,12 @@ from torch.utils.data import Dataset
 from mcenv.dataset import episode_id
 from predictor.data import ClipDataset, ClipRecord
 
+STAND_INS = {"ego": "ego-heldout"}
+"""A view and the camera whose clip fills its place in an episode that has no clip from the view
+itself: the held-out head-camera range is still the head camera, so a run that reads ``ego`` with
+other views reads the ``ego-heldout`` clip there (the ``heldout_views`` split, fresh demos from
+``--camera ego-heldout,third``)."""
+
 
 class ViewsError(ValueError):
     """Views asked of clips that do not have them, or an episode whose views disagree."""
@@ -42,9 +48,10 @@ def run_views(config: Mapping) -> tuple[str, ...]:
 def group_views(
     records: Sequence[ClipRecord], views: Sequence[str]
 ) -> list[tuple[ClipRecord, ...]]:
-    """Per episode (in the order its first clip comes), its clips from ``views``, in that order.
-    An episode missing any of the views is left out; none left is an error that says which
-    cameras the clips have. Clips of one episode must carry one code."""
+    """Per episode (in the order its first clip comes), its clips from ``views``, in that order,
+    a view's stand-in (``STAND_INS``) where the episode has no clip from the view. An episode
+    missing any of the views is left out; none left is an error that says which cameras the
+    clips have. Clips of one episode must carry one code."""
     by_episode: dict[str, dict[str, ClipRecord]] = {}
     for r in records:
         if r.camera is None:
@@ -52,9 +59,10 @@ def group_views(
         by_episode.setdefault(episode_id(r.video_id, r.camera), {})[r.camera] = r
     groups = []
     for episode, cams in by_episode.items():
-        if not all(v in cams for v in views):
+        chosen = [cams.get(v) or cams.get(STAND_INS.get(v, "")) for v in views]
+        if any(c is None for c in chosen):
             continue
-        group = tuple(cams[v] for v in views)
+        group = tuple(c for c in chosen if c is not None)
         codes = {str(r.motion_code) for r in group}
         if len(codes) > 1:
             raise ViewsError(f"episode {episode}: its views carry different codes {sorted(codes)}")
@@ -99,6 +107,27 @@ class ViewsDataset(Dataset):
         record = self.clips.records[index * self.n_views]
         out["uid"] = episode_id(record.video_id, record.camera or "")
         return out
+
+
+def with_partner_views(
+    records: Sequence[ClipRecord], pool: Sequence[ClipRecord], views: Sequence[str]
+) -> list[ClipRecord]:
+    """``records`` and, from ``pool``, the clips of the same episodes for the views that
+    ``records`` fills neither from the view nor from its stand-in: a split holding one view of its
+    episodes (``heldout_views`` holds their ``ego-heldout`` clips, the other views are in
+    ``test``) read by a views run."""
+    slot = {camera: view for view, camera in STAND_INS.items()}
+    filled = {
+        (episode_id(r.video_id, r.camera or ""), slot.get(r.camera or "", r.camera))
+        for r in records
+    }
+    episodes = {e for e, _ in filled}
+    extra = []
+    for r in pool:
+        key = (episode_id(r.video_id, r.camera or ""), r.camera)
+        if r.camera in views and key[0] in episodes and key not in filled:
+            extra.append(r)
+    return [*records, *extra]
 
 
 def flat_records(groups: Sequence[Sequence[ClipRecord]]) -> list[ClipRecord]:

@@ -20,7 +20,13 @@ from predictor.runs import load_run
 from predictor.sources import DataSource, open_source
 from predictor.train import train, training_clips
 from predictor.video import read_video
-from predictor.views import ViewsError, flat_records, group_views, parse_views
+from predictor.views import (
+    ViewsError,
+    flat_records,
+    group_views,
+    parse_views,
+    with_partner_views,
+)
 
 
 @pytest.fixture(scope="module")
@@ -166,3 +172,43 @@ def test_a_views_run_refits_per_episode_and_the_refitted_run_reads_both_views(
         assert len(p.uids) == 1, "the episode's two views are one prediction"
         hit = p.by_stream["fused"] == p.true
         assert round(float(hit.all(1).mean() * 100), 2) == entry[key]["Entire code"], key
+
+
+@pytest.fixture(scope="module")
+def views_with_range(tmp_path_factory) -> tuple[Path, Path]:
+    """The three episodes again with --holdout-views (the test episode also from ego-heldout), and
+    a views run trained on their train split."""
+    out = tmp_path_factory.mktemp("views_range")
+    cfg = GenerateConfig(
+        out=str(out), clips=3, seed=3, size=64, tasks=("shake_prismatic", "open_drawer",
+        "turn_knob"), cameras=("ego", "third"), holdout_views=True,
+    )  # fmt: skip
+    data = generate(cfg, show_progress=False).parent
+    run = tmp_path_factory.mktemp("views_range_run")
+    train(TrainConfig(
+        data=str(data), out=str(run), variant="tiny", streams="rgb", nouns="off", epochs=1,
+        batch_size=1, frames=8, size=64, split="train", views="ego,third",
+    ))  # fmt: skip
+    return data, run
+
+
+def test_a_views_run_reads_the_heldout_range_in_the_head_cameras_place(views_with_range):
+    from predictor.evaluate import evaluate_splits
+
+    data, run = views_with_range
+    records = read_annotations(data / "manifest.csv")
+    ranged = [r for r in records if r.split == "heldout_views"]
+    test = [r for r in records if r.split == "test"]
+    assert [r.camera for r in ranged] == ["ego-heldout"] and len(test) == 2
+    # The split holds only the range's clip; its episode's third view comes from test, and the
+    # range's clip stands in for ego, not the episode's own ego clip.
+    (group,) = group_views(with_partner_views(ranged, test, ("ego", "third")), ("ego", "third"))
+    assert [r.camera for r in group] == ["ego-heldout", "third"]
+    assert group[1] in test
+    (both,) = group_views([*test, *ranged], ("ego", "third"))
+    assert [r.camera for r in both] == ["ego", "third"], "a clip of the view itself comes first"
+    results = evaluate_splits(run, data)
+    assert set(results) == {"test", "heldout_views"}
+    assert results["heldout_views"]["n_clips"] == 1
+    assert results["heldout_views"]["videos"] == sorted(r.video_id for r in group)
+    assert results["test"]["videos"] == sorted(r.video_id for r in test)
