@@ -738,6 +738,20 @@ def _count_axes(extents: np.ndarray, minimum: float, fraction: float) -> int:
     return int(np.sum((extents >= minimum) & (extents >= fraction * largest)))
 
 
+def axes_margin(extents: np.ndarray, minimum: float, fraction: float) -> float:
+    """How far ``_count_axes`` sits from another count: the smallest |log(extent / threshold)|
+    over the axes, the threshold ``minimum`` for the largest and the larger of ``minimum`` and
+    ``fraction`` of the largest for the others. Every extent can move by a factor under
+    exp(margin / 2) either way without changing the count (infinite where no extent is set)."""
+    extents = np.sort(np.asarray(extents, dtype=np.float64))[::-1]
+    if not extents.size:
+        return float("inf")
+    threshold = np.full(extents.size, max(minimum, fraction * float(extents[0])))
+    threshold[0] = minimum
+    with np.errstate(divide="ignore"):
+        return float(np.min(np.abs(np.log(extents / threshold))))
+
+
 def _dof_index(axes: int) -> int:
     """0 axes -> 00 (index 0), 1 -> 01 (1), 2 or 3 -> 11 (2)."""
     return min(axes, 2)

@@ -8,7 +8,11 @@ import numpy as np
 import pytest
 
 from mcenv.labeller import (
+    PRISMATIC_MIN_EXTENT,
+    PRISMATIC_MIN_FRACTION,
     InvalidTrajectory,
+    _count_axes,
+    axes_margin,
     code_reward,
     format_evidence,
     measure_code,
@@ -625,3 +629,22 @@ def test_measure_code_gives_each_component_the_phase_it_would_find_alone():
     for name, measure in zip(COMPONENTS, alone, strict=True):
         _, ev = measure(traj)
         assert {"value": evidence[name]["value"], **ev} == evidence[name], name
+
+
+def test_the_axes_margin_is_how_far_every_extent_can_move_before_the_count_changes() -> None:
+    lo, frac = PRISMATIC_MIN_EXTENT, PRISMATIC_MIN_FRACTION
+    # 20 cm, 2 cm, 1 mm: thresholds 1 cm, then 15% of 20 cm = 3 cm; the 2 cm axis is nearest.
+    assert axes_margin(np.array([0.2, 0.02, 0.001]), lo, frac) == pytest.approx(np.log(1.5))
+    assert axes_margin(np.array([]), lo, frac) == float("inf")
+    assert axes_margin(np.zeros(3), lo, frac) == float("inf")  # still: 0 axes, nothing near
+    rng = np.random.default_rng(0)
+    changed = 0
+    for _ in range(2000):
+        extents = np.sort(np.exp(rng.uniform(np.log(1e-4), np.log(0.5), 3)))[::-1]
+        m = axes_margin(extents, lo, frac)
+        axes = _count_axes(extents, lo, frac)
+        inside = np.sort(extents * np.exp(rng.uniform(-0.49, 0.49, 3) * m))[::-1]
+        assert _count_axes(inside, lo, frac) == axes, (extents, inside)
+        beyond = np.sort(extents * np.exp(rng.choice([-1.02, 1.02], 3) * m))[::-1]
+        changed += _count_axes(beyond, lo, frac) != axes
+    assert changed > 100, "moves past the margin must change the count for some extents"
