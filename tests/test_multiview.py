@@ -193,8 +193,11 @@ def views_with_range(tmp_path_factory) -> tuple[Path, Path]:
 
 
 def test_a_views_run_reads_the_heldout_range_in_the_head_cameras_place(views_with_range):
+    from mcenv.scene import HELDOUT_EGO
     from predictor.evaluate import evaluate_splits
+    from predictor.views import STAND_INS
 
+    assert STAND_INS == {"ego": HELDOUT_EGO}, "the stand-in is the scene's held-out head camera"
     data, run = views_with_range
     records = read_annotations(data / "manifest.csv")
     ranged = [r for r in records if r.split == "heldout_views"]
