@@ -31,10 +31,9 @@ NEAR = float(np.log(1.25))
 
 
 def clip_margins(traj: Trajectory) -> dict[str, float]:
-    """The prismatic and revolute margins of one recorded clip, in the labeller's phase."""
-    phase = labeller.manipulation_phase(traj)
-    _, pris = labeller.measure_prismatic(traj, phase)
-    _, rev = labeller.measure_revolute(traj, phase)
+    """The prismatic and revolute margins of one recorded clip, from the labeller's evidence."""
+    _, evidence = labeller.measure_code(traj)
+    pris, rev = evidence["prismatic"], evidence["revolute"]
     return {
         "prismatic": labeller.axes_margin(
             np.array(pris["extents_m"]), pris["min_extent_m"], pris["min_fraction"]

@@ -732,24 +732,29 @@ def principal_extents(path: np.ndarray) -> np.ndarray:
     return np.sort(extents)[::-1]
 
 
+def _axis_thresholds(extents: np.ndarray, minimum: float, fraction: float) -> np.ndarray:
+    """Each axis's threshold for principal extents, largest first: ``minimum`` for the largest,
+    the larger of ``minimum`` and ``fraction`` of the largest for the others."""
+    thresholds = np.full(len(extents), float(minimum))
+    if len(extents) > 1:
+        thresholds[1:] = max(minimum, fraction * float(extents[0]))
+    return thresholds
+
+
 def _count_axes(extents: np.ndarray, minimum: float, fraction: float) -> int:
     """Axes whose extent is at least ``minimum`` and ``fraction`` of the largest."""
-    largest = float(extents[0]) if extents.size else 0.0
-    return int(np.sum((extents >= minimum) & (extents >= fraction * largest)))
+    return int(np.sum(extents >= _axis_thresholds(extents, minimum, fraction)))
 
 
 def axes_margin(extents: np.ndarray, minimum: float, fraction: float) -> float:
     """How far ``_count_axes`` sits from another count: the smallest |log(extent / threshold)|
-    over the axes, the threshold ``minimum`` for the largest and the larger of ``minimum`` and
-    ``fraction`` of the largest for the others. Every extent can move by a factor under
+    over the axes (``_axis_thresholds``). Every extent can move by a factor under
     exp(margin / 2) either way without changing the count (infinite where no extent is set)."""
     extents = np.sort(np.asarray(extents, dtype=np.float64))[::-1]
     if not extents.size:
         return float("inf")
-    threshold = np.full(extents.size, max(minimum, fraction * float(extents[0])))
-    threshold[0] = minimum
     with np.errstate(divide="ignore"):
-        return float(np.min(np.abs(np.log(extents / threshold))))
+        return float(np.min(np.abs(np.log(extents / _axis_thresholds(extents, minimum, fraction)))))
 
 
 def _dof_index(axes: int) -> int:

@@ -62,7 +62,7 @@ def group_views(
         chosen = [cams.get(v) or cams.get(STAND_INS.get(v, "")) for v in views]
         if any(c is None for c in chosen):
             continue
-        group = tuple(c for c in chosen if c is not None)
+        group = tuple(chosen)
         codes = {str(r.motion_code) for r in group}
         if len(codes) > 1:
             raise ViewsError(f"episode {episode}: its views carry different codes {sorted(codes)}")
