@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from mcenv import labeller
-from mcenv.dataset import episode_id
+from mcenv.dataset import episode_id, trajectory_path
 from mcenv.taxonomy import COMPONENTS
 from mcenv.trajectory import Trajectory
 from predictor.evaluate import eval_clips, model_items, predict_dataset
@@ -55,9 +55,7 @@ def measure(run: str, data: str, split: str) -> dict[str, dict]:
     items = model_items(model, records)
     margins = [
         clip_margins(
-            Trajectory.load(
-                opened.root / "trajectories" / f"{episode_id(r.video_id, r.camera)}.npz"
-            )
+            Trajectory.load(trajectory_path(opened.root, episode_id(r.video_id, r.camera)))
         )
         for r in items
     ]

@@ -90,6 +90,7 @@ REQUEST = "request.json"
 """The arguments a folder was started with (``GenerateConfig.identity`` and the generator
 version): resuming or growing checks them."""
 ROWS_DIR = "rows"
+TRAJECTORIES_DIR = "trajectories"
 
 
 class DatasetError(ValueError):
@@ -637,7 +638,7 @@ def make_clip(cfg: GenerateConfig, plan: ClipPlan) -> list[dict]:
         task=plan.task,
         seed=str(plan.seed),
     )
-    demo.trajectory.save(out / "trajectories" / f"{plan.uid}.npz")
+    demo.trajectory.save(trajectory_path(out, plan.uid))
     task = get_task(plan.task, demo.variant)
     verbs, nouns = vocabularies(TASKS)
     verb = task.verb
@@ -696,6 +697,12 @@ def episode_id(video_id: str, camera: str) -> str:
     return video_id[: -len(camera) - 1]
 
 
+def trajectory_path(root: str | os.PathLike, episode: str) -> Path:
+    """Where a dataset keeps an episode's trajectory: one file per episode, shared by the
+    episode's cameras (see ``episode_id``)."""
+    return Path(root) / TRAJECTORIES_DIR / f"{episode}.npz"
+
+
 def _clip_id(row: Mapping) -> str:
     """The clip (episode) a manifest row belongs to: its video id less the camera."""
     return episode_id(row["video_id"], row["camera"])
@@ -711,7 +718,7 @@ def _done(out: Path, plan: ClipPlan, cfg: GenerateConfig) -> bool:
 
 
 def _clip_files(out: Path, uid: str, cameras: Sequence[str], flow: bool) -> list[Path]:
-    files = [out / "trajectories" / f"{uid}.npz"]
+    files = [trajectory_path(out, uid)]
     files += [out / "videos" / f"{uid}_{c}.mp4" for c in cameras]
     if flow:
         files += [out / "flow" / f"{uid}_{c}.npz" for c in cameras]
@@ -776,7 +783,7 @@ def _check_same_request(out: Path, cfg: GenerateConfig) -> None:
 
 def _make_dirs(out: Path, cfg: GenerateConfig) -> None:
     """The dataset's folders, which make_clip writes into."""
-    for sub in ("videos", "trajectories", ROWS_DIR, *(("flow",) if cfg.flow else ())):
+    for sub in ("videos", TRAJECTORIES_DIR, ROWS_DIR, *(("flow",) if cfg.flow else ())):
         (out / sub).mkdir(parents=True, exist_ok=True)
 
 
@@ -1168,9 +1175,7 @@ def validate(out: str | Path) -> list[str]:
         clip = _clip_id(r)
         if clip not in checked_traj:
             checked_traj.add(clip)
-            problems.extend(
-                _check_trajectory(out / "trajectories" / f"{clip}.npz", code, where, Trajectory)
-            )
+            problems.extend(_check_trajectory(trajectory_path(out, clip), code, where, Trajectory))
     return problems
 
 

@@ -85,6 +85,7 @@ def _episode(record: object) -> str:
 def evidence_targets(records: Sequence, root: str | os.PathLike) -> np.ndarray:
     """(N, len(AUX_FIELDS)) float32: each record's evidence, measured on its episode's
     trajectory (``trajectories/<episode>.npz``, shared by the episode's cameras)."""
+    from mcenv.dataset import trajectory_path
     from mcenv.labeller import measure_code
     from mcenv.trajectory import Trajectory
 
@@ -94,7 +95,7 @@ def evidence_targets(records: Sequence, root: str | os.PathLike) -> np.ndarray:
     for record in records:
         episode = _episode(record)
         if episode not in by_episode:
-            path = root / "trajectories" / f"{episode}.npz"
+            path = trajectory_path(root, episode)
             if not path.is_file():
                 raise EvidenceError(
                     f"clip {record.uid}: no trajectory {path}; auxiliary targets need a dataset "
