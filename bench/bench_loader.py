@@ -50,7 +50,7 @@ def measure(data: str, clips: int, frames: int, size: int, source: int) -> dict:
         for i in range(len(ds)):
             ds[i]
         best = min(best, (time.perf_counter() - start) / len(ds))
-    kept = ds.cached_bytes()
+    kept = sum(a.nbytes for v in ds._memory.values() for a in v if a is not None)
     return {"ms an item": 1000 * best, "MB a clip": kept / len(ds) / 1e6, "clips": len(ds)}
 
 

@@ -679,12 +679,6 @@ class ClipDataset(Dataset):
         """Draw new crops and flips for ``epoch`` (call it like DistributedSampler.set_epoch)."""
         self.epoch = epoch
 
-    def cached_bytes(self) -> int:
-        """Bytes the in-memory clip cache holds now (0 without ``cache``): what the cache costs
-        a run, as the clips read so far tell it."""
-        kept = self._memory.values() if self._memory is not None else ()
-        return sum(a.nbytes for clip in kept for a in clip if a is not None)
-
     def __getitem__(self, index: int) -> dict[str, torch.Tensor | str]:
         record = self.records[index]
         kept = self._memory.get(index) if self._memory is not None else None

@@ -278,9 +278,6 @@ def test_a_cached_dataset_keeps_the_cut_clip_and_gives_the_same_items(dataset):
     rgb, flow, gain = cached._memory[0]
     assert len(rgb) == len(flow) == 8 and rgb.shape[1] == rgb.shape[2] == round(32 * 1.15)
     assert rgb.shape[1:3] == flow.shape[1:3] and gain.shape == (2,)
-    kept = [a.nbytes for i in range(len(records)) for a in cached._memory[i] if a is not None]
-    assert cached.cached_bytes() == sum(kept) > rgb.nbytes + flow.nbytes
-    assert fresh.cached_bytes() == 0
 
 
 def test_a_clip_resized_once_cuts_to_the_tensors_the_whole_path_gives():
