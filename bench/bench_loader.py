@@ -14,6 +14,7 @@ import os
 import shutil
 import sys
 import time
+import tracemalloc
 
 import torch
 from baseline import cpu_model
@@ -23,7 +24,8 @@ EPOCHS = 3  # cached epochs timed after the first (which decodes); the best is r
 
 def measure(data: str, clips: int, frames: int, size: int, source: int) -> dict:
     """Load the first ``clips`` training clips once (decode, crop, cache), then time
-    :data:`EPOCHS` cached epochs item by item; the best epoch's ms an item and MB kept a clip."""
+    :data:`EPOCHS` cached epochs item by item; the best epoch's ms an item and MB kept a clip
+    (what is still allocated after the first pass, as tracemalloc counts it)."""
     from predictor.data import ClipDataset, read_annotations
     from predictor.flow import FlowSpec, default_method
 
@@ -41,8 +43,11 @@ def measure(data: str, clips: int, frames: int, size: int, source: int) -> dict:
         crop="motion",
         flow_spec=FlowSpec(default_method(), 6.0, source),
     )
+    tracemalloc.start()  # numpy reports its buffers to it: what the cache keeps, on any revision
     for i in range(len(ds)):
         ds[i]
+    kept = tracemalloc.get_traced_memory()[0]
+    tracemalloc.stop()
     best = float("inf")
     for epoch in range(1, EPOCHS + 1):
         ds.set_epoch(epoch)
@@ -50,7 +55,6 @@ def measure(data: str, clips: int, frames: int, size: int, source: int) -> dict:
         for i in range(len(ds)):
             ds[i]
         best = min(best, (time.perf_counter() - start) / len(ds))
-    kept = sum(a.nbytes for v in ds._memory.values() for a in v if a is not None)
     return {"ms an item": 1000 * best, "MB a clip": kept / len(ds) / 1e6, "clips": len(ds)}
 
 
