@@ -44,8 +44,8 @@ setup_lerobot() {
         local need_gb=10 free_gb
         free_gb=$(( $(df --output=avail -k . | tail -1) / 1048576 ))
         if [ "$free_gb" -lt "$need_gb" ]; then
-            echo "test-lerobot: installing $venv needs about $need_gb GB free on $(pwd), and" \
-                "$free_gb GB is (df -h .); free some space, or keep an installed $venv" >&2
+            echo "test-lerobot: installing $venv needs about $need_gb GB free on $(pwd);" \
+                "$free_gb GB is free (df -h .): free some space, or keep an installed $venv" >&2
             exit 2
         fi
         local pip=("$venv/bin/python" -m pip --isolated ${PIP_CERT:+--cert "$PIP_CERT"})
