@@ -22,7 +22,7 @@ import numpy as np
 
 from mcenv.taxonomy import COMPONENTS, NUM_CLASSES
 from predictor.evaluate import assign_run_splits, model_items
-from predictor.refit import fit_logistic, head_features, logistic_probs
+from predictor.refit import fused_fits, fused_probs, head_features
 from predictor.runs import load_run
 from predictor.sources import DataSource, open_source
 
@@ -50,8 +50,7 @@ def features(run: str, data: str) -> dict[str, tuple[dict[str, np.ndarray], np.n
 
 def fused_argmax(x: dict, y: np.ndarray, rows: np.ndarray, to: dict, classes: int, l2: float):
     """Fit one head per stream on ``rows`` of ``x`` and return the fused argmax on ``to``."""
-    fits = {s: fit_logistic(v[rows], y[rows], classes, l2) for s, v in x.items()}
-    return np.mean([logistic_probs(w, to[s]) for s, w in fits.items()], axis=0).argmax(1)
+    return fused_probs(fused_fits(x, y, classes, l2, rows), to, slice(None)).argmax(1)
 
 
 def sweep(feats: dict, l2s: list[float]) -> dict:

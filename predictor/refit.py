@@ -122,7 +122,7 @@ def _fold_of(n: int, folds: int) -> np.ndarray:
     return np.random.default_rng(0).permutation(n) % folds
 
 
-def _fused_fits(
+def fused_fits(
     z: dict[str, np.ndarray],
     y: np.ndarray,
     classes: int,
@@ -131,13 +131,16 @@ def _fused_fits(
     alike: dict[str, np.ndarray] | None = None,
     mu: float = 0.0,
 ) -> dict[str, torch.Tensor]:
+    """One :func:`fit_logistic` head per visual stream of ``z``, fitted on ``rows``."""
     return {
         s: fit_logistic(x[rows], y[rows], classes, l2, alike[s] if alike else None, mu)
         for s, x in z.items()
     }
 
 
-def _fused_probs(fits: dict[str, torch.Tensor], z: dict[str, np.ndarray], rows) -> np.ndarray:
+def fused_probs(fits: dict[str, torch.Tensor], z: dict[str, np.ndarray], rows) -> np.ndarray:
+    """The streams' heads on ``rows`` of ``z``, fused as the model fuses them (probabilities
+    averaged)."""
     return np.mean([logistic_probs(w, z[s][rows]) for s, w in fits.items()], axis=0)
 
 
@@ -178,20 +181,20 @@ def fit_heads(
             if cv:
                 fused = np.zeros((n, classes))
                 for k in np.unique(folds):
-                    fits = _fused_fits(
+                    fits = fused_fits(
                         z_train, y_train[:, c], classes, l2, every[folds != k], alike, mu
                     )
-                    fused[folds == k] = _fused_probs(fits, z_train, every[folds == k])
+                    fused[folds == k] = fused_probs(fits, z_train, every[folds == k])
                 acc = float((fused.argmax(1) == y_train[:, c]).mean())
             else:
-                fits = _fused_fits(z_train, y_train[:, c], classes, l2, every, alike, mu)
-                fused = _fused_probs(fits, z_val, slice(None))
+                fits = fused_fits(z_train, y_train[:, c], classes, l2, every, alike, mu)
+                fused = fused_probs(fits, z_val, slice(None))
                 acc = float((fused.argmax(1) == y_val[:, c]).mean())
             if best is None or acc > best[0]:
                 best = (acc, l2, fits, fused)
         _, l2, fits, fused = best
         if cv:
-            fits = _fused_fits(z_train, y_train[:, c], classes, l2, every, alike, mu)
+            fits = fused_fits(z_train, y_train[:, c], classes, l2, every, alike, mu)
         chosen.append(l2)
         fused_val.append(fused)
         for s, w in fits.items():
