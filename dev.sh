@@ -39,15 +39,19 @@ setup_lerobot() {
     local stamp="$venv/.installed" want
     want=$(cat pyproject.toml | sha1sum | cut -c1-12)
     if [ "$(cat "$stamp" 2>/dev/null)" != "$want" ]; then
-        # The CUDA torch and its nvidia-* wheels unpack to about 6 GB, with the downloads beside
-        # them while pip installs: say so up front instead of failing mid-install on a full disk.
-        local need_gb=10 free_gb
-        free_gb=$(( $(df --output=avail -k . | tail -1) / 1048576 ))
-        if [ "$free_gb" -lt "$need_gb" ]; then
-            echo "test-lerobot: installing $venv needs about $need_gb GB free on $(pwd);" \
-                "$free_gb GB is free (df -h .): free some space, or keep an installed $venv" >&2
-            exit 2
-        fi
+        # The CUDA torch and its nvidia-* wheels unpack to about 6 GB in the venv, with the
+        # downloads unpacked under $TMPDIR while pip installs: say so up front, for each of the
+        # two places, instead of failing mid-install on a full disk.
+        local need_gb=10 free_gb place
+        for place in . "${TMPDIR:-/tmp}"; do
+            free_gb=$(( $(df --output=avail -k "$place" | tail -1) / 1048576 ))
+            if [ "$free_gb" -lt "$need_gb" ]; then
+                echo "test-lerobot: installing $venv needs about $need_gb GB free on" \
+                    "$(cd "$place" && pwd); $free_gb GB is free (df -h $place): free some space," \
+                    "point TMPDIR elsewhere, or keep an installed $venv" >&2
+                exit 2
+            fi
+        done
         local pip=("$venv/bin/python" -m pip --isolated ${PIP_CERT:+--cert "$PIP_CERT"})
         "${pip[@]}" install -q "torch==2.13.0" "torchvision==0.28.0"
         "${pip[@]}" install -q -e ".[test,lerobot]" "torch==2.13.0" "torchvision==0.28.0"
