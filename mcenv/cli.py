@@ -217,6 +217,9 @@ def _cmd_main(args: argparse.Namespace) -> int:
         nouns=args.nouns,
         crop=args.crop,
         variant=args.variant,
+        rgb_init=args.rgb_init,
+        flow_init=args.flow_init,
+        lr=args.lr,
         bf16=args.bf16,
     )
     run_main(cfg)
@@ -472,9 +475,29 @@ def build_parser() -> argparse.ArgumentParser:
     )
     s.add_argument(
         "--variant",
-        choices=("tiny", "small"),
+        choices=("tiny", "small", "full"),
         default=d.variant,
-        help="the I3D backbone of both streams: tiny (0.8 M parameters) or small (3.1 M)",
+        help="the I3D backbone of both streams: tiny (0.8 M parameters), small (3.1 M) or "
+        "full (12.3 M, the paper's; the one --rgb-init and --flow-init load into)",
+    )
+    s.add_argument(
+        "--rgb-init",
+        default=d.rgb_init,
+        metavar="PATH",
+        help="pytorch-i3d checkpoint to start the full RGB backbone from (rgb_imagenet.pt)",
+    )
+    s.add_argument(
+        "--flow-init",
+        default=d.flow_init,
+        metavar="PATH",
+        help="pytorch-i3d checkpoint to start the full flow backbone from (flow_imagenet.pt)",
+    )
+    s.add_argument(
+        "--lr",
+        type=float,
+        default=d.lr,
+        help=f"Adam learning rate (default {d.lr:g}, for a backbone from scratch; the paper's "
+        "3e-4 to fine-tune the published checkpoints)",
     )
     _switch(
         s,

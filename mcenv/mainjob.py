@@ -39,7 +39,13 @@ class MainConfig:
     frames): 8 frames sampled one every 1-3 s, slower than any repetition, and the recurrence
     head stayed at chance (48% on test); with 32 it read 83% (the README has both runs)."""
     variant: str = "tiny"
-    """``predictor train --variant``: ``tiny`` (0.8 M parameters) or ``small`` (3.1 M)."""
+    """``predictor train --variant``: ``tiny`` (0.8 M parameters), ``small`` (3.1 M) or ``full``
+    (12.3 M, the paper's I3D: the one that takes the published checkpoints below)."""
+    rgb_init: str = ""
+    """``predictor train --rgb-init``: a pytorch-i3d checkpoint (``rgb_imagenet.pt``) for the
+    ``full`` RGB backbone; its first 3 epochs then train the heads only."""
+    flow_init: str = ""
+    """``predictor train --flow-init``: the same for the flow backbone (``flow_imagenet.pt``)."""
     bf16: bool = False
     """``predictor train --bf16``: bf16 autocast, for CPUs with AVX-512 BF16 or AMX
     (``bench/bench_i3d.py`` measures it; far slower where the CPU has neither)."""
@@ -51,7 +57,8 @@ class MainConfig:
     batch_size: int = 8
     lr: float = 1e-3
     """Higher than the paper's 3e-4: a tiny I3D from scratch in a few epochs (no pretrained
-    backbone to preserve); the paper's recipe stays the ``predictor train`` default."""
+    backbone to preserve); the paper's recipe stays the ``predictor train`` default, and is the
+    one to give (``--lr 3e-4``) when fine-tuning the published checkpoints."""
     codes: str = "all"
     """The codes clips are drawn from (``mcenv generate --codes``): ``all`` is every code a
     composed motion performs; ``tasks`` is the scripted tasks (task-first)."""
@@ -157,6 +164,17 @@ def _check_no_stale_run(out: Path, clips: int) -> None:
         )
 
 
+def _check_inits(cfg: MainConfig) -> None:
+    """Load each checkpoint to start from into a backbone of the job's variant before any
+    stage, so a missing file or one of another layout stops the job before it generates."""
+    from predictor.model import ModelSpec, MotionCodeNet
+
+    for stream, path in (("rgb", cfg.rgb_init), ("flow", cfg.flow_init)):
+        if path:
+            spec = ModelSpec(variant=cfg.variant, streams=(stream,))
+            MotionCodeNet(spec).load_backbone(stream, path)
+
+
 def run_main(cfg: MainConfig) -> Path:
     """Run every stage (each resumes if interrupted); return the results folder."""
     from mcenv.dataset import CARD, GenerateConfig, generate, resolve_holdouts
@@ -166,6 +184,7 @@ def run_main(cfg: MainConfig) -> Path:
     from predictor.metrics import result_markdown
     from predictor.train import train
 
+    _check_inits(cfg)
     stage = _Stages(6 if cfg.refit else 5)
     out = Path(cfg.out)
     results = out / "results"
@@ -211,6 +230,8 @@ def run_main(cfg: MainConfig) -> Path:
             crop=cfg.crop,
             crop_source=cfg.frame_size,  # read only for the motion crop
             bf16=cfg.bf16,
+            rgb_init=cfg.rgb_init,
+            flow_init=cfg.flow_init,
         )
     )
     run, refit = out / "run", None

@@ -421,8 +421,9 @@ Model = TypeVar("Model", bound=nn.Module)
 PARALLEL_WRAPPERS = (nn.DataParallel, nn.parallel.DistributedDataParallel)
 
 
-def _read_state_dict(source: str | os.PathLike[str] | Mapping) -> Mapping:
-    """The state dict itself, or the one torch.load reads from a path (tensors only, on CPU)."""
+def read_state_dict(source: str | os.PathLike[str] | Mapping) -> Mapping:
+    """The state dict itself, or the one torch.load reads from a path (tensors only, on CPU);
+    CheckpointError naming the file when it is missing, unreadable or not a state dict."""
     if isinstance(source, Mapping):
         return source
     if not os.path.isfile(source):
@@ -463,7 +464,7 @@ def load_i3d_checkpoint(
     first differing key and both shapes.
     """
     target = model.module if isinstance(model, PARALLEL_WRAPPERS) else model
-    raw = _read_state_dict(path_or_state_dict)
+    raw = read_state_dict(path_or_state_dict)
     state = {str(key).removeprefix("module."): value for key, value in raw.items()}
     model_state = target.state_dict()
     for key, value in model_state.items():

@@ -11,7 +11,7 @@ from torch import nn
 
 from mcenv.taxonomy import NUM_CLASSES, MotionCode
 from predictor.config import READOUT
-from predictor.i3d import build_i3d, load_i3d_checkpoint
+from predictor.i3d import CheckpointError, build_i3d, load_i3d_checkpoint, read_state_dict
 
 IN_CHANNELS: dict[str, int] = {"rgb": 3, "flow": 2}
 """Input channels per visual stream: RGB frames, and (u, v) optical flow."""
@@ -152,17 +152,24 @@ class MotionCodeNet(nn.Module):
         The Kinetics/Charades logits are not used by the heads and are set aside."""
         if stream not in self.streams:
             raise ValueError(f"no {stream} stream in this model (streams: {self.spec.streams})")
-        state = torch.load(path, map_location="cpu", weights_only=True)
+        state = read_state_dict(path)
         backbone = self.streams[stream].backbone
-        logits = {k.removeprefix("module."): v for k, v in state.items()}.get(
+        logits = {str(k).removeprefix("module."): v for k, v in state.items()}.get(
             "logits.conv3d.weight"
         )
         own_classes = backbone.num_classes
-        if logits is not None and logits.shape[0] != own_classes:
+        if isinstance(logits, torch.Tensor) and logits.shape[0] != own_classes:
             backbone.replace_logits(int(logits.shape[0]))
-        load_i3d_checkpoint(backbone, state)
-        if backbone.num_classes != own_classes:
-            backbone.replace_logits(own_classes)
+        try:
+            load_i3d_checkpoint(backbone, state)
+        except CheckpointError as err:
+            hint = ""
+            if self.spec.variant != "full":
+                hint = f"; pytorch-i3d checkpoints fit --variant full, not {self.spec.variant}"
+            raise CheckpointError(f"{path} ({stream} stream): {err}{hint}") from err
+        finally:
+            if backbone.num_classes != own_classes:
+                backbone.replace_logits(own_classes)
         self.streams[stream].pretrained = True
 
     def heads_of(self, stream: str) -> Sequence[nn.Linear]:

@@ -13,6 +13,7 @@ import pytest
 import torch
 
 from mcenv.mainjob import MainConfig, run_main
+from predictor.i3d import CheckpointError, build_i3d
 from predictor.runs import load_checkpoint
 
 CODES = ("100-0-00-00-0", "101-0-00-00-0", "100-0-01-00-0", "101-0-01-00-0")
@@ -91,6 +92,19 @@ def test_main_job_runs_every_stage_and_keeps_held_out_codes_out_of_training(tmp_
     with pytest.raises(ValueError, match="holds a run trained on its 12 clips; --clips 14"):
         run_main(replace(refit, clips=14))
     assert sorted((Path(cfg.out) / "data").rglob("*")) == data, "refused before generating"
+
+
+def test_main_job_refuses_a_checkpoint_it_cannot_start_from_before_any_stage(tmp_path) -> None:
+    out = tmp_path / "main"
+    cfg = MainConfig(out=str(out), clips=4, codes=",".join(CODES), holdout_codes=HELD)
+    missing = replace(cfg, variant="full", rgb_init=str(tmp_path / "rgb_imagenet.pt"))
+    with pytest.raises(CheckpointError, match="rgb_imagenet.pt: no such checkpoint file"):
+        run_main(missing)
+    flow = tmp_path / "flow_tiny.pt"
+    torch.save(build_i3d("tiny", in_channels=2, num_classes=400).state_dict(), flow)
+    with pytest.raises(CheckpointError, match=r"flow stream\): .*fit --variant full, not small"):
+        run_main(replace(cfg, variant="small", flow_init=str(flow)))
+    assert not out.exists(), "refused before any stage wrote anything"
 
 
 def _rows(path: Path) -> list[dict]:

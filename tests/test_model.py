@@ -86,6 +86,22 @@ def test_backbone_initialises_from_a_pytorch_i3d_state_dict(tmp_path):
         rgb.load_backbone("rgb", str(path))
 
 
+def test_a_missing_or_mismatched_checkpoint_names_the_file_stream_and_variant(tmp_path):
+    net = MotionCodeNet(ModelSpec(variant="tiny", streams=("rgb",)))
+    backbone = net.streams["rgb"].backbone
+    classes = backbone.num_classes
+    path = tmp_path / "rgb_imagenet.pt"
+    with pytest.raises(CheckpointError, match="rgb_imagenet.pt: no such checkpoint file"):
+        net.load_backbone("rgb", str(path))
+    torch.save(InceptionI3d(num_classes=157).state_dict(), path)  # the published layout
+    with pytest.raises(
+        CheckpointError, match=r"rgb_imagenet.pt \(rgb stream\): .*fit --variant full, not tiny"
+    ):
+        net.load_backbone("rgb", str(path))
+    assert backbone.num_classes == classes, "the logits swapped in for the load are put back"
+    assert not net.streams["rgb"].pretrained and net.set_backbone_frozen(True) == ()
+
+
 def test_heads_can_read_an_earlier_endpoint_whose_later_blocks_then_stay_unused():
     spec = ModelSpec(variant="tiny", streams=("flow",), readout="Mixed_4f")
     net = MotionCodeNet(spec)
