@@ -480,18 +480,14 @@ def build_parser() -> argparse.ArgumentParser:
         help="the I3D backbone of both streams: tiny (0.8 M parameters), small (3.1 M) or "
         "full (12.3 M, the paper's; the one --rgb-init and --flow-init load into)",
     )
-    s.add_argument(
-        "--rgb-init",
-        default=d.rgb_init,
-        metavar="PATH",
-        help="pytorch-i3d checkpoint to start the full RGB backbone from (rgb_imagenet.pt)",
-    )
-    s.add_argument(
-        "--flow-init",
-        default=d.flow_init,
-        metavar="PATH",
-        help="pytorch-i3d checkpoint to start the full flow backbone from (flow_imagenet.pt)",
-    )
+    for stream, what in (("rgb", "RGB"), ("flow", "flow")):
+        s.add_argument(
+            f"--{stream}-init",
+            default=getattr(d, f"{stream}_init"),
+            metavar="PATH",
+            help=f"pytorch-i3d checkpoint to start the full {what} backbone from "
+            f"({stream}_imagenet.pt)",
+        )
     s.add_argument(
         "--lr",
         type=float,
